@@ -14,6 +14,11 @@ The base is kept ``GAP`` away from the hinge in x and y: the part then never
 touches the base anywhere in [0, pi] (it sweeps only the x>=0 or y>=0
 quadrants) and does not start in penetration.
 
+Every part reaches ``LIP`` past the base's front (-x) face so a hand can curl
+its fingers under the free edge; that lip lies beyond the base in x, so it
+adds no contact with the base either.  ``meta.json["grasp_edge"]`` describes
+it for hand placement.
+
 Regenerate with ``python -m src.assets.objects``.
 """
 
@@ -33,12 +38,17 @@ import numpy as np
 import trimesh
 from scipy.spatial.transform import Rotation
 
-from src.assets.convex import decompose
+from src.assets.convex import decompose, is_convex
 from src.assets.registry import PROCEDURAL_OBJECTS, REPO_ROOT, UnknownObjectError
 
 # Bump when the mesh/URDF writing changes so source_hash tells stale assets.
-GENERATOR_VERSION = 1
+GENERATOR_VERSION = 2
 GAP = 0.001  # m, clearance between part and base in the closed pose
+# Overhang of the part's free edge past the base front: enough for the distal
+# finger pads (~15 mm) to get under it with room to spare.
+LIP = 0.025  # m
+# Thinnest lip a fingertip can push on without slipping off its edge.
+MIN_LIP_THICKNESS = 0.008  # m
 DEFAULT_OUT = REPO_ROOT / "assets" / "objects" / "procedural"
 # Shared by every out_dir: building into a scratch folder (tests) reuses the
 # committed hulls instead of re-running CoACD.
@@ -54,13 +64,33 @@ R_DOOR = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
 
 @dataclass(frozen=True)
 class Shape:
-    """One solid. ``size`` is the AABB extent; cylinders run along y."""
+    """One solid. ``size`` is the AABB extent; cylinders run along y.
 
-    kind: str  # "box" | "open_box" (open at +y) | "cylinder"
+    A ``"union"`` is the solid made of convex ``parts``; those parts are also
+    its collision hulls, which is exact and needs no CoACD.
+    """
+
+    kind: str  # "box" | "open_box" (open at +y) | "cylinder" | "union"
     size: tuple[float, float, float]
     center: tuple[float, float, float]
     wall: float = 0.0
     sections: int = 32
+    parts: tuple["Shape", ...] = ()
+
+
+def box(lo, hi) -> Shape:
+    """Axis-aligned box from its min and max corners."""
+    # Rounded so float noise from summing dimensions stays out of source_hash.
+    size = tuple(round(float(b - a), 9) + 0.0 for a, b in zip(lo, hi))
+    center = tuple(round(float(a + b) / 2, 9) + 0.0 for a, b in zip(lo, hi))
+    return Shape("box", size, center)
+
+
+def union(*parts: Shape) -> Shape:
+    lo = np.min([np.subtract(p.center, np.divide(p.size, 2)) for p in parts], axis=0)
+    hi = np.max([np.add(p.center, np.divide(p.size, 2)) for p in parts], axis=0)
+    return Shape("union", tuple(round(float(v), 9) + 0.0 for v in hi - lo),
+                 tuple(round(float(v), 9) + 0.0 for v in (lo + hi) / 2), parts=parts)
 
 
 @dataclass(frozen=True)
@@ -82,45 +112,61 @@ class ObjectSpec:
 
 
 def _lid(name, base, lid, m_top, m_bot, hi, damping=0.0, base_kind="box", wall=0.0, notes=""):
-    """Base below the hinge (y<0, x<0), lid on its +y face, both centred in z."""
+    """Base below the hinge (y<0, x<0), lid on its +y face, both centred in z.
+
+    ``lid`` is (thickness, width); the length follows from the base so that
+    the free edge overhangs the base front by ``LIP``.
+    """
     bx, by, bz = base
-    tx, ty, tz = lid
+    ty, tz = lid
     bottom = Shape(base_kind, base, (-GAP - bx / 2, -GAP - by / 2, 0.0), wall=wall)
-    top = Shape("box", lid, (-tx / 2, ty / 2, 0.0))
+    top = box((-(GAP + bx + LIP), 0.0, -tz / 2), (0.0, ty, tz / 2))
     return ObjectSpec(name, bottom, top, m_top, m_bot, (0.0, hi), "lid", damping, notes)
 
 
 def _specs() -> dict[str, ObjectSpec]:
     pi = math.pi
     r, h = 0.035, 0.17
+    cap_t, cap_w, tab_w = 0.015, 0.05, 0.03
     ketchup = ObjectSpec(
         "ketchup",
         # Bottle's back touches the hinge line (up to GAP); cap covers its top.
         bottom=Shape("cylinder", (2 * r, h, 2 * r), (-GAP - r, -GAP - h / 2, 0.0), sections=32),
-        top=Shape("box", (0.07, 0.015, 0.05), (-0.035, 0.0075, 0.0)),
+        # A full-width overhang would make the cap as long as a spoon; a
+        # finger-wide tab is what real flip caps have.  It abuts the cap so
+        # the two boxes are disjoint hulls.
+        top=union(
+            box((-0.07, 0.0, -cap_w / 2), (0.0, cap_t, cap_w / 2)),
+            box((-(GAP + 2 * r + LIP), 0.0, -tab_w / 2), (-0.07, cap_t, tab_w / 2)),
+        ),
         mass_top=0.0056, mass_bottom=0.570, limits=(0.0, 2.5), damping=0.05,
+        notes="flip cap with a 30 mm wide tab overhanging the bottle",
     )
     d_depth, d_h, d_w = 0.28, 0.14, 0.24
     microwave = ObjectSpec(
         "microwave",
         bottom=Shape("box", (d_w, d_depth, d_h), (-GAP - d_w / 2, -GAP - d_depth / 2, 0.0)),
         # Door is 2 mm shorter than the body so at rest it clears the table
-        # instead of dragging on it.
-        top=Shape("box", (d_w, 0.015, d_h - 2 * GAP), (-d_w / 2, 0.0075, 0.0)),
+        # instead of dragging on it; its free side overhangs the body like a
+        # handle flange.
+        top=box((-(GAP + d_w + LIP), 0.0, -(d_h / 2 - GAP)), (0.0, 0.015, d_h / 2 - GAP)),
         mass_top=0.076, mass_bottom=2.341, limits=(0.0, pi), part_kind="door", damping=0.05,
-        notes="door height 0.138 (body 0.14) so it clears the table",
+        notes="door height 0.138 (body 0.14) so it clears the table; free side overhangs the body",
     )
     specs = [
-        _lid("box", (0.25, 0.10, 0.34), (0.25, 0.01, 0.34), 0.127, 0.964, pi,
+        _lid("box", (0.25, 0.10, 0.34), (0.01, 0.34), 0.127, 0.964, pi,
              base_kind="open_box", wall=0.008),
-        _lid("espressomachine", (0.22, 0.28, 0.18), (0.09, 0.02, 0.10), 0.0127, 1.893, 1.5,
-             damping=0.05, notes="lever lid at the back-top edge"),
+        # The lever reaches over the whole top so its end can be gripped in
+        # front of the machine.
+        _lid("espressomachine", (0.22, 0.28, 0.18), (0.02, 0.10), 0.0127, 1.893, 1.5,
+             damping=0.05, notes="lever lid from the back-top edge, overhanging the front"),
         ketchup,
-        _lid("laptop", (0.22, 0.02, 0.32), (0.21, 0.008, 0.32), 0.151, 0.905, pi),
+        _lid("laptop", (0.22, 0.02, 0.32), (0.008, 0.32), 0.151, 0.905, pi),
         microwave,
-        _lid("mixer", (0.20, 0.08, 0.20), (0.20, 0.025, 0.20), 0.183, 0.590, pi),
-        _lid("notebook", (0.16, 0.012, 0.235), (0.16, 0.004, 0.235), 0.100, 0.767, pi),
-        _lid("waffleiron", (0.20, 0.04, 0.20), (0.20, 0.03, 0.20), 0.145, 1.068, pi),
+        _lid("mixer", (0.20, 0.08, 0.20), (0.025, 0.20), 0.183, 0.590, pi),
+        # Cover is 8 mm (a stiff board) rather than 4 mm so a finger can push its edge.
+        _lid("notebook", (0.16, 0.012, 0.235), (0.008, 0.235), 0.100, 0.767, pi),
+        _lid("waffleiron", (0.20, 0.04, 0.20), (0.03, 0.20), 0.145, 1.068, pi),
     ]
     out = {s.name: s for s in specs}
     assert tuple(out) == PROCEDURAL_OBJECTS, "spec table and registry disagree"
@@ -148,9 +194,13 @@ def shape_mesh(s: Shape) -> trimesh.Trimesh:
     elif s.kind == "cylinder":
         m = trimesh.creation.cylinder(radius=s.size[0] / 2, height=s.size[1], sections=s.sections)
         m.apply_transform(trimesh.transformations.rotation_matrix(-math.pi / 2, (1, 0, 0)))
+    elif s.kind == "union":
+        # Parts are already placed; the union's own center is only its AABB's.
+        m = trimesh.boolean.union([shape_mesh(p) for p in s.parts], engine="manifold")
     else:
         raise ValueError(f"unknown shape kind {s.kind!r}")
-    m.apply_translation(s.center)
+    if s.kind != "union":
+        m.apply_translation(s.center)
     # Snap to 0.1 µm: the boolean engine works in float32 and rotations add
     # last-bit noise; both would otherwise leak into hashes and the files.
     m.vertices = np.round(m.vertices, 7) + 0.0
@@ -176,6 +226,29 @@ def write_obj(path: Path, mesh: trimesh.Trimesh, flat_normals: bool) -> None:
     else:
         lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in mesh.faces]
     path.write_text("\n".join(lines) + "\n")
+
+
+def shape_hulls(s: Shape, mesh: trimesh.Trimesh, coacd_params: dict, cache_dir) -> list[trimesh.Trimesh]:
+    if s.kind == "union" and all(is_convex(shape_mesh(p)) for p in s.parts):
+        return [shape_mesh(p) for p in s.parts]
+    return decompose(mesh, cache_dir=cache_dir, **coacd_params)
+
+
+def grasp_edge(top: trimesh.Trimesh, bottom: trimesh.Trimesh) -> dict:
+    """The lip: the part of ``top`` beyond the base's front face (x < base min x)."""
+    front = float(bottom.bounds[0, 0])
+    v = np.asarray(top.vertices, dtype=np.float64)
+    # The clipped solid's bounds are those of the vertices beyond the plane
+    # plus the points where edges cross it (trimesh's slicer needs shapely).
+    a, b = v[top.edges_unique[:, 0]], v[top.edges_unique[:, 1]]
+    cross = (a[:, 0] - front) * (b[:, 0] - front) < 0
+    t = (front - a[cross, 0]) / (b[cross, 0] - a[cross, 0])
+    pts = np.vstack([v[v[:, 0] <= front], a[cross] + t[:, None] * (b[cross] - a[cross])])
+    if not (v[:, 0] < front).any():
+        raise ValueError("part does not overhang the base front")
+    (x0, y0, z0), (y1, z1) = pts.min(axis=0), pts.max(axis=0)[1:]
+    r = lambda v: round(float(v), 9) + 0.0  # noqa: E731
+    return {"x": r(x0), "y_outer": r(y1), "z_range": [r(z0), r(z1)], "thickness": r(y1 - y0)}
 
 
 def inertial(mesh: trimesh.Trimesh, mass: float) -> tuple[np.ndarray, np.ndarray]:
@@ -285,7 +358,7 @@ def build_object(name: str, out_dir: str | Path = DEFAULT_OUT, cache_dir: str | 
         mesh = shape_mesh(shape)
         meshes[link] = mesh
         write_obj(d / f"{link}.obj", mesh, flat_normals=True)
-        hulls = decompose(mesh, cache_dir=cache_dir, **spec.coacd)
+        hulls = shape_hulls(shape, mesh, spec.coacd, cache_dir)
         files = []
         for k, hull in enumerate(hulls):
             f = f"{link}_hull_{k}.obj"
@@ -298,6 +371,9 @@ def build_object(name: str, out_dir: str | Path = DEFAULT_OUT, cache_dir: str | 
     urdf.write_text(urdf_text(spec, links))
 
     q, z = rest_pose(spec, meshes["bottom"])
+    edge = grasp_edge(meshes["top"], meshes["bottom"])
+    if edge["thickness"] < MIN_LIP_THICKNESS - 1e-9:
+        raise ValueError(f"{name}: lip is {edge['thickness'] * 1e3:.1f} mm thick, below {MIN_LIP_THICKNESS * 1e3:.0f} mm")
     both = np.vstack([meshes["bottom"].bounds, meshes["top"].bounds])
     meta = {
         "name": name,
@@ -313,6 +389,7 @@ def build_object(name: str, out_dir: str | Path = DEFAULT_OUT, cache_dir: str | 
         "extent_closed": _aabb(np.array([both.min(axis=0), both.max(axis=0)])),
         "top_aabb": _aabb(meshes["top"]),
         "bottom_aabb": _aabb(meshes["bottom"]),
+        "grasp_edge": edge,
         "hull_counts": hull_counts,
         "coacd": spec.coacd,
         "notes": spec.notes,

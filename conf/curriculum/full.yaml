@@ -1,0 +1,11 @@
+# Phase 1 then phase 2 in one run; phase 2 starts from this run's phase-1 checkpoint.
+name: full
+phases:
+  - name: phase1
+    fix_base: true
+    shared_env: false
+    init_from_previous: false
+  - name: phase2
+    fix_base: false
+    shared_env: true
+    init_from_previous: true

@@ -1,0 +1,16 @@
+# The shipped open hand: MANO topology, published anthropometry (src/assets/hand.py).
+name: open
+hand_length: 0.19            # m, wrist to middle fingertip; URDFs are regenerated if it differs
+urdf: null                   # null: assets/hands/open_<side>.urdf
+gains:                       # PD gains (SAPIEN drives; ManiSkill turns off gravity on hand links)
+  wrist_translation_p: 400.0
+  wrist_translation_d: 20.0
+  wrist_rotation_p: 50.0
+  wrist_rotation_d: 0.5
+  finger_p: 50.0
+  finger_d: 0.2
+  force_limit: 1000.0
+action_scales:               # residual action scales (SPEC §6)
+  wrist_translation: 0.001
+  wrist_rotation: 0.01
+  fingers: 0.015

@@ -1,0 +1,4 @@
+# ArtiGrasp: articulation features on, curriculum as configured.
+name: artigrasp
+features:
+  articulation: true

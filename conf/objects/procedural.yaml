@@ -1,0 +1,5 @@
+# The embedded default: one procedural object per ARCTIC category (assets/objects/procedural).
+source: procedural
+names: [box, espressomachine, ketchup, laptop, microwave, mixer, notebook, waffleiron]
+reference_dir: null          # null: assets/references/procedural
+friction: 1.0

@@ -1,0 +1,112 @@
+"""MANO-topology hands as ManiSkill agents.
+
+Each hand is a fixed-root articulation (3 prismatic + 3 revolute wrist joints, 45 finger joints)
+driven by an absolute, un-normalised PD joint-position controller. The task turns the policy's
+residual actions into those absolute targets (``src.mdp.control``); the controller only owns the
+drives. Agent classes are made per (side, URDF, gains), so Hydra can change gains and the hand
+model without editing code; the two default open hands are also registered by uid for use outside
+Hydra (``gym.make(..., robot_uids=("artigrasp_open_hand_right",))``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+from mani_skill.agents.base_agent import BaseAgent
+from mani_skill.agents.controllers import PDJointPosControllerConfig
+from mani_skill.agents.registration import register_agent
+
+from src.assets.hand import NUM_DOF, check_side, joint_names
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+OPEN_HAND_URDF = {side: REPO_ROOT / "assets" / "hands" / f"open_{side}.urdf" for side in ("right", "left")}
+
+# Bits in PhysX collision group 2 (shapes sharing a bit there never collide). ManiSkill uses bit 29
+# for its own "disable self collisions"; we need finer control: a hand's phalanges overlap at the
+# joints (ignore self-contacts), but the two hands must still collide with each other, and the
+# hands pass through the table as in the official code.
+SELF_COLLISION_BIT = {"right": 1 << 24, "left": 1 << 23}
+TABLE_IGNORE_BIT = 1 << 22
+
+
+@dataclass(frozen=True)
+class HandGains:
+    """PD gains per joint group (stiffness in N/m or N·m/rad, damping in N·s/m or N·m·s/rad)."""
+
+    wrist_translation_p: float = 400.0
+    wrist_translation_d: float = 20.0
+    wrist_rotation_p: float = 50.0
+    wrist_rotation_d: float = 0.5
+    finger_p: float = 50.0
+    finger_d: float = 0.2
+    force_limit: float = 1000.0
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        stiffness = np.array([self.wrist_translation_p] * 3 + [self.wrist_rotation_p] * 3 + [self.finger_p] * 45)
+        damping = np.array([self.wrist_translation_d] * 3 + [self.wrist_rotation_d] * 3 + [self.finger_d] * 45)
+        return stiffness, damping
+
+
+class HandAgent(BaseAgent):
+    """Base class of the hand agents; ``side`` and ``gains`` are set on the concrete subclass."""
+
+    side: str = "right"
+    gains: HandGains = HandGains()
+    fix_root_link = True
+    # Self-collision filtering is done per hand in the task (see SELF_COLLISION_BIT).
+    disable_self_collisions = False
+    load_multiple_collisions = False
+
+    @property
+    def _controller_configs(self):
+        stiffness, damping = self.gains.arrays()
+        pd = PDJointPosControllerConfig(
+            joint_names(self.side),
+            lower=None,
+            upper=None,
+            stiffness=stiffness.tolist(),
+            damping=damping.tolist(),
+            force_limit=self.gains.force_limit,
+            normalize_action=False,
+            use_delta=False,
+        )
+        return dict(pd_joint_pos=pd)
+
+    def _after_init(self):
+        names = [j.name for j in self.robot.get_active_joints()]
+        if sorted(names) != sorted(joint_names(self.side)):
+            raise RuntimeError(
+                f"hand URDF {self.urdf_path} does not have the expected joints; expected the 51 joints of "
+                f"src.assets.hand.joint_names({self.side!r}). Regenerate it with `python -m src.assets.hand`."
+            )
+        assert len(names) == NUM_DOF
+
+
+@lru_cache(maxsize=None)
+def make_hand_agent(side: str, urdf_path: str, gains: HandGains = HandGains()) -> type[HandAgent]:
+    """A HandAgent subclass for one side, URDF and gain set (cached: same arguments, same class)."""
+    side = check_side(side)
+    if not Path(urdf_path).is_file():
+        raise FileNotFoundError(
+            f"hand URDF {urdf_path} does not exist; for the open hand run `python -m src.assets.hand`, "
+            "for the MANO hand run `python -m src.prepare hand=mano mano.root=<dir with MANO_*.pkl>`"
+        )
+    name = f"artigrasp_hand_{side}_{abs(hash((urdf_path, gains))) % 10**8}"
+    return type(name, (HandAgent,), dict(uid=name, side=side, urdf_path=str(urdf_path), gains=gains))
+
+
+@register_agent()
+class OpenHandRight(HandAgent):
+    uid = "artigrasp_open_hand_right"
+    side = "right"
+    urdf_path = str(OPEN_HAND_URDF["right"])
+
+
+@register_agent()
+class OpenHandLeft(HandAgent):
+    uid = "artigrasp_open_hand_left"
+    side = "left"
+    urdf_path = str(OPEN_HAND_URDF["left"])

@@ -1,0 +1,119 @@
+"""Scene pieces shared by the grasp, articulate and dynamic tasks: table, objects, contacts."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import sapien
+import torch
+from mani_skill.utils.structs.articulation import Articulation
+
+from src.assets.registry import ObjectAsset
+from src.envs.agents import SELF_COLLISION_BIT, TABLE_IGNORE_BIT
+
+TABLE_HALF_SIZE = (0.6, 0.6, 0.05)  # top surface at z = 0
+
+
+def build_table(scene) -> object:
+    """A static box whose top is the plane z = 0. Hands pass through it (collision group bit)."""
+    builder = scene.create_actor_builder()
+    builder.add_box_collision(half_size=TABLE_HALF_SIZE)
+    if scene.can_render():  # creating a render material needs a rendering device
+        builder.add_box_visual(half_size=TABLE_HALF_SIZE, material=sapien.render.RenderMaterial(base_color=[0.6, 0.5, 0.4, 1]))
+    builder.initial_pose = sapien.Pose(p=[0, 0, -TABLE_HALF_SIZE[2]])
+    table = builder.build_static(name="table")
+    for obj in table._objs:
+        for shape in obj.find_component_by_type(sapien.physx.PhysxRigidStaticComponent).get_collision_shapes():
+            groups = shape.get_collision_groups()
+            groups[2] |= TABLE_IGNORE_BIT
+            shape.set_collision_groups(groups)
+    return table
+
+
+def filter_hand_collisions(articulation: Articulation, side: str) -> None:
+    """No self-contacts inside one hand, no hand–table contacts; hand–hand and hand–object stay on."""
+    for link in articulation.get_links():
+        for obj in link._objs:
+            for shape in obj.get_collision_shapes():
+                groups = shape.get_collision_groups()
+                groups[2] |= SELF_COLLISION_BIT[side] | TABLE_IGNORE_BIT
+                shape.set_collision_groups(groups)
+
+
+def rest_pose(asset: ObjectAsset, xy: Sequence[float] = (0.0, 0.0)) -> sapien.Pose:
+    return sapien.Pose(p=[float(xy[0]), float(xy[1]), asset.rest_z], q=list(asset.rest_quat_wxyz))
+
+
+def load_objects(scene, assets: Sequence[ObjectAsset], fix_base: bool) -> Articulation:
+    """One articulated object per sub-scene (assets[i] in env i), merged into one batched view."""
+    num_envs = scene.num_envs
+    if len(assets) != num_envs:
+        raise ValueError(f"load_objects needs one asset per env ({num_envs}), got {len(assets)}")
+    arts = []
+    for i, asset in enumerate(assets):
+        loader = scene.create_urdf_loader()
+        loader.fix_root_link = fix_base
+        builder = loader.parse(str(asset.urdf_path))["articulation_builders"][0]
+        builder.initial_pose = rest_pose(asset)
+        builder.set_scene_idxs([i])
+        arts.append(builder.build(name=f"object-{i}"))
+    if num_envs == 1:
+        return arts[0]
+    merged = Articulation.merge(arts, name="object", merge_links=False)
+    return merged
+
+
+class CpuContactReader:
+    """Per-link contact impulses between hands and object parts from one pass over PhysX contacts.
+
+    ``read()`` -> (1, L, P, 3) summed impulse vectors (N·s over the last substep) on link l of the
+    hands from object part p. CPU only: ManiSkill's pairwise query loops over all contacts per pair,
+    which would be 32 loops per hand per step.
+    """
+
+    def __init__(self, scene, link_names: Sequence[str], part_names: Sequence[str]):
+        self.px = scene.px
+        self.link_index = {n: i for i, n in enumerate(link_names)}
+        self.part_index = {n: i for i, n in enumerate(part_names)}
+        self.shape = (1, len(link_names), len(part_names), 3)
+
+    def read(self) -> torch.Tensor:
+        out = np.zeros(self.shape, dtype=np.float32)
+        for contact in self.px.get_contacts():
+            b0, b1 = contact.bodies
+            n0, n1 = b0.entity.name, b1.entity.name
+            if n0 in self.link_index and n1 in self.part_index:
+                li, pi, sign = self.link_index[n0], self.part_index[n1], 1.0
+            elif n1 in self.link_index and n0 in self.part_index:
+                li, pi, sign = self.link_index[n1], self.part_index[n0], -1.0
+            else:
+                continue
+            for point in contact.points:
+                out[0, li, pi] += sign * np.asarray(point.impulse, dtype=np.float32)
+        return torch.from_numpy(out)
+
+
+class GpuContactReader:
+    """Same result as :class:`CpuContactReader` for all sub-scenes from one batched PhysX query."""
+
+    def __init__(self, scene, links: Sequence, parts: Sequence):
+        self.px = scene.px
+        self.num_envs = scene.num_envs
+        pairs = []
+        for link in links:
+            for part in parts:
+                pairs += list(zip(link._bodies, part._bodies))
+        self.query = self.px.gpu_create_contact_pair_impulse_query(pairs)
+        self.shape = (len(links), len(parts), self.num_envs, 3)
+
+    def read(self) -> torch.Tensor:
+        self.px.gpu_query_contact_pair_impulses(self.query)
+        impulses = self.query.cuda_impulses.torch().clone().reshape(self.shape)
+        return impulses.permute(2, 0, 1, 3)
+
+
+def closed_centre(asset: ObjectAsset) -> list[float]:
+    """Centre of the closed object's bounding box in the canonical frame (the pre-grasp offset points away from it)."""
+    lo, hi = np.asarray(asset.meta["extent_closed"], dtype=np.float64).reshape(2, 3)
+    return ((lo + hi) / 2).tolist()

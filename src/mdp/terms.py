@@ -1,0 +1,53 @@
+"""Weights → weighted sum of reward terms, with a log entry per term."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import torch
+
+#: The terms :class:`RewardTerms` knows. Config keys outside this set are rejected by name.
+TERM_NAMES = (
+    "keypoint_position",
+    "pose_error",
+    "contact_fraction",
+    "contact_impulse",
+    "wrist_velocity",
+    "object_velocity",
+    "angle_error",
+    "base_displacement",
+)
+
+
+class RewardTerms:
+    """r = Σₖ wₖ · termₖ, each weighted term clipped to [−clip, clip] (the official code clips at ±10)."""
+
+    def __init__(self, weights: Mapping[str, float], clip: float | None = 10.0):
+        unknown = sorted(set(weights) - set(TERM_NAMES))
+        if unknown:
+            raise ValueError(f"reward.weights has unknown terms {unknown}; known terms: {list(TERM_NAMES)}")
+        self.weights = {k: float(v) for k, v in weights.items()}
+        self.clip = clip
+
+    def __call__(self, values: Mapping[str, torch.Tensor], mask: torch.Tensor | None = None) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        """values: term name -> (N,) signed value; mask (N,) zeroes hands a reference does not use.
+
+        Returns the total (N,) and ``{"reward/<term>": weighted (N,)}``. Terms absent from ``values``
+        (e.g. the base term while the base is fixed) count as 0; terms with weight 0 are skipped.
+        """
+        total = None
+        logs: dict[str, torch.Tensor] = {}
+        for name, weight in self.weights.items():
+            if weight == 0.0 or name not in values:
+                continue
+            term = weight * values[name]
+            if self.clip is not None:
+                term = term.clamp(-self.clip, self.clip)
+            if mask is not None:
+                term = term * mask
+            logs[f"reward/{name}"] = term
+            total = term if total is None else total + term
+        if total is None:
+            ref = next(iter(values.values()))
+            total = torch.zeros_like(ref)
+        return total, logs

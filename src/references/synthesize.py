@@ -1,0 +1,138 @@
+"""References for the procedural objects, synthesised from their geometry (no dataset needed).
+
+Articulation: the "fingertip lift" a person uses on a lid with a lip — the hand in front of the
+part's free edge, palm up, fingers slightly flexed with the distal pads just under the lip, so that
+lifting the wrist (or curling the fingers) opens the part. In the canonical object frame the part
+extends toward −x from the hinge and opens toward +y, so the same rule fits lids and doors.
+
+Placement is solved with the hand's forward kinematics (``src.mdp.kinematics``): the distal pads of
+the fingers that fit under the lip are put 1 mm below its underside. Target contacts are those
+distal links. The part frame of the top link equals the base frame at angle 0, which is where the
+reference is recorded.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from src.assets.hand import open_hand_geometry
+from src.assets.registry import PROCEDURAL_OBJECTS, ObjectAsset, object_asset
+from src.mdp.kinematics import HandKinematics
+from src.mdp.rotations import matrix_to_quat
+from src.references.schema import HandReference, Reference, save_references
+
+FINGER_KEYS = ("index", "middle", "pinky", "ring", "thumb")
+LIFT_FINGERS = ("index", "middle", "ring", "pinky")
+DISTAL_RADIUS = 0.0075
+PAD_CLEARANCE = 0.001
+# Fingertips end this far under the lip, measured from its free edge (m).
+TIP_DEPTH_UNDER_LIP = 0.012
+# Mild flexion (rad) of MCP, PIP, DIP about the flexion axis for the lifting fingers; thumb relaxed.
+LIFT_FLEXION = (0.25, 0.45, 0.35)
+
+# Canonical part frame -> hand frame, palm up, fingers pointing toward +x (toward the hinge).
+# Right hand (fingers along -x_h, palm -y_h): x_h = -x_c, y_h = -y_c, z_h = z_c.
+# Left hand mirrors x (fingers along +x_h): x_h = x_c, y_h = -y_c, z_h = -z_c.
+WRIST_ROT_P = {
+    "right": np.diag([-1.0, -1.0, 1.0]),
+    "left": np.diag([1.0, -1.0, -1.0]),
+}
+CONTACT_INDEX = {f"{f}{k}": 1 + 3 * i + (k - 1) for i, f in enumerate(FINGER_KEYS) for k in (1, 2, 3)}
+
+
+def lip_geometry(asset: ObjectAsset) -> dict:
+    """Free edge of the part: x (most negative), outer y, underside y, z range — from meta.json."""
+    edge = asset.meta.get("grasp_edge")
+    (tx0, ty0, tz0), (tx1, ty1, tz1) = np.asarray(asset.meta["top_aabb"], dtype=float).reshape(2, 3)
+    if edge is None:
+        return {"x": tx0, "y_under": ty0, "z_range": (tz0, tz1)}
+    thickness = float(edge.get("thickness", ty1 - ty0))
+    return {"x": float(edge["x"]), "y_under": float(edge["y_outer"]) - thickness, "z_range": tuple(edge["z_range"])}
+
+
+def finger_pose(side: str) -> np.ndarray:
+    """(45,) target finger angles: lifting fingers mildly flexed, thumb straight."""
+    q = np.zeros(45)
+    sign = 1.0 if side == "right" else -1.0  # flexion is +z for the right hand, -z for its mirror
+    for i, finger in enumerate(FINGER_KEYS):
+        if finger in LIFT_FINGERS:
+            for k, angle in enumerate(LIFT_FLEXION):
+                q[9 * i + 3 * k + 2] = sign * angle
+    return q
+
+
+def articulation_hand(asset: ObjectAsset, side: str, z_centre: float, hand_length: float = 0.19) -> HandReference:
+    geom = open_hand_geometry(side, hand_length)
+    kin = HandKinematics(geom)
+    finger_q = finger_pose(side)
+    q = torch.zeros(1, 51)
+    q[0, 6:] = torch.as_tensor(finger_q, dtype=torch.float32)
+    kp_h = kin.keypoints_palm(q)[0].double().numpy()  # (21, 3) in the palm frame
+    rot = WRIST_ROT_P[side]
+    kp_p = kp_h @ rot.T  # palm frame -> part frame, wrist at the origin for now
+    lip = lip_geometry(asset)
+    zlo, zhi = lip["z_range"]
+    # Lifting fingers whose tips fit under the lip once the hand is centred at z_centre.
+    tip_index = {"index": 4, "middle": 8, "pinky": 12, "ring": 16}
+    hand_mid_z = float(np.mean([kp_p[tip_index[f], 2] for f in LIFT_FINGERS]))
+    shift_z = z_centre - hand_mid_z
+    under = [f for f in LIFT_FINGERS if zlo + 0.004 < kp_p[tip_index[f], 2] + shift_z < zhi - 0.004]
+    if not under:
+        under = [min(LIFT_FINGERS, key=lambda f: abs(kp_p[tip_index[f], 2] + shift_z - (zlo + zhi) / 2))]
+    tips = np.array([kp_p[tip_index[f]] for f in under])
+    wrist = np.array([
+        lip["x"] + TIP_DEPTH_UNDER_LIP - tips[:, 0].max(),
+        lip["y_under"] - DISTAL_RADIUS - PAD_CLEARANCE - tips[:, 1].max(),
+        shift_z,
+    ])
+    contacts = np.zeros(16)
+    for f in under:
+        contacts[CONTACT_INDEX[f"{f}3"]] = 1.0
+    quat = matrix_to_quat(torch.as_tensor(rot, dtype=torch.float64))[None][0].tolist()
+    return HandReference(active=True, finger_q=finger_q.tolist(), wrist_pos_p=wrist.tolist(),
+                         wrist_quat_p=quat, contacts=contacts.tolist())
+
+
+def articulation_references(asset: ObjectAsset, hand_length: float = 0.19) -> list[Reference]:
+    """One right-hand, one left-hand and (for parts wide enough) one two-hand reference."""
+    lip = lip_geometry(asset)
+    zlo, zhi = lip["z_range"]
+    centre, width = (zlo + zhi) / 2, zhi - zlo
+    base = dict(object=asset.name, kind="articulate", part="top", object_pos=[0.0, 0.0, asset.rest_z],
+                object_quat=list(asset.rest_quat_wxyz), object_angle=0.0)
+    refs = []
+    for side in ("right", "left"):
+        hand = articulation_hand(asset, side, centre, hand_length)
+        refs.append(Reference(**base, hands={side: hand}, name=f"{asset.name}_articulate_{side}",
+                              provenance={"source": "synthesized", "method": "fingertip_lift"}))
+    if width >= 0.2:
+        hands = {"right": articulation_hand(asset, "right", centre + width / 4, hand_length),
+                 "left": articulation_hand(asset, "left", centre - width / 4, hand_length)}
+        refs.append(Reference(**base, hands=hands, name=f"{asset.name}_articulate_both",
+                              provenance={"source": "synthesized", "method": "fingertip_lift"}))
+    return refs
+
+
+def synthesize_all(out_dir: Path, objects=PROCEDURAL_OBJECTS, hand_length: float = 0.19) -> list[Path]:
+    paths = []
+    for name in objects:
+        refs = articulation_references(object_asset(name), hand_length)
+        paths.append(save_references(Path(out_dir) / f"{name}.json", refs))
+        print(f"[references] {name}: {len(refs)} references -> {paths[-1]}")
+    return paths
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="assets/references/procedural")
+    parser.add_argument("--only", action="append", help="object name (repeatable)")
+    args = parser.parse_args(argv)
+    synthesize_all(Path(args.out), args.only or PROCEDURAL_OBJECTS)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,59 @@
+"""Curriculum phases from config, and the checkpoint hand-off between them (SPEC §8)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from omegaconf import DictConfig
+
+from src.rl.checkpoints import resolve_checkpoint
+
+#: rsl-rl load_cfg for a phase hand-off: weights, std (part of the actor) and optimiser state, but
+#: the new phase counts its own iterations.
+HANDOFF_LOAD_CFG = {"actor": True, "critic": True, "optimizer": True, "iteration": False}
+
+
+@dataclass(frozen=True)
+class Phase:
+    name: str
+    fix_base: bool
+    shared_env: bool  # both hands in one env (phase 2) or one env per hand (phase 1)
+    init_from_previous: bool
+
+    def env_hand_groups(self, hands: list[str]) -> list[tuple[str, ...]]:
+        return [tuple(hands)] if self.shared_env else [(h,) for h in hands]
+
+
+def phases_from_config(cfg: DictConfig) -> list[Phase]:
+    phases = [Phase(str(p.name), bool(p.fix_base), bool(p.shared_env), bool(p.init_from_previous))
+              for p in cfg.curriculum.phases]
+    if not phases:
+        raise ValueError(f"curriculum={cfg.curriculum.name} has no phases")
+    first = phases[0]
+    if first.init_from_previous and not cfg.train.get("init_from"):
+        raise ValueError(
+            f"curriculum={cfg.curriculum.name} starts from phase-1 policies: pass train.init_from=<phase-1 run dir> "
+            "(or use curriculum=full to run both phases, or curriculum=none to train phase 2 from scratch)"
+        )
+    if first.shared_env and len(cfg.task.hands) < 2 and cfg.curriculum.name != "phase1":
+        # A shared env with one hand is legal (it is phase 1 with a free base); say so in the log.
+        print(f"[curriculum] {cfg.curriculum.name}: only one hand ({list(cfg.task.hands)}) in the shared env")
+    return phases
+
+
+def init_source(cfg: DictConfig, phases: list[Phase], index: int, run_dir: Path) -> Path | None:
+    """Checkpoint dir a phase starts from (None: from scratch)."""
+    phase = phases[index]
+    if not phase.init_from_previous:
+        return None
+    if index > 0:
+        return resolve_checkpoint(run_dir / phases[index - 1].name)
+    src = Path(str(cfg.train.init_from))
+    # Accept the run dir of a phase-1 run as well as its phase folder or a checkpoint dir.
+    for candidate in (src / "phase1", src):
+        try:
+            return resolve_checkpoint(candidate)
+        except FileNotFoundError:
+            continue
+    raise FileNotFoundError(f"train.init_from={src}: no complete phase-1 checkpoint found there (looked in {src}/phase1 and {src})")

@@ -1,0 +1,114 @@
+"""One rsl-rl PPO learner per hand, stepping shared environments together.
+
+rsl-rl trains one policy per ``OnPolicyRunner``; ArtiGrasp trains one actor-critic per hand on a
+shared object (phase 2) or in separate envs (phase 1). This runner reuses rsl-rl's own ``PPO``,
+models and rollout storage (one of each per hand) and only owns the rollout loop: every group env
+steps once per step with all its hands' actions, and each learner gets its own reward and the
+shared dones.
+"""
+
+from __future__ import annotations
+
+import copy
+import time
+from collections import defaultdict
+from collections.abc import Callable, Sequence
+
+import torch
+from rsl_rl.algorithms import PPO
+
+from src.rl.vecenv import HandGroupEnv, HandView
+
+
+class MultiHandRunner:
+    def __init__(self, groups: Sequence[HandGroupEnv], train_cfg: dict, device: str = "cpu"):
+        self.groups = list(groups)
+        self.cfg = train_cfg
+        self.device = device
+        self.num_steps_per_env = int(train_cfg["num_steps_per_env"])
+        self.learners: dict[str, PPO] = {}
+        self.group_of: dict[str, HandGroupEnv] = {}
+        for group in self.groups:
+            for side in group.sides:
+                if side in self.learners:
+                    raise ValueError(f"the {side} hand appears in two environments; each hand has one learner")
+                cfg = copy.deepcopy(train_cfg)  # construct_algorithm writes resolved obs groups into it
+                cfg.setdefault("multi_gpu", None)
+                view = HandView(group, side)
+                self.learners[side] = PPO.construct_algorithm(view.get_observations().to(device), view, cfg, device)
+                self.group_of[side] = group
+        self.iteration = 0  # number of completed iterations
+        self.total_steps = 0
+
+    @property
+    def sides(self) -> list[str]:
+        return list(self.learners)
+
+    def learn(self, num_iterations: int, on_iteration: Callable[[int, dict], None] | None = None) -> None:
+        """Run ``num_iterations`` PPO iterations; ``on_iteration(iteration, stats)`` after each one."""
+        for alg in self.learners.values():
+            alg.train_mode()
+        obs = {s: self.group_of[s].get_observations()[s].to(self.device) for s in self.sides}
+        for _ in range(num_iterations):
+            t0 = time.perf_counter()
+            logs: dict[str, dict[str, list]] = {s: defaultdict(list) for s in self.sides}
+            with torch.inference_mode():
+                for _ in range(self.num_steps_per_env):
+                    for group in self.groups:
+                        actions = {s: self.learners[s].act(obs[s]) for s in group.sides}
+                        next_obs, rewards, dones, extras = group.step({s: a.to(group.device) for s, a in actions.items()})
+                        for s in group.sides:
+                            obs[s] = next_obs[s].to(self.device)
+                            self.learners[s].process_env_step(obs[s], rewards[s].to(self.device), dones.to(self.device), extras[s])
+                            logs[s]["reward"].append(rewards[s].mean().item())
+                            for k, v in extras[s]["log"].items():
+                                logs[s][k].append(float(v))
+                for s in self.sides:
+                    self.learners[s].compute_returns(obs[s])
+            t1 = time.perf_counter()
+            losses = {s: self.learners[s].update() for s in self.sides}
+            t2 = time.perf_counter()
+            steps = self.num_steps_per_env * sum(g.num_envs for g in self.groups)
+            self.total_steps += steps
+            self.iteration += 1
+            stats = {"time/collect_s": t1 - t0, "time/learn_s": t2 - t1, "perf/env_steps_per_s": steps / max(t1 - t0, 1e-9),
+                     "total_steps": self.total_steps}
+            for s in self.sides:
+                for k, values in logs[s].items():
+                    stats[f"{s}/{k}"] = sum(values) / len(values)
+                for k, v in losses[s].items():
+                    stats[f"{s}/loss/{k}"] = float(v)
+                stats[f"{s}/policy/std"] = float(self.learners[s].get_policy().output_std.mean())
+                stats[f"{s}/policy/learning_rate"] = float(self.learners[s].learning_rate)
+            if on_iteration is not None:
+                on_iteration(self.iteration, stats)
+
+    # ------------------------------------------------------------------ persistence
+    def state_dicts(self, infos: dict | None = None) -> dict[str, dict]:
+        out = {}
+        for s, alg in self.learners.items():
+            state = alg.save()
+            state["iter"] = self.iteration
+            state["infos"] = {**(infos or {}), "side": s, "total_steps": self.total_steps}
+            out[s] = state
+        return out
+
+    def load_state_dicts(self, states: dict[str, dict], load_cfg: dict | None = None, strict: bool = True) -> None:
+        """Load per-hand rsl-rl states; ``load_cfg`` as rsl-rl's (actor, critic, optimizer, iteration)."""
+        missing = [s for s in self.sides if s not in states]
+        if missing:
+            raise KeyError(f"checkpoint has no policy for hands {missing} (has {sorted(states)})")
+        restore_iteration = False
+        for s in self.sides:
+            restore_iteration |= bool(self.learners[s].load(states[s], load_cfg, strict))
+        if restore_iteration:
+            first = states[self.sides[0]]
+            self.iteration = int(first["iter"])
+            self.total_steps = int((first.get("infos") or {}).get("total_steps", 0))
+
+    def inference_policies(self) -> dict[str, torch.nn.Module]:
+        policies = {}
+        for s, alg in self.learners.items():
+            alg.eval_mode()
+            policies[s] = alg.get_policy()
+        return policies
