@@ -56,6 +56,37 @@ def far_edge(asset) -> np.ndarray:
     return np.array([x0, y1, 0.0])
 
 
+def lip_underside(asset) -> np.ndarray:
+    """Where a fingertip pushes: under the lip, 1 cm in from the free edge, mid-width."""
+    e = asset.meta["grasp_edge"]
+    return np.array([e["x"] + 0.01, e["y_outer"] - e["thickness"], 0.5 * sum(e["z_range"])])
+
+
+def hull_halfspaces(asset, part):
+    """(normals, offsets) with n·p <= d for each collision hull of ``part``."""
+    import trimesh
+
+    out = []
+    for f in sorted(asset.root.glob(f"{part}_hull_*.obj")):
+        h = trimesh.load(f, force="mesh", process=False).convex_hull
+        n = h.face_normals
+        out.append((n, np.einsum("ij,ij->i", n, h.vertices[h.faces[:, 0]])))
+    return out
+
+
+def overlap_depth(a, b) -> float:
+    """max s with n·p <= d - s for both convex sets: negative iff they are disjoint."""
+    from scipy.optimize import linprog
+
+    (na, da), (nb, db) = a, b
+    normals = np.vstack([na, nb])
+    a_ub = np.hstack([normals, np.ones((len(normals), 1))])
+    res = linprog([0, 0, 0, -1], A_ub=a_ub, b_ub=np.concatenate([da, db]),
+                  bounds=[(None, None)] * 3 + [(-1.0, 1.0)], method="highs")
+    assert res.status == 0, res.message
+    return float(res.x[3])
+
+
 def to_world(pose, p) -> np.ndarray:
     m = pose.to_transformation_matrix()
     return m[:3, :3] @ p + m[:3, 3]
@@ -135,6 +166,38 @@ def test_meta_geometry(asset):
         assert abs(abs(hinge_w[2]) - 1) < 1e-6, "door hinge must be vertical"
 
 
+def test_lip_overhangs_base(asset):
+    m = asset.meta
+    top, bot = np.asarray(m["top_aabb"]), np.asarray(m["bottom_aabb"])
+    overhang = bot[0, 0] - top[0, 0]
+    assert overhang >= 0.02, f"{asset.name}: lip overhangs the base front by only {overhang * 1e3:.1f} mm"
+    assert overhang == pytest.approx(0.025, abs=1e-6)
+    e = m["grasp_edge"]
+    assert e["x"] == pytest.approx(top[0, 0], abs=1e-9)
+    assert e["y_outer"] == pytest.approx(top[1, 1], abs=1e-9), "palm face of the lip is the part's outer face"
+    z0, z1 = e["z_range"]
+    assert top[0, 2] - 1e-9 <= z0 < z1 <= top[1, 2] + 1e-9
+    assert z1 - z0 >= 0.02, "lip narrower than a finger"
+    assert e["thickness"] >= 0.008 - 1e-9
+    assert e["y_outer"] - e["thickness"] >= top[0, 1] - 1e-9
+
+
+def test_part_clears_base_over_joint_range(asset):
+    # Checked on the collision hulls (what PhysX sees), densely over [lo, hi]:
+    # the 1 mm gap is the narrowest clearance and it is kept near q = 0.
+    bottoms, tops = hull_halfspaces(asset, "bottom"), hull_halfspaces(asset, "top")
+    lo, hi = asset.limits
+    worst = -np.inf
+    for q in np.linspace(lo, hi, 64):
+        # Joint axis (0, 0, -1): the part's points map by R_z(-q), so do its normals.
+        c, s = np.cos(q), np.sin(q)
+        rot = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+        for n, d in tops:
+            for b in bottoms:
+                worst = max(worst, overlap_depth((n @ rot.T, d), b))
+    assert worst < -1e-4, f"{asset.name}: part meets the base (depth {worst:.2e})"
+
+
 # ----------------------------------------------------------------------------- physics
 
 
@@ -184,6 +247,28 @@ def test_push_opens_with_fixed_base(asset):
     assert ang < 1e-3
 
 
+def test_push_lip_from_below_opens(asset):
+    scene = make_scene()
+    art = load(scene, asset, fix_root=True)
+    top, bottom = link(art, "top"), link(art, "bottom")
+    p_bot0 = bottom.entity_pose
+    point = lip_underside(asset)
+    arm = abs(point[0])
+    damping = float(asset.meta.get("damping", 0.0))
+    force = 0.75 * asset.mass_top * 9.81 + 2.0 * damping / arm
+    # Canonical +y of the fixed base: straight up for lids, toward opening for the door.
+    up = p_bot0.to_transformation_matrix()[:3, 1]
+    q0 = float(art.qpos[0])
+    for _ in range(int(0.5 / DT)):
+        m = top.entity_pose.to_transformation_matrix()
+        top.add_force_at_point(up * force, m[:3, :3] @ point + m[:3, 3])
+        scene.step()
+    assert np.linalg.norm(bottom.entity_pose.p - p_bot0.p) < 1e-3
+    q1 = float(art.qpos[0])
+    assert q1 - q0 > 0.2, f"{asset.name}: lip pushed from below opened only {q1 - q0:.3f} rad"
+    assert q1 <= asset.limits[1] + 0.05
+
+
 def test_free_base_rests_upright(asset):
     scene = make_scene()
     art = load(scene, asset, fix_root=False)
@@ -207,7 +292,8 @@ def test_free_base_rests_upright(asset):
 
 @pytest.mark.parametrize("name", ["box", "ketchup"])
 def test_build_reproduces_committed_files(name, tmp_path):
-    # "box" goes through the committed CoACD cache, "ketchup" is convex.
+    # "box" goes through the committed CoACD cache; "ketchup"'s cap is a
+    # union of two boxes that are their own hulls.
     from src.assets.objects import build_object
 
     urdf = build_object(name, tmp_path)

@@ -132,9 +132,9 @@ def _specs() -> dict[str, ObjectSpec]:
         "ketchup",
         # Bottle's back touches the hinge line (up to GAP); cap covers its top.
         bottom=Shape("cylinder", (2 * r, h, 2 * r), (-GAP - r, -GAP - h / 2, 0.0), sections=32),
-        # A full-width overhang would make the cap as long as a spoon; a
-        # finger-wide tab is what real flip caps have.  It abuts the cap so
-        # the two boxes are disjoint hulls.
+        # Flip caps have a thumb tab, not a full-width overhang (that would
+        # turn the cap into a 10 cm paddle).  The tab abuts the cap so the
+        # two boxes are disjoint hulls.
         top=union(
             box((-0.07, 0.0, -cap_w / 2), (0.0, cap_t, cap_w / 2)),
             box((-(GAP + 2 * r + LIP), 0.0, -tab_w / 2), (-0.07, cap_t, tab_w / 2)),
