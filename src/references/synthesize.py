@@ -28,11 +28,14 @@ from src.references.schema import HandReference, Reference, save_references
 FINGER_KEYS = ("index", "middle", "pinky", "ring", "thumb")
 LIFT_FINGERS = ("index", "middle", "ring", "pinky")
 DISTAL_RADIUS = 0.0075
-PAD_CLEARANCE = 0.001
-# Fingertips end this far under the lip, measured from its free edge (m).
-TIP_DEPTH_UNDER_LIP = 0.012
+# The reference pose presses the pads 0.5 mm into the lip's underside, so its target links touch.
+PAD_PRESS = 0.0005
+# The longest fingertip stops this short of the base's front face (m) ...
+TIP_BASE_CLEARANCE = 0.003
+# ... and a finger counts as under the lip if its tip is this far past the free edge.
+TIP_MIN_UNDER = 0.004
 # Mild flexion (rad) of MCP, PIP, DIP about the flexion axis for the lifting fingers; thumb relaxed.
-LIFT_FLEXION = (0.25, 0.45, 0.35)
+LIFT_FLEXION = (0.15, 0.2, 0.1)
 
 # Canonical part frame -> hand frame, palm up, fingers pointing toward +x (toward the hinge).
 # Right hand (fingers along -x_h, palm -y_h): x_h = -x_c, y_h = -y_c, z_h = z_c.
@@ -76,19 +79,26 @@ def articulation_hand(asset: ObjectAsset, side: str, z_centre: float, hand_lengt
     kp_p = kp_h @ rot.T  # palm frame -> part frame, wrist at the origin for now
     lip = lip_geometry(asset)
     zlo, zhi = lip["z_range"]
-    # Lifting fingers whose tips fit under the lip once the hand is centred at z_centre.
+    base_front = float(np.asarray(asset.meta["bottom_aabb"], dtype=float).reshape(2, 3)[0, 0])
     tip_index = {"index": 4, "middle": 8, "pinky": 12, "ring": 16}
     hand_mid_z = float(np.mean([kp_p[tip_index[f], 2] for f in LIFT_FINGERS]))
     shift_z = z_centre - hand_mid_z
-    under = [f for f in LIFT_FINGERS if zlo + 0.004 < kp_p[tip_index[f], 2] + shift_z < zhi - 0.004]
+    # The longest finger reaches just short of the base front; shorter ones end nearer the edge.
+    shift_x = base_front - TIP_BASE_CLEARANCE - max(kp_p[tip_index[f], 0] for f in LIFT_FINGERS)
+    under = [f for f in LIFT_FINGERS
+             if kp_p[tip_index[f], 0] + shift_x > lip["x"] + TIP_MIN_UNDER
+             and zlo + 0.004 < kp_p[tip_index[f], 2] + shift_z < zhi - 0.004]
     if not under:
         under = [min(LIFT_FINGERS, key=lambda f: abs(kp_p[tip_index[f], 2] + shift_z - (zlo + zhi) / 2))]
-    tips = np.array([kp_p[tip_index[f]] for f in under])
-    wrist = np.array([
-        lip["x"] + TIP_DEPTH_UNDER_LIP - tips[:, 0].max(),
-        lip["y_under"] - DISTAL_RADIUS - PAD_CLEARANCE - tips[:, 1].max(),
-        shift_z,
-    ])
+    # Highest point of each distal capsule: its end sphere (centre r behind the tip) or the joint end.
+    tops = []
+    for f in under:
+        tip, joint3 = kp_p[tip_index[f]], kp_p[tip_index[f] - 1]
+        direction = (tip - joint3) / np.linalg.norm(tip - joint3)
+        tops.append(max(joint3[1] + DISTAL_RADIUS, tip[1] - DISTAL_RADIUS * direction[1] + DISTAL_RADIUS))
+    wrist = np.array([shift_x, lip["y_under"] + PAD_PRESS - max(tops), shift_z])
+    # Target contacts: the pads that touch in this pose (within 1 mm of the highest one).
+    under = [f for f, top in zip(under, tops) if top >= max(tops) - 0.001]
     contacts = np.zeros(16)
     for f in under:
         contacts[CONTACT_INDEX[f"{f}3"]] = 1.0

@@ -1,0 +1,45 @@
+# Two commands a user needs (see README): `make quickstart` and `make test`.
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+# torch 2.13 CPU: a wheel on this workplace's disk (else PyPI); any torch >= 2.6 works.
+TORCH_SPEC ?= torch==2.13.0
+
+.PHONY: setup quickstart test test-fast test-slow bench assets references docs clean
+
+$(VENV)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q "$(TORCH_SPEC)" || $(PY) -m pip install -q "torch>=2.6"
+	$(PY) -m pip install -q -e ".[test]"
+	touch $@
+
+setup: $(VENV)/.installed
+
+# Train a short phase-1 articulate run on CPU (procedural box, right hand), evaluate it, print the numbers.
+quickstart: setup
+	$(PY) -m src.train experiment=quickstart
+
+test: setup
+	$(PY) -m pytest -q -m "not slow"
+	$(PY) -m pytest -q -m slow
+
+test-fast: setup
+	$(PY) -m pytest -q
+
+bench: setup
+	$(PY) -m src.bench
+
+assets: setup
+	$(PY) -m src.assets.hand
+	$(PY) -m src.assets.objects
+
+references: setup
+	$(PY) -m src.references.synthesize
+
+docs: setup
+	$(PY) -m pip install -q -e ".[docs]"
+	$(VENV)/bin/mkdocs build --strict
+
+clean:
+	rm -rf outputs multirun site .pytest_cache

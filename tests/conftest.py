@@ -1,0 +1,23 @@
+"""Shared fixtures: Hydra configs composed in-process, small envs on the CPU backend."""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+
+CONF_DIR = str(Path(__file__).resolve().parents[1] / "conf")
+
+warnings.filterwarnings("ignore", message="Failed to find system libvulkan")
+
+
+def compose_cfg(overrides=(), config_name="config"):
+    with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
+        return compose(config_name=config_name, overrides=list(overrides), return_hydra_config=False)
+
+
+@pytest.fixture
+def smoke_cfg():
+    return compose_cfg(["experiment=smoke"])

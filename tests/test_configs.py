@@ -1,0 +1,75 @@
+"""Every config option composes; impossible combinations fail with an error naming the fix."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from omegaconf import OmegaConf
+
+from src.envs.factory import env_kwargs
+from src.rl.curriculum import phases_from_config
+from tests.conftest import CONF_DIR, compose_cfg
+
+GROUPS = ["task", "curriculum", "method", "ablation", "hand", "objects", "sim", "agent", "reward", "logger", "experiment"]
+
+
+def options(group: str) -> list[str]:
+    return sorted(p.stem for p in (Path(CONF_DIR) / group).glob("*.yaml"))
+
+
+@pytest.mark.parametrize("group,option", [(g, o) for g in GROUPS for o in options(g)])
+def test_every_group_option_composes(group, option):
+    overrides = [f"{group}={option}"]
+    if option in ("phase2",):
+        overrides.append("train.init_from=/some/phase1/run")
+    cfg = compose_cfg(overrides)
+    OmegaConf.resolve(cfg)
+    assert cfg.task.name and cfg.curriculum.phases
+    assert phases_from_config(cfg)
+    kwargs = env_kwargs(cfg, list(cfg.task.hands), fix_base=True)
+    assert kwargs["hands"] == tuple(cfg.task.hands)
+
+
+def test_evaluate_config_composes():
+    cfg = compose_cfg(["checkpoint=/x"], config_name="evaluate")
+    assert cfg.checkpoint == "/x" and cfg.eval.fix_base is True
+
+
+def test_ablations_change_what_they_claim():
+    assert compose_cfg(["ablation=no_art_features"]).method.features.articulation is False
+    assert compose_cfg(["ablation=no_curriculum"]).curriculum.name == "none"
+    assert [p.fix_base for p in phases_from_config(compose_cfg(["ablation=no_cooperation"]))] == [True]
+    full = phases_from_config(compose_cfg(["curriculum=full"]))
+    assert [(p.name, p.fix_base, p.shared_env, p.init_from_previous) for p in full] == [
+        ("phase1", True, False, False), ("phase2", False, True, True)]
+
+
+def test_phase2_without_phase1_checkpoint_names_the_fix():
+    with pytest.raises(ValueError, match="train.init_from"):
+        phases_from_config(compose_cfg(["curriculum=phase2"]))
+
+
+def test_unknown_object_names_the_field():
+    cfg = compose_cfg(["objects.names=[box,teapot]"])
+    with pytest.raises(ValueError, match=r"objects.names.*teapot"):
+        env_kwargs(cfg, ["right"], True)
+
+
+def test_unknown_reward_term_names_it():
+    from src.mdp.terms import RewardTerms
+
+    with pytest.raises(ValueError, match="keypoint_posiiton"):
+        RewardTerms({"keypoint_posiiton": 1.0})
+
+
+def test_paper_hyperparameters():
+    cfg = compose_cfg([])
+    alg = cfg.agent.algorithm
+    assert (alg.gamma, alg.lam, alg.learning_rate, alg.clip_param, alg.value_loss_coef, alg.entropy_coef,
+            alg.max_grad_norm) == (0.996, 0.95, 5e-4, 0.2, 0.5, 0.0, 0.5)
+    assert list(cfg.agent.actor.hidden_dims) == [128, 128]
+    assert cfg.agent.num_steps_per_env == 300
+    assert dict(cfg.reward.weights) == {"keypoint_position": 3.0, "pose_error": 0.2, "contact_fraction": 1.5,
+                                        "contact_impulse": 1.5, "wrist_velocity": 0.5, "object_velocity": 0.2,
+                                        "angle_error": 1.5, "base_displacement": 0.2}

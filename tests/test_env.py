@@ -1,0 +1,107 @@
+"""The articulate task on the CPU backend: shapes, determinism, guidance, bad input."""
+
+from __future__ import annotations
+
+import json
+
+import gymnasium as gym
+import pytest
+import torch
+
+import src.envs  # noqa: F401
+from src.mdp.features import feature_dim
+from src.references.schema import ReferenceFormatError
+
+
+def make(**kw):
+    kw.setdefault("hands", ("right",))
+    kw.setdefault("objects", ("box",))
+    return gym.make("ArtiGrasp-Articulate-v1", num_envs=1, sim_backend="physx_cpu", **kw).unwrapped
+
+
+def rollout(env, steps, seed, action_seed=0):
+    obs, _ = env.reset(seed=seed)
+    gen = torch.Generator().manual_seed(action_seed)
+    trace = [obs["extra"]["right"].clone()]
+    for _ in range(steps):
+        a = torch.randn(1, 51, generator=gen)
+        obs, r, *_ = env.step({"right": a})
+        trace.append(torch.cat((obs["extra"]["right"].flatten(), r.flatten())))
+    return trace
+
+
+def test_shapes_and_registered_id():
+    env = make()
+    obs, info = env.reset(seed=0)
+    assert obs["extra"]["right"].shape == (1, feature_dim(True)) == (1, 276)
+    obs, reward, terminated, truncated, info = env.step({"right": torch.zeros(1, 51)})
+    assert reward.shape == (1,) and info["hand_reward"]["right"].shape == (1,)
+    assert set(info["reward_terms"]["right"]) >= {"reward/keypoint_position", "reward/angle_error", "reward/contact_fraction"}
+    env.close()
+    env = make(articulation_features=False)
+    assert env.reset(seed=0)[0]["extra"]["right"].shape == (1, 267)
+    env.close()
+
+
+def test_reset_and_step_are_deterministic_with_a_seed():
+    env = make()
+    a = rollout(env, 15, seed=3)
+    b = rollout(env, 15, seed=3)
+    c = rollout(env, 15, seed=4)
+    env.close()
+    for x, y in zip(a, b):
+        torch.testing.assert_close(x, y)
+    assert not torch.allclose(a[0], c[0])
+
+
+def test_two_hands_flat_action_and_both_observed():
+    env = make(hands=("right", "left"))
+    obs, _ = env.reset(seed=0)
+    assert set(obs["extra"]) == {"right", "left"}
+    obs, r, *_ , info = env.step(torch.zeros(1, 102))
+    assert set(info["hand_reward"]) == {"right", "left"}
+    env.close()
+
+
+def test_wrist_guidance_brings_the_hand_to_the_reference():
+    """With zero residuals the wrist PD target is the reference wrist: the keypoint error shrinks."""
+    env = make()
+    env.reset(seed=0, options={"noise": False})
+    first = None
+    for _ in range(60):
+        _, _, _, _, info = env.step({"right": torch.zeros(1, 51)})
+        term = float(info["reward_terms"]["right"]["reward/keypoint_position"])
+        first = term if first is None else first
+    env.close()
+    assert term > first + 0.05  # less negative: closer to the goal keypoints
+
+
+def test_fixed_base_does_not_move():
+    env = make()
+    env.reset(seed=0)
+    for _ in range(30):
+        _, _, _, _, info = env.step({"right": 3 * torch.randn(1, 51)})
+    env.close()
+    assert float(info["base_displacement"][0]) < 1e-4
+
+
+def test_unknown_object_error_lists_known_names():
+    with pytest.raises(KeyError, match="known: box"):
+        make(objects=("teapot",))
+
+
+def test_missing_reference_file_error(tmp_path):
+    with pytest.raises(FileNotFoundError, match="box.json"):
+        make(reference_dir=str(tmp_path))
+
+
+def test_malformed_reference_file_error(tmp_path):
+    (tmp_path / "box.json").write_text(json.dumps({"schema": "artigrasp.references", "version": 1,
+                                                   "references": [{"object": "box"}]}))
+    with pytest.raises(ReferenceFormatError, match=r"box.json.*references\[0\].*missing the field"):
+        make(reference_dir=str(tmp_path))
+
+
+def test_bad_hand_side_error():
+    with pytest.raises(ValueError, match="thumb"):
+        make(hands=("thumb",))

@@ -1,0 +1,61 @@
+"""A few PPO iterations of the smoke experiment: checkpoints that load, resume and hand off."""
+
+from __future__ import annotations
+
+import torch
+from omegaconf import open_dict
+
+from src.rl.checkpoints import checkpoint_path, latest_checkpoint, list_checkpoints, load_hand_state
+from src.rl.curriculum import phases_from_config
+from src.train import run_phase
+from tests.conftest import compose_cfg
+
+
+def smoke(overrides=()):
+    cfg = compose_cfg(["experiment=smoke", "task.episode_length=10", *overrides])
+    return cfg, phases_from_config(cfg)
+
+
+def test_smoke_training_writes_loadable_checkpoints_and_resumes(tmp_path):
+    cfg, phases = smoke(["train.iterations=2"])
+    final = run_phase(cfg, phases, 0, tmp_path)
+    assert [it for it, _ in list_checkpoints(tmp_path / "phase1")] == [1, 2]
+    state = load_hand_state(final, "right")
+    assert set(state) >= {"actor_state_dict", "critic_state_dict", "optimizer_state_dict", "iter"}
+    assert state["iter"] == 2
+
+    # A kill during a save leaves a directory without DONE: resume must ignore it.
+    broken = checkpoint_path(tmp_path / "phase1", 3)
+    broken.mkdir(parents=True)
+    (broken / "right.pt").write_bytes(b"partial")
+    assert latest_checkpoint(tmp_path / "phase1") == final
+
+    with open_dict(cfg):
+        cfg.train.iterations = 3
+    resumed = run_phase(cfg, phases, 0, tmp_path)
+    after = load_hand_state(resumed, "right")
+    assert after["iter"] == 3
+    # Resuming continued from iteration 2's weights rather than starting over.
+    assert after["infos"]["total_steps"] == 3 * 10
+
+
+def test_phase2_starts_from_phase1_weights_and_optimizer(tmp_path):
+    cfg, phases = smoke(["curriculum=full", "train.iterations=1"])
+    p1 = run_phase(cfg, phases, 0, tmp_path)
+    before = load_hand_state(p1, "right")
+    with open_dict(cfg):
+        cfg.train.iterations = 0  # hand-off only: phase 2 built, loaded and saved without updates
+    from src.train import build_runner
+    from src.rl.curriculum import HANDOFF_LOAD_CFG, init_source
+
+    runner = build_runner(cfg, phases[1])
+    source = init_source(cfg, phases, 1, tmp_path)
+    assert source == p1
+    runner.load_state_dicts({"right": load_hand_state(source, "right")}, load_cfg=HANDOFF_LOAD_CFG)
+    loaded = runner.learners["right"].get_policy().state_dict()
+    for k, v in before["actor_state_dict"].items():
+        torch.testing.assert_close(loaded[k], v)
+    assert runner.iteration == 0  # the new phase counts its own iterations
+    assert runner.learners["right"].optimizer.state_dict()["state"]  # Adam moments came along
+    for g in runner.groups:
+        g.close()
