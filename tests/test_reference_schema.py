@@ -132,11 +132,6 @@ def test_save_rejects_invalid_references_before_touching_the_file(tmp_path):
     assert not (tmp_path / "empty.json").exists()
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="save_references leaves its mkstemp temp file behind when json.dump fails "
-    "(src/references/schema.py, save_references: no try/except that unlinks tmp)",
-)
 def test_failed_write_leaves_no_temp_file(tmp_path):
     path = tmp_path / "box.json"
     save_references(path, [reference()])
@@ -227,11 +222,6 @@ def test_wrist_quaternion_within_tolerance_is_accepted(tmp_path):
     assert load_references(write_file(tmp_path / "ok.json", [d]))[0].hands["right"].wrist_quat_p[0] == 1.0005
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="Reference.validate (src/references/schema.py) checks only the length of object_quat, "
-    "never that it is a unit quaternion, unlike wrist_quat_p",
-)
 def test_non_unit_object_quaternion(tmp_path):
     msg = load_error(tmp_path, lambda d: d.__setitem__("object_quat", [2.0, 0.0, 0.0, 0.0]))
     assert "references[1].object_quat" in msg

@@ -12,6 +12,7 @@ is what the per-hand learners train on; the env's scalar reward is their sum.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 from dataclasses import asdict
 
@@ -100,6 +101,7 @@ class HandObjectEnv(BaseEnv):
         self.target_angle_range = tuple(float(x) for x in target_angle_range)
         self.friction = friction
         self.solver_position_iterations = solver_position_iterations
+        self.sim_seconds = 0.0
         self.bank = ReferenceBank(self.object_names, self.reference_dir, self.task_kind, self.sides)
         agent_classes = tuple(make_hand_agent(s, self.hand_urdfs[s], self.gains) for s in self.sides)
         # More objects than sub-scenes (a CPU env holds one): rebuild the scene at every reset,
@@ -204,6 +206,8 @@ class HandObjectEnv(BaseEnv):
         return lo + (hi - lo) * torch.rand(b, device=self.device)
 
     def _initialize_episode(self, env_idx: torch.Tensor, options: dict):
+        # Contacts reported by PhysX still describe the previous episode until the next substep.
+        self._contacts_valid = False
         with torch.device(self.device):
             b = len(env_idx)
             # Evaluation pins the reference (index into self.bank.references) and the target angle.
@@ -301,10 +305,14 @@ class HandObjectEnv(BaseEnv):
                 self._set_drive_targets(side, targets)
             if self.gpu_sim_enabled:
                 self.scene.px.gpu_apply_articulation_target_position()
+        t0 = time.perf_counter()
         for _ in range(self._sim_steps_per_control):
             self.scene.step()
         if self.gpu_sim_enabled:
             self.scene._gpu_fetch_all()
+        # Wall time inside PhysX, for the benchmark's "raw simulation of the same trajectory".
+        self.sim_seconds += time.perf_counter() - t0
+        self._contacts_valid = True
         self._state = None
         return action
 

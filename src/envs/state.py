@@ -58,7 +58,10 @@ def gather_state(env) -> EnvState:
     top_rot = base_rot @ axis_rotation(2, -angle)
     top_angvel = base_angvel + axis_w * angle_vel[:, None]
 
-    impulses = env.contacts.read().to(dev)  # (N, L_all, 2 parts, 3)
+    if getattr(env, "_contacts_valid", False):
+        impulses = env.contacts.read().to(dev)  # (N, L_all, 2 parts, 3)
+    else:
+        impulses = torch.zeros(n, 16 * len(env.sides), 2, 3, device=dev)
     hands, objs = {}, {}
     finite = angle + angle_vel + base_pos.sum(-1)
     for i, side in enumerate(env.sides):

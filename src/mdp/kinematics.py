@@ -8,6 +8,7 @@ CPU and GPU), and it is how goal keypoints are made from a reference's joint ang
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
 from src.mdp.rotations import euler_xyz_to_matrix
@@ -20,10 +21,10 @@ class HandKinematics:
 
     def __init__(self, geometry, device: torch.device | str = "cpu"):
         self.side = geometry.side
-        self.finger_offsets = torch.as_tensor(geometry.finger_joint_offsets, dtype=torch.float32, device=device)  # (15, 3)
-        self.tip_offsets = torch.as_tensor(geometry.tip_offsets, dtype=torch.float32, device=device)  # (5, 3)
-        self.lower = torch.as_tensor(geometry.joint_lower, dtype=torch.float32, device=device)  # (51,)
-        self.upper = torch.as_tensor(geometry.joint_upper, dtype=torch.float32, device=device)
+        self.finger_offsets = torch.tensor(np.array(geometry.finger_joint_offsets), dtype=torch.float32, device=device)  # (15, 3)
+        self.tip_offsets = torch.tensor(np.array(geometry.tip_offsets), dtype=torch.float32, device=device)  # (5, 3)
+        self.lower = torch.tensor(np.array(geometry.joint_lower), dtype=torch.float32, device=device)  # (51,)
+        self.upper = torch.tensor(np.array(geometry.joint_upper), dtype=torch.float32, device=device)
 
     def wrist_pose_root(self, q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Palm (wrist) frame in the hand's root frame: q (N, 51) -> pos (N, 3), rot (N, 3, 3)."""

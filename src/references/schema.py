@@ -84,6 +84,8 @@ class Reference:
             raise ReferenceFormatError(f"{where}.part is {self.part!r}; expected one of {PARTS}")
         _expect_len(self.object_pos, 3, f"{where}.object_pos")
         _expect_len(self.object_quat, 4, f"{where}.object_quat")
+        if abs(float(np.linalg.norm(self.object_quat)) - 1.0) > 1e-3:
+            raise ReferenceFormatError(f"{where}.object_quat must be a unit quaternion (w, x, y, z)")
         if not math.isfinite(self.object_angle):
             raise ReferenceFormatError(f"{where}.object_angle must be a finite number")
         unknown = set(self.hands) - set(HAND_SIDES)
@@ -106,10 +108,16 @@ def _expect_len(values: Any, n: int, where: str) -> None:
         raise ReferenceFormatError(f"{where} contains NaN or inf")
 
 
+def _as_bool(value: Any, where: str) -> bool:
+    if not isinstance(value, bool):
+        raise ReferenceFormatError(f"{where} must be true or false, got {value!r}")
+    return value
+
+
 def _hand_from_dict(d: dict, where: str) -> HandReference:
     try:
         return HandReference(
-            active=bool(d["active"]),
+            active=_as_bool(d["active"], f"{where}.active"),
             finger_q=list(d["finger_q"]),
             wrist_pos_p=list(d["wrist_pos_p"]),
             wrist_quat_p=list(d["wrist_quat_p"]),
@@ -159,7 +167,7 @@ def load_references(path: str | os.PathLike) -> list[Reference]:
     if not isinstance(data, dict) or data.get("schema") != SCHEMA_NAME:
         raise ReferenceFormatError(f"{path}: expected a JSON object with \"schema\": \"{SCHEMA_NAME}\"")
     version = data.get("version")
-    if version != SCHEMA_VERSION:
+    if type(version) is not int or version != SCHEMA_VERSION:
         raise ReferenceFormatError(f"{path}: schema version {version!r} is not supported (expected {SCHEMA_VERSION})")
     refs = data.get("references")
     if not isinstance(refs, list) or not refs:
@@ -183,10 +191,14 @@ def save_references(path: str | os.PathLike, refs: list[Reference]) -> Path:
     }
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        json.dump(data, f, indent=1)
-        f.write("\n")
-    os.replace(tmp, path)
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(data, f, indent=1)
+            f.write("\n")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
     return path
 
 

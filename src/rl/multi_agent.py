@@ -78,7 +78,7 @@ class MultiHandRunner:
                     stats[f"{s}/{k}"] = sum(values) / len(values)
                 for k, v in losses[s].items():
                     stats[f"{s}/loss/{k}"] = float(v)
-                stats[f"{s}/policy/std"] = float(self.learners[s].get_policy().output_std.mean())
+                stats[f"{s}/policy/std"] = float(self.learners[s].get_policy().output_std.detach().mean())
                 stats[f"{s}/policy/learning_rate"] = float(self.learners[s].learning_rate)
             if on_iteration is not None:
                 on_iteration(self.iteration, stats)

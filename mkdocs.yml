@@ -1,0 +1,8 @@
+site_name: ArtiGrasp on ManiSkill 3
+theme:
+  name: material
+nav:
+  - Home: index.md
+  - Quickstart: quickstart.md
+  - Architecture: architecture.md
+  - Results: results.md

@@ -1,0 +1,56 @@
+"""The entry points as a user runs them (subprocesses, Hydra run dirs kept in tmp)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from src.eval.metrics import METRIC_KEYS
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def run(*args, cwd=REPO):
+    proc = subprocess.run([sys.executable, "-m", *args], cwd=cwd, capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    return proc.stdout
+
+
+@pytest.mark.slow
+def test_train_then_evaluate_cli_writes_metrics(tmp_path):
+    run_dir = tmp_path / "run"
+    out = run("src.train", "experiment=smoke", "task.episode_length=30", "eval.after_train=true",
+              "eval.target_angles=[0.5,1.0]", f"hydra.run.dir={run_dir}")
+    assert "[eval]" in out
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    assert set(METRIC_KEYS) <= set(metrics) and metrics["n_trials"] == 2
+    assert 0.0 <= metrics["suc_a"] <= 1.0 and metrics["aae"] >= 0.0
+    assert metrics["suc_g"] is None  # not measured by the articulation protocol
+    assert (run_dir / ".hydra" / "config.yaml").is_file() and (run_dir / "git.json").is_file()
+
+    eval_dir = tmp_path / "eval"
+    run("src.evaluate", f"checkpoint={run_dir}/phase1", "experiment=smoke", "task.episode_length=30",
+        "eval.target_angles=[0.75]", f"hydra.run.dir={eval_dir}")
+    again = json.loads((eval_dir / "metrics.json").read_text())
+    assert again["n_trials"] == 1 and len(json.loads((eval_dir / "trials.json").read_text())) == 1
+
+
+@pytest.mark.slow
+def test_bench_prints_json(tmp_path):
+    out = run("src.bench", "bench.steps=30", "bench.repeats=1", f"hydra.run.dir={tmp_path}")
+    result = json.loads((tmp_path / "bench.json").read_text())
+    assert {"env_steps_per_s", "raw_steps_per_s", "overhead_ratio", "num_envs", "backend"} <= set(result)
+    assert result["raw_steps_per_s"] >= result["env_steps_per_s"] > 0
+    assert '"overhead_ratio"' in out
+
+
+@pytest.mark.slow
+def test_phase2_without_init_from_fails_with_the_fix(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "src.train", "curriculum=phase2", f"hydra.run.dir={tmp_path}"],
+                          cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert proc.returncode != 0
+    assert "train.init_from" in proc.stderr + proc.stdout
