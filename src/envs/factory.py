@@ -21,9 +21,11 @@ def env_kwargs(cfg: DictConfig, hands: Sequence[str], fix_base: bool) -> dict:
     if bad:
         raise ValueError(f"objects.names has unknown objects {bad}; known {cfg.objects.source} objects: {list(known)}")
     hand = cfg.hand
-    urdfs = None
+    urdfs = geometry = None
     if hand.get("urdf"):
         urdfs = {side: str(hand.urdf).format(side=side) for side in hands}
+    if hand.get("geometry"):
+        geometry = {side: str(hand.geometry).format(side=side) for side in hands}
     return dict(
         num_envs=int(cfg.sim.num_envs),
         sim_backend=str(cfg.sim.backend),
@@ -33,6 +35,7 @@ def env_kwargs(cfg: DictConfig, hands: Sequence[str], fix_base: bool) -> dict:
         fix_base=bool(fix_base),
         reference_dir=cfg.objects.get("reference_dir"),
         hand_urdfs=urdfs,
+        hand_geometry_files=geometry,
         hand_length=float(hand.hand_length),
         gains=OmegaConf.to_container(hand.gains),
         action_scales=OmegaConf.to_container(hand.action_scales),

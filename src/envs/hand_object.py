@@ -65,6 +65,7 @@ class HandObjectEnv(BaseEnv):
         reference_dir: str | None = None,
         hand_urdfs: dict | None = None,
         hand_length: float = 0.19,
+        hand_geometry_files: dict | None = None,
         gains: dict | None = None,
         action_scales: dict | None = None,
         reward_weights: dict | None = None,
@@ -88,6 +89,9 @@ class HandObjectEnv(BaseEnv):
         self.reference_dir = reference_dir or str(default_reference_dir(object_source))
         self.hand_urdfs = {s: str((hand_urdfs or {}).get(s, OPEN_HAND_URDF[s])) for s in self.sides}
         self.hand_length = hand_length
+        # A hand other than the open one (e.g. the MANO hand built by `python -m src.prepare`) ships
+        # its FK geometry as JSON beside its URDF; the open hand's is computed from hand_length.
+        self.hand_geometry_files = {s: str(p) for s, p in (hand_geometry_files or {}).items()}
         self.gains = HandGains(**(gains or {}))
         self.action_scales = ActionScales(**(action_scales or {}))
         self.reward_terms = RewardTerms({**DEFAULT_REWARD_WEIGHTS, **(reward_weights or {})}, clip=reward_clip)
@@ -155,7 +159,7 @@ class HandObjectEnv(BaseEnv):
 
     def _after_reconfigure(self, options: dict):
         dev = self.device
-        self.kin = {s: HandKinematics(open_hand_geometry(s, self.hand_length), dev) for s in self.sides}
+        self.kin = {s: HandKinematics(self._hand_geometry(s), dev) for s in self.sides}
         self.bank.to(dev)
         self.env_object_index = torch.tensor([self.bank.object_index(n) for n in self.env_object_names], device=dev)
         asset_list = [self.assets[n] for n in self.env_object_names]
@@ -195,6 +199,14 @@ class HandObjectEnv(BaseEnv):
         self.to_sapien = {s: torch.as_tensor(canonical_to_sapien_index(s), device=dev) for s in self.sides}
 
         self._state: EnvState | None = None
+
+    def _hand_geometry(self, side: str):
+        path = self.hand_geometry_files.get(side)
+        if path is None:
+            return open_hand_geometry(side, self.hand_length)
+        from src.assets.hand import load_hand_geometry
+
+        return load_hand_geometry(path)
 
     @staticmethod
     def _contact_names(side: str) -> list[str]:
