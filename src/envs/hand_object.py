@@ -360,16 +360,26 @@ class HandObjectEnv(BaseEnv):
         out = {}
         for side in self.sides:
             goal = hand_goal(self, side)
-            feats = F.hand_object_features(state.hands[side], state.obj[side], goal, self.articulation_features)
+            rot_err, kp_err_p = self._goal_errors(state, side)
+            feats = F.hand_object_features(state.hands[side], state.obj[side], goal, self.articulation_features,
+                                           rot_err, kp_err_p)
             out[side] = torch.nan_to_num(feats, nan=0.0, posinf=0.0, neginf=0.0)
         return out
 
+    def _goal_errors(self, state: EnvState, side: str) -> tuple[torch.Tensor, torch.Tensor]:
+        """Wrist rotation error (N, 3) and keypoint error (N, 21, 3), once per step for features and reward."""
+        if side not in state.goal_errors:
+            hand, obj, goal = state.hands[side], state.obj[side], hand_goal(self, side)
+            state.goal_errors[side] = (F.wrist_rotation_error(hand, obj, goal), F.keypoint_error_p(hand, obj, goal))
+        return state.goal_errors[side]
+
     def hand_reward_terms(self, side: str, state: EnvState) -> dict[str, torch.Tensor]:
         hand, obj, goal = state.hands[side], state.obj[side], hand_goal(self, side)
-        pose_err = torch.cat((F.wrist_rotation_error(hand, obj, goal), goal.finger_q - hand.q[:, 6:]), -1)
+        rot_err, kp_err_p = self._goal_errors(state, side)
+        pose_err = torch.cat((rot_err, goal.finger_q - hand.q[:, 6:]), -1)
         impulse_cap = self.impulse_cap_per_kg * (obj.mass_part if self.part_name == "top" else obj.mass_part + obj.mass_base)
         terms = dict(
-            keypoint_position=R.keypoint_position(F.keypoint_error_p(hand, obj, goal), self.keypoint_scale),
+            keypoint_position=R.keypoint_position(kp_err_p, self.keypoint_scale),
             pose_error=R.pose_error(pose_err),
             contact_fraction=R.contact_fraction(goal.contacts, hand.contact_impulse),
             contact_impulse=R.contact_impulse(goal.contacts, hand.contact_impulse, impulse_cap),

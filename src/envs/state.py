@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import torch
 
@@ -23,6 +23,7 @@ class EnvState:
     base_linvel_w: torch.Tensor  # (N, 3)
     base_angvel_w: torch.Tensor  # (N, 3)
     finite_check: torch.Tensor  # (N,) sum of everything read; NaN/inf marks a broken simulation
+    goal_errors: dict = field(default_factory=dict)  # side -> (rotation, keypoint) errors, filled lazily
 
 
 def euler_rates_to_angvel(euler: torch.Tensor, rates: torch.Tensor) -> torch.Tensor:

@@ -156,14 +156,23 @@ def keypoint_error_p(hand: HandState, obj: ObjectState, goal: HandGoal) -> torch
     return goal.keypoints_p - points_to_local(hand.keypoints_w, obj.part_pos_w, obj.part_rot_w)
 
 
-def goal_features(hand: HandState, obj: ObjectState, goal: HandGoal) -> torch.Tensor:
-    """G: (N, 144) = wrist rotation + finger errors (48), keypoint errors (63), c̄ and c̄ − c (32), ω̄ − ω (1)."""
+def goal_features(hand: HandState, obj: ObjectState, goal: HandGoal,
+                  rot_err: torch.Tensor | None = None, kp_err_p: torch.Tensor | None = None) -> torch.Tensor:
+    """G: (N, 144) = wrist rotation + finger errors (48), keypoint errors (63), c̄ and c̄ − c (32), ω̄ − ω (1).
+
+    ``rot_err`` (N, 3) and ``kp_err_p`` (N, 21, 3) may be passed when already computed (the reward
+    uses them too).
+    """
     n = hand.q.shape[0]
-    kp_err_w = keypoint_error_p(hand, obj, goal) @ obj.part_rot_w.transpose(-1, -2)
+    if rot_err is None:
+        rot_err = wrist_rotation_error(hand, obj, goal)
+    if kp_err_p is None:
+        kp_err_p = keypoint_error_p(hand, obj, goal)
+    kp_err_w = kp_err_p @ obj.part_rot_w.transpose(-1, -2)
     kp_err_h = to_local(kp_err_w, hand.wrist_rot_w).reshape(n, -1)
     return torch.cat(
         (
-            wrist_rotation_error(hand, obj, goal),
+            rot_err,
             goal.finger_q - hand.q[:, 6:],
             kp_err_h,
             goal.contacts,
@@ -174,12 +183,13 @@ def goal_features(hand: HandState, obj: ObjectState, goal: HandGoal) -> torch.Te
     )
 
 
-def hand_object_features(hand: HandState, obj: ObjectState, goal: HandGoal, articulation: bool = True) -> torch.Tensor:
+def hand_object_features(hand: HandState, obj: ObjectState, goal: HandGoal, articulation: bool = True,
+                         rot_err: torch.Tensor | None = None, kp_err_p: torch.Tensor | None = None) -> torch.Tensor:
     """Φ for one hand: (N, 276), or (N, 267) with ``articulation=False`` (ablation "w/o art. features")."""
     parts = [hand_features(hand, obj.part_rot_w), object_features(hand, obj)]
     if articulation:
         parts.append(articulation_features(hand, obj))
-    parts += [torch.stack((obj.angle, obj.angle_vel), -1), goal_features(hand, obj, goal)]
+    parts += [torch.stack((obj.angle, obj.angle_vel), -1), goal_features(hand, obj, goal, rot_err, kp_err_p)]
     return torch.cat(parts, dim=-1)
 
 

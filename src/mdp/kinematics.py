@@ -36,19 +36,19 @@ class HandKinematics:
         Order: wrist, then per finger (index, middle, pinky, ring, thumb) joints 1, 2, 3 and the tip.
         """
         n = q.shape[0]
-        finger_q = q[:, 6:51].reshape(n, 5, 3, 3)  # finger, joint, (x, y, z)
-        rots = euler_xyz_to_matrix(finger_q)  # (N, 5, 3, 3, 3)
+        rots = euler_xyz_to_matrix(q[:, 6:51].reshape(n, 5, 3, 3))  # (N, finger, joint, 3, 3)
         offsets = self.finger_offsets.reshape(5, 3, 3)
-        points = [q.new_zeros(n, 3)]
-        for f in range(5):
-            pos = q.new_zeros(n, 3)
-            rot = torch.eye(3, dtype=q.dtype, device=q.device).expand(n, 3, 3)
-            for k in range(3):
-                pos = pos + (rot @ offsets[f, k].unsqueeze(-1)).squeeze(-1)
-                points.append(pos)
-                rot = rot @ rots[:, f, k]
-            points.append(pos + (rot @ self.tip_offsets[f].unsqueeze(-1)).squeeze(-1))
-        return torch.stack(points, dim=1)
+        # The five fingers are independent chains from the palm: walk them in parallel.
+        pos = q.new_zeros(n, 5, 3)
+        rot = torch.eye(3, dtype=q.dtype, device=q.device).expand(n, 5, 3, 3)
+        joints = []
+        for k in range(3):
+            pos = pos + (rot @ offsets[:, k].unsqueeze(-1)).squeeze(-1)
+            joints.append(pos)
+            rot = rot @ rots[:, :, k]
+        tips = pos + (rot @ self.tip_offsets.unsqueeze(-1)).squeeze(-1)
+        per_finger = torch.stack((*joints, tips), dim=2)  # (N, 5, 4, 3): joints 1-3, tip
+        return torch.cat((q.new_zeros(n, 1, 3), per_finger.reshape(n, 20, 3)), dim=1)
 
     def clip(self, q: torch.Tensor) -> torch.Tensor:
         return torch.maximum(torch.minimum(q, self.upper), self.lower)

@@ -79,8 +79,17 @@ def axis_rotation(axis: int, angle: torch.Tensor) -> torch.Tensor:
 
 
 def euler_xyz_to_matrix(e: torch.Tensor) -> torch.Tensor:
-    """(..., 3) intrinsic xyz -> (..., 3, 3)."""
-    return axis_rotation(0, e[..., 0]) @ axis_rotation(1, e[..., 1]) @ axis_rotation(2, e[..., 2])
+    """(..., 3) intrinsic xyz -> (..., 3, 3), the closed form of Rx(a)·Ry(b)·Rz(c)."""
+    ca, cb, cc = torch.cos(e).unbind(-1)
+    sa, sb, sc = torch.sin(e).unbind(-1)
+    return torch.stack(
+        (
+            cb * cc, -cb * sc, sb,
+            ca * sc + sa * sb * cc, ca * cc - sa * sb * sc, -sa * cb,
+            sa * sc - ca * sb * cc, sa * cc + ca * sb * sc, ca * cb,
+        ),
+        -1,
+    ).reshape(e.shape[:-1] + (3, 3))
 
 
 def matrix_to_euler_xyz(m: torch.Tensor) -> torch.Tensor:
@@ -92,7 +101,22 @@ def matrix_to_euler_xyz(m: torch.Tensor) -> torch.Tensor:
 
 
 def matrix_to_rotvec(m: torch.Tensor) -> torch.Tensor:
-    """(..., 3, 3) -> (..., 3) axis * angle, angle in [0, pi]."""
+    """(..., 3, 3) -> (..., 3) axis * angle, angle in [0, pi].
+
+    The log map from the skew part is cheap and exact away from pi; near pi (where the skew part
+    vanishes) the quaternion route is used instead.
+    """
+    cos = ((m.diagonal(dim1=-2, dim2=-1).sum(-1) - 1) / 2).clamp(-1.0, 1.0)
+    if bool((cos < -0.99).any()):
+        return _matrix_to_rotvec_quat(m)
+    angle = torch.acos(cos)
+    skew = torch.stack((m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]), -1)
+    sin = torch.sin(angle)
+    scale = torch.where(sin > 1e-6, angle / (2 * sin).clamp_min(1e-12), 0.5 + angle.square() / 12)
+    return skew * scale.unsqueeze(-1)
+
+
+def _matrix_to_rotvec_quat(m: torch.Tensor) -> torch.Tensor:
     q = matrix_to_quat(m)
     sin_half = q[..., 1:].norm(dim=-1, keepdim=True)
     angle = 2 * torch.atan2(sin_half, q[..., :1])
