@@ -24,6 +24,7 @@ train:
   resume: true              # continue from the last complete checkpoint in this run dir
   init_from: null           # a phase-1 run dir (or checkpoint dir) to initialise phase 2 from
   export: true              # write TorchScript/ONNX policies at the end of each phase
+  torch_threads: 1          # torch intra-op threads (null: torch's default)
 
 eval:
   after_train: false        # run the task's evaluation protocol on the final policies

@@ -17,7 +17,7 @@ import torch
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
-from src.envs.factory import make_env
+from src.envs.factory import make_batched_env
 from src.rl.checkpoints import atomic_write_text, latest_checkpoint, list_checkpoints, load_hand_state, save_checkpoint
 from src.rl.curriculum import HANDOFF_LOAD_CFG, Phase, init_source, phases_from_config
 from src.rl.export import export_policies
@@ -46,9 +46,16 @@ def git_info() -> dict:
 def build_runner(cfg: DictConfig, phase: Phase) -> MultiHandRunner:
     groups = []
     for i, hands in enumerate(phase.env_hand_groups(list(cfg.task.hands))):
-        env = make_env(cfg, hands, phase.fix_base)
-        env.reset(seed=int(cfg.seed) + 1000 * i)
-        groups.append(HandGroupEnv(env, max_episode_length=int(cfg.task.episode_length)))
+        # sim.num_envs > 1 on the CPU backend: worker processes seeded seed + 1000·i + worker.
+        seed = int(cfg.seed) + 1000 * i
+        try:
+            env = make_batched_env(cfg, hands, phase.fix_base, seed=seed)
+            env.reset(seed=seed)
+            groups.append(HandGroupEnv(env, max_episode_length=int(cfg.task.episode_length)))
+        except BaseException:
+            for group in groups:  # worker processes of the groups built so far
+                group.close()
+            raise
     torch.manual_seed(int(cfg.seed))
     return MultiHandRunner(groups, agent_train_cfg(cfg), device=str(cfg.sim.device))
 
@@ -101,6 +108,9 @@ def run_phase(cfg: DictConfig, phases: list[Phase], index: int, run_dir: Path) -
 @hydra.main(config_path="../conf", config_name="config", version_base="1.3")
 def main(cfg: DictConfig) -> dict | None:
     run_dir = Path(HydraConfig.get().runtime.output_dir)
+    if cfg.train.get("torch_threads"):
+        # Tiny MLPs and batched env math: extra intra-op threads only contend with the simulator.
+        torch.set_num_threads(int(cfg.train.torch_threads))
     phases = phases_from_config(cfg)
     atomic_write_text(run_dir / "git.json", json.dumps(git_info()))
     final = None

@@ -59,3 +59,16 @@ def test_phase2_starts_from_phase1_weights_and_optimizer(tmp_path):
     assert runner.learners["right"].optimizer.state_dict()["state"]  # Adam moments came along
     for g in runner.groups:
         g.close()
+
+
+def test_progress_csv_keeps_columns_that_appear_later(tmp_path):
+    """Episode statistics only exist once an episode has ended; the CSV must not drop them."""
+    import csv
+
+    from src.rl.logger import RunLogger
+
+    log = RunLogger(tmp_path, "none", prefix="p")
+    log.log(1, {"right/reward": 1.0})
+    log.log(2, {"right/reward": 2.0, "right/episode/success": 1.0})
+    rows = list(csv.DictReader((tmp_path / "progress_p.csv").open()))
+    assert [r["right/episode/success"] for r in rows] == ["", "1.0"]

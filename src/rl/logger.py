@@ -63,14 +63,22 @@ class RunLogger:
 
     def _append_csv(self, iteration: int, stats: dict) -> None:
         row = {"iteration": iteration, **stats}
-        new = not self.csv_path.exists()
-        if self._csv_keys is None:
-            self._csv_keys = list(row) if new else next(csv.reader(self.csv_path.open()))
-        with self.csv_path.open("a", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=self._csv_keys, extrasaction="ignore")
-            if new:
+        if self._csv_keys is None and self.csv_path.exists():
+            with self.csv_path.open(newline="") as f:
+                self._csv_keys = next(csv.reader(f), None)
+        if self._csv_keys is None or not set(row) <= set(self._csv_keys):
+            # Episode statistics first appear when the first episode ends: widen the header once.
+            old_rows = []
+            if self.csv_path.exists():
+                with self.csv_path.open(newline="") as f:
+                    old_rows = list(csv.DictReader(f))
+            self._csv_keys = list(dict.fromkeys([*(self._csv_keys or []), *row]))
+            with self.csv_path.open("w", newline="") as f:
+                w = csv.DictWriter(f, fieldnames=self._csv_keys)
                 w.writeheader()
-            w.writerow(row)
+                w.writerows(old_rows)
+        with self.csv_path.open("a", newline="") as f:
+            csv.DictWriter(f, fieldnames=self._csv_keys).writerow(row)
 
     def close(self) -> None:
         if self.writer is not None:
