@@ -1,5 +1,10 @@
 # CPU PhysX: ManiSkill allows one env per env object on CPU.
 backend: physx_cpu
+# num_envs > 1: that many worker processes (one single-env HandObjectEnv each, worker i seeded
+# seed + i and given objects.names[i], [i + K], ... round-robin), stepped as one batched env
+# (src.envs.parallel). Each worker wants a core of its own: more workers than cores only adds
+# process switching. 1 keeps the env in the training process.
 num_envs: 1
+start_method: forkserver     # forkserver | spawn (never fork: SAPIEN state must not be inherited)
 device: cpu                  # where the learners run
 solver_position_iterations: 20

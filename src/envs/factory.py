@@ -55,3 +55,26 @@ def env_kwargs(cfg: DictConfig, hands: Sequence[str], fix_base: bool) -> dict:
 def make_env(cfg: DictConfig, hands: Sequence[str], fix_base: bool, **overrides):
     kwargs = {**env_kwargs(cfg, hands, fix_base), **overrides}
     return gym.make(cfg.task.env_id, **kwargs).unwrapped
+
+
+#: ManiSkill's names for the CPU PhysX backend, which holds one sub-scene per env object.
+CPU_BACKENDS = ("physx_cpu", "cpu")
+
+
+def make_batched_env(cfg: DictConfig, hands: Sequence[str], fix_base: bool, seed: int | None = None, **overrides):
+    """The env one HandGroupEnv steps: ``sim.num_envs`` sub-scenes on any backend.
+
+    On the CPU backend with ``sim.num_envs = K > 1`` these are K worker processes, one single-env
+    HandObjectEnv each, worker i seeded with ``seed + i`` (``seed`` defaults to ``cfg.seed``) and
+    given its share of ``objects.names`` (see ``src.envs.parallel``). Otherwise (GPU, or K = 1) it
+    is the plain in-process env of :func:`make_env`.
+    """
+    kwargs = {**env_kwargs(cfg, hands, fix_base), **overrides}
+    num_envs = int(kwargs["num_envs"])
+    if str(kwargs["sim_backend"]) not in CPU_BACKENDS or num_envs == 1:
+        return gym.make(cfg.task.env_id, **kwargs).unwrapped
+    from src.envs.parallel import ParallelHandObjectEnv
+
+    return ParallelHandObjectEnv(cfg.task.env_id, kwargs, num_workers=num_envs,
+                                 seed=int(cfg.seed if seed is None else seed),
+                                 start_method=cfg.sim.get("start_method"))
