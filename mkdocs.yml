@@ -4,5 +4,6 @@ theme:
 nav:
   - Home: index.md
   - Quickstart: quickstart.md
+  - Configuration: configuration.md
   - Architecture: architecture.md
   - Results: results.md
