@@ -41,9 +41,8 @@ def evaluate_checkpoint(cfg: DictConfig, checkpoint, out_path: Path, fix_base: b
         raise NotImplementedError(f"task={cfg.task.name}: only the articulation protocol is implemented so far")
     all_results = []
     for name in cfg.objects.names:
-        # Trials run one after another in one sub-scene (CPU worker processes are a training speed-up).
-        env = make_env(cfg, list(cfg.task.hands), fix_base, objects=(name,),
-                       num_envs=1 if cfg.sim.backend == "physx_cpu" else int(cfg.sim.num_envs))
+        # Trials run one after another in one sub-scene (batched trials are future work).
+        env = make_env(cfg, list(cfg.task.hands), fix_base, objects=(name,), num_envs=1)
         policies = load_policies(cfg, checkpoint, env)
 
         @torch.inference_mode()
