@@ -14,9 +14,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import asdict
 
-import numpy as np
 import sapien
 import torch
 from mani_skill.envs.sapien_env import BaseEnv
@@ -28,13 +26,14 @@ from src.assets.hand import (TIP_KEYPOINT_INDICES, canonical_to_sapien_index, ch
 from src.assets.registry import object_asset
 from src.envs.agents import OPEN_HAND_URDF, HandGains, make_hand_agent
 from src.envs.references import ReferenceBank, default_reference_dir
-from src.envs.scene import CpuContactReader, closed_centre, GpuContactReader, build_table, filter_hand_collisions, load_objects
+from src.envs.scene import (CpuContactReader, GpuContactReader, build_table, closed_centre, filter_hand_collisions,
+                            load_objects)
 from src.envs.state import EnvState, gather_state, hand_goal
 from src.mdp import features as F
 from src.mdp import rewards as R
 from src.mdp.control import ActionScales, residual_to_targets, wrist_target_root
 from src.mdp.kinematics import HandKinematics
-from src.mdp.rotations import quat_to_matrix, matrix_to_quat
+from src.mdp.rotations import matrix_to_quat, quat_to_matrix
 from src.mdp.terms import RewardTerms
 
 DEFAULT_REWARD_WEIGHTS = dict(
@@ -405,7 +404,3 @@ class HandObjectEnv(BaseEnv):
 
     def compute_normalized_dense_reward(self, obs, action, info: dict):
         return self.compute_dense_reward(obs, action, info) / 10.0
-
-    def describe(self) -> dict:
-        return dict(task=self.task_kind, hands=list(self.sides), objects=self.object_names, fix_base=self.fix_base,
-                    gains=asdict(self.gains), action_scales=asdict(self.action_scales))
