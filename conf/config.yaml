@@ -25,6 +25,7 @@ train:
   init_from: null           # a phase-1 run dir (or checkpoint dir) to initialise phase 2 from
   export: true              # write TorchScript/ONNX policies at the end of each phase
   torch_threads: 1          # torch intra-op threads (null: torch's default)
+  actor_output_gain: 0.01   # scale of the actor's last layer at init (null: rsl-rl's default init)
 
 eval:
   after_train: false        # run the task's evaluation protocol on the final policies

@@ -57,7 +57,8 @@ def build_runner(cfg: DictConfig, phase: Phase) -> MultiHandRunner:
                 group.close()
             raise
     torch.manual_seed(int(cfg.seed))
-    return MultiHandRunner(groups, agent_train_cfg(cfg), device=str(cfg.sim.device))
+    return MultiHandRunner(groups, agent_train_cfg(cfg), device=str(cfg.sim.device),
+                           actor_output_gain=cfg.train.get("actor_output_gain"))
 
 
 def run_phase(cfg: DictConfig, phases: list[Phase], index: int, run_dir: Path) -> Path:

@@ -72,3 +72,19 @@ def test_progress_csv_keeps_columns_that_appear_later(tmp_path):
     log.log(2, {"right/reward": 2.0, "right/episode/success": 1.0})
     rows = list(csv.DictReader((tmp_path / "progress_p.csv").open()))
     assert [r["right/episode/success"] for r in rows] == ["", "1.0"]
+
+
+def test_actor_starts_with_near_zero_mean_action(tmp_path):
+    """Residuals integrate over the episode, so the untrained policy must not push the hand anywhere."""
+    from src.train import build_runner
+
+    cfg, phases = smoke()
+    runner = build_runner(cfg, phases[0])
+    obs = runner.groups[0].get_observations()["right"]
+    policy = runner.inference_policies()["right"]
+    with torch.inference_mode():
+        mean_action = policy(obs)
+    for g in runner.groups:
+        g.close()
+    assert mean_action.shape == (1, 51)
+    assert float(mean_action.abs().max()) < 0.05

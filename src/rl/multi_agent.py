@@ -20,8 +20,22 @@ from rsl_rl.algorithms import PPO
 from src.rl.vecenv import HandGroupEnv, HandView
 
 
+def scale_actor_output(actor: torch.nn.Module, gain: float) -> None:
+    """Shrink the actor's last linear layer so the initial mean action is ≈ 0.
+
+    Fingers and wrist rotation are residuals on the *current* joints, so any constant output of a
+    freshly initialised network integrates over the episode (0.015 rad × 300 steps per unit) and
+    drives the hand to its joint limits before learning starts.
+    """
+    last = [m for m in actor.modules() if isinstance(m, torch.nn.Linear)][-1]
+    with torch.no_grad():
+        last.weight.mul_(gain)
+        last.bias.zero_()
+
+
 class MultiHandRunner:
-    def __init__(self, groups: Sequence[HandGroupEnv], train_cfg: dict, device: str = "cpu"):
+    def __init__(self, groups: Sequence[HandGroupEnv], train_cfg: dict, device: str = "cpu",
+                 actor_output_gain: float | None = None):
         self.groups = list(groups)
         self.cfg = train_cfg
         self.device = device
@@ -37,6 +51,8 @@ class MultiHandRunner:
                 view = HandView(group, side)
                 self.learners[side] = PPO.construct_algorithm(view.get_observations().to(device), view, cfg, device)
                 self.group_of[side] = group
+                if actor_output_gain is not None:
+                    scale_actor_output(self.learners[side].actor, actor_output_gain)
         self.iteration = 0  # number of completed iterations
         self.total_steps = 0
 
