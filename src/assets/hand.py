@@ -25,7 +25,10 @@ Regenerate the committed files with ``python -m src.assets.hand``.
 from __future__ import annotations
 
 import argparse
+import json
 import math
+import os
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -270,6 +273,67 @@ def open_hand_geometry(side: str, hand_length: float = DEFAULT_HAND_LENGTH) -> H
         a.setflags(write=False)
     masses = {link.name: float(link.mass) for link in links}
     return HandGeometry(side, hand_length, lower, upper, offsets, tips, masses)
+
+
+# --- geometry files -------------------------------------------------------------
+# Hands not generated here (the MANO hand of ``src.assets.mano_hand``) ship their
+# forward-kinematics geometry as JSON next to their URDF.
+GEOMETRY_SCHEMA, GEOMETRY_VERSION = "artigrasp.hand_geometry", 1
+_GEOMETRY_ARRAYS = {"joint_lower": (NUM_DOF,), "joint_upper": (NUM_DOF,), "finger_joint_offsets": (15, 3),
+                    "tip_offsets": (5, 3)}
+
+
+def save_hand_geometry(geometry: HandGeometry, path) -> Path:
+    """Write ``geometry`` as JSON (temp file + rename, so readers never see half a file)."""
+    path = Path(path).expanduser()
+    data = {"schema": GEOMETRY_SCHEMA, "version": GEOMETRY_VERSION, "side": geometry.side,
+            "hand_length": float(geometry.hand_length),
+            **{k: np.asarray(getattr(geometry, k), dtype=np.float64).tolist() for k in _GEOMETRY_ARRAYS},
+            "link_masses": {k: float(v) for k, v in geometry.link_masses.items()}}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(json.dumps(data, indent=1) + "\n")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def load_hand_geometry(path) -> HandGeometry:
+    """Read a file written by :func:`save_hand_geometry`; errors name the file and the key."""
+    path = Path(path).expanduser()
+    hint = "rebuild it with `python -m src.prepare mano.root=<dir with MANO_*.pkl>`"
+    if not path.is_file():
+        raise FileNotFoundError(f"hand geometry file {path} does not exist; {hint}")
+    try:
+        data = json.loads(path.read_text())
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{path}: not valid JSON ({e}); {hint}") from None
+    if not isinstance(data, dict) or data.get("schema") != GEOMETRY_SCHEMA or data.get("version") != GEOMETRY_VERSION:
+        raise ValueError(f"{path}: expected a JSON object with schema {GEOMETRY_SCHEMA!r}, version {GEOMETRY_VERSION}")
+    for key in ("side", "hand_length", *_GEOMETRY_ARRAYS, "link_masses"):
+        if key not in data:
+            raise ValueError(f"{path}: missing key {key!r}; {hint}")
+    if data["side"] not in SIDES or not isinstance(data["link_masses"], dict):
+        raise ValueError(f"{path}: key 'side' must be one of {SIDES} and 'link_masses' an object of link -> kg")
+    arrays = {}
+    for key, shape in _GEOMETRY_ARRAYS.items():
+        try:
+            a = np.asarray(data[key], dtype=np.float64)
+        except (TypeError, ValueError):
+            a = np.zeros(0)
+        if a.shape != shape or not np.all(np.isfinite(a)):
+            raise ValueError(f"{path}: key {key!r} must be finite numbers of shape {shape}, got {a.shape}")
+        a.setflags(write=False)
+        arrays[key] = a
+    if np.any(arrays["joint_lower"] > arrays["joint_upper"]):
+        raise ValueError(f"{path}: joint_lower exceeds joint_upper")
+    masses = {str(k): float(v) for k, v in data["link_masses"].items()}
+    return HandGeometry(data["side"], float(data["hand_length"]), arrays["joint_lower"], arrays["joint_upper"],
+                        arrays["finger_joint_offsets"], arrays["tip_offsets"], masses)
 
 
 # --- URDF text ----------------------------------------------------------------

@@ -1,0 +1,18 @@
+# The MANO hand, built from the user's own MANO_*.pkl: python -m src.prepare mano.root=<dir>
+# (src/assets/mano_hand.py). Same joints, names, order, frames and limits as the open hand.
+name: mano
+hand_length: 0.19            # unused by the MANO hand (its size is MANO's mean shape)
+urdf: ${oc.env:ARTIGRASP_DATA,${oc.env:HOME}/.artigrasp}/mano/mano_{side}.urdf
+geometry: ${oc.env:ARTIGRASP_DATA,${oc.env:HOME}/.artigrasp}/mano/mano_{side}.geometry.json
+gains:                       # PD gains (SAPIEN drives; ManiSkill turns off gravity on hand links)
+  wrist_translation_p: 400.0
+  wrist_translation_d: 20.0
+  wrist_rotation_p: 50.0
+  wrist_rotation_d: 0.5
+  finger_p: 50.0
+  finger_d: 0.2
+  force_limit: 1000.0
+action_scales:               # residual action scales (SPEC §6)
+  wrist_translation: 0.001
+  wrist_rotation: 0.01
+  fingers: 0.015

@@ -1,0 +1,236 @@
+"""Build data: the shipped defaults, or ARCTIC objects and references and the MANO hand.
+
+``python -m src.prepare`` (Hydra app, ``conf/prepare.yaml``; see docs/arctic_mano.md). Every step
+writes into a staging folder first and moves its results into place only when all steps have
+succeeded, so a failure leaves the output as it was (the content-addressed CoACD cache is the one
+thing written along the way).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+import time
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+
+import hydra
+from omegaconf import DictConfig, OmegaConf
+
+from src.assets.registry import ARCTIC_OBJECTS, PROCEDURAL_OBJECTS, REPO_ROOT
+
+PAPER_OBJECTS = PROCEDURAL_OBJECTS
+
+
+def _log(msg: str) -> None:
+    print(msg, flush=True)
+
+
+class _Staging:
+    """A temp folder inside ``root``; ``commit`` moves (relative path) units into ``root``."""
+
+    def __init__(self, root: Path):
+        self.root = root
+        self._created = not root.exists()
+        root.mkdir(parents=True, exist_ok=True)
+        self.dir = Path(tempfile.mkdtemp(dir=root, prefix=".prepare-staging-"))
+        self.units: list[str] = []
+        self.removals: list[str] = []
+
+    def path(self, rel: str, unit: bool = True) -> Path:
+        if unit:
+            self.units.append(rel)
+        return self.dir / rel
+
+    def commit(self) -> None:
+        old = self.dir / ".replaced"
+        for k, rel in enumerate(self.units + self.removals):
+            dst = self.root / rel
+            if dst.exists():
+                old.mkdir(exist_ok=True)
+                os.replace(dst, old / str(k))
+            if rel in self.units:
+                dst.parent.mkdir(parents=True, exist_ok=True)
+                os.replace(self.dir / rel, dst)
+        self.discard(keep_root=True)
+
+    def discard(self, keep_root: bool = False) -> None:
+        shutil.rmtree(self.dir, ignore_errors=True)
+        if self._created and not keep_root and self.root.is_dir() and not any(self.root.iterdir()):
+            self.root.rmdir()
+
+
+def _staged(root: Path, build: Callable[[_Staging], None]) -> None:
+    stage = _Staging(root)
+    try:
+        build(stage)
+    except BaseException:
+        stage.discard()
+        raise
+    stage.commit()
+
+
+# --- shipped defaults -------------------------------------------------------------------------
+def build_shipped(root: Path, objects: list[str]) -> None:
+    from src.assets.hand import write_open_hands
+    from src.assets.objects import DEFAULT_CACHE, build_all
+    from src.assets.registry import object_asset
+    from src.references.schema import save_references
+    from src.references.synthesize import articulation_references
+
+    names = [n for n in objects if n in PROCEDURAL_OBJECTS]
+    skipped = [n for n in objects if n not in PROCEDURAL_OBJECTS]
+    if skipped:
+        _log(f"[shipped] no procedural stand-in for {skipped}; skipped")
+
+    def build(stage: _Staging) -> None:
+        _log("[shipped] open hands")
+        for p in write_open_hands(stage.path("hands", unit=False)):
+            stage.units.append(f"hands/{p.name}")
+        _log(f"[shipped] procedural objects: {', '.join(names)}")
+        build_all(stage.path("objects/procedural", unit=False), names, cache_dir=DEFAULT_CACHE)
+        for n in names:
+            stage.units.append(f"objects/procedural/{n}")
+            refs = articulation_references(object_asset(n, "procedural", root=stage.dir / "objects/procedural"))
+            save_references(stage.path(f"references/procedural/{n}.json"), refs)
+            _log(f"[shipped] references {n}: {len(refs)}")
+
+    _staged(root, build)
+
+
+# --- ARCTIC and MANO ----------------------------------------------------------------------------
+def _check_out(out: Path) -> Path:
+    out = out.expanduser().resolve()
+    if out == REPO_ROOT or REPO_ROOT in out.parents:
+        raise ValueError(f"out={out} is inside the repository; ARCTIC/MANO-derived files must not be committed. "
+                         "Use the default ($ARTIGRASP_DATA or ~/.artigrasp) or another folder outside it")
+    return out
+
+
+def _check_objects(objects: list[str]) -> list[str]:
+    unknown = [n for n in objects if n not in ARCTIC_OBJECTS]
+    if unknown:
+        raise ValueError(f"objects has unknown names {unknown}; ARCTIC objects: {list(ARCTIC_OBJECTS)}")
+    extra = [n for n in objects if n not in PAPER_OBJECTS]
+    if extra:
+        warnings.warn(f"importing {extra}, which the paper excludes (SPEC §3); their parts may be too thin "
+                      "or have no clear base", stacklevel=2)
+    return list(dict.fromkeys(objects))
+
+
+def prepare_data(cfg: DictConfig) -> None:
+    from src.assets.arctic import check_template, import_object, resolve_root
+    from src.assets.mano_hand import load_mano, mano_paths, write_mano_hands
+    from src.references.arctic import ExtractionSettings, find_sequences, load_sequence
+
+    arctic_root, mano_root = cfg.arctic.root, cfg.mano.root
+    out = _check_out(Path(str(cfg.out)))
+    objects = _check_objects(list(cfg.objects.names)) if arctic_root is not None else []
+    want_refs = arctic_root is not None and bool(cfg.arctic.references)
+    ref_set = "references_image_based" if cfg.arctic.image_based else "references"
+    # Everything that can be checked cheaply is checked before anything is built.
+    models, sequences = {}, []
+    if mano_root is not None:
+        models = {side: load_mano(p, side) for side, p in mano_paths(mano_root).items()}
+    if arctic_root is not None:
+        arctic_root = resolve_root(arctic_root)
+        for n in objects:
+            check_template(arctic_root, n)
+        if want_refs and not models:
+            _log("[references] skipped: extraction needs the MANO model (hands_mean, joints, skinning); "
+                 "pass mano.root=<dir with MANO_*.pkl>")
+            want_refs = False
+        if want_refs:
+            seqs_dir = Path(cfg.arctic.seqs_dir or Path(arctic_root) / "raw_seqs").expanduser()
+            sequences = [load_sequence(*f) for f in find_sequences(seqs_dir, objects)]
+            _log(f"[references] {len(sequences)} sequences in {seqs_dir}")
+    settings = ExtractionSettings(**OmegaConf.to_container(cfg.arctic.extraction), image_based=bool(cfg.arctic.image_based))
+    cache = Path(cfg.arctic.cache_dir).expanduser() if cfg.arctic.cache_dir else out / "cache" / "coacd"
+
+    def build(stage: _Staging) -> None:
+        if models:
+            t = time.time()
+            write_mano_hands(mano_root, stage.path("mano"), float(cfg.mano.total_mass), log=_log)
+            _log(f"[mano] done in {time.time() - t:.1f} s -> {out / 'mano'}")
+        for i, n in enumerate(objects, 1):
+            t = time.time()
+            urdf = import_object(n, arctic_root, stage.path("arctic/objects", unit=False), cache_dir=cache,
+                                 masses=OmegaConf.to_container(cfg.arctic.masses),
+                                 limits=OmegaConf.to_container(cfg.arctic.limits),
+                                 coacd=OmegaConf.to_container(cfg.arctic.coacd),
+                                 rest_quats=OmegaConf.to_container(cfg.arctic.rest_quats))
+            stage.units.append(f"arctic/objects/{n}")
+            _log(f"[arctic] ({i}/{len(objects)}) {n}: {time.time() - t:.1f} s -> {out / 'arctic/objects' / n / urdf.name}")
+        if want_refs:
+            _extract(stage, objects, sequences, models, settings, arctic_root, cfg, ref_set)
+
+    _staged(out, build)
+    _log(f"[prepare] wrote {out}")
+    from src.assets.registry import arctic_root as default_arctic_root
+
+    if default_arctic_root().parent.parent.resolve() != out:
+        _log(f"[prepare] training looks in $ARTIGRASP_DATA (now {default_arctic_root().parent.parent}); "
+             f"run it with ARTIGRASP_DATA={out}")
+
+
+def _extract(stage, objects, sequences, models, settings, arctic_root, cfg, ref_set) -> None:
+    from src.assets.arctic import load_part_meshes
+    from src.references.arctic import PartSurfaces, extract_sequence
+    from src.references.schema import save_references
+    from src.references.splits import split_references
+
+    total = {"train": 0, "test": 0}
+    for n in objects:
+        seqs = [s for s in sequences if s.object == n]
+        if not seqs:
+            _log(f"[references] {n}: no sequences; nothing written")
+            continue
+        surfaces = PartSurfaces(load_part_meshes(arctic_root, n), settings.surface_spacing)
+        refs = []
+        for k, seq in enumerate(seqs, 1):
+            t = time.time()
+            found = extract_sequence(seq, surfaces, models, settings)
+            refs += found
+            _log(f"[references] {n} ({k}/{len(seqs)}) {seq.subject}/{seq.name}: {len(found)} "
+                 f"({time.time() - t:.1f} s)")
+        train, test = split_references(refs, float(cfg.arctic.split.train_fraction), int(cfg.arctic.split.seed))
+        for name, part in (("train", train), ("test", test)):
+            rel = f"arctic/{ref_set}/{name}/{n}.json"
+            if part:
+                save_references(stage.path(rel), part)
+            else:
+                stage.removals.append(rel)  # a stale file from an earlier run would mislead
+            total[name] += len(part)
+        _log(f"[references] {n}: {len(train)} train / {len(test)} test")
+    _log(f"[references] total {total['train']} train / {total['test']} test")
+
+
+def run(cfg: DictConfig) -> None:
+    arctic_given, mano_given = cfg.arctic.root is not None, cfg.mano.root is not None
+    if cfg.get("hand") is not None and cfg.hand.name == "mano" and not mano_given:
+        raise ValueError("hand=mano builds the MANO hand from your MANO files: pass mano.root=<dir with MANO_*.pkl>")
+    shipped = cfg.shipped.enabled
+    if shipped is None:
+        shipped = not (arctic_given or mano_given)
+    if shipped:
+        root = Path(cfg.shipped.root).expanduser() if cfg.shipped.root else REPO_ROOT / "assets"
+        t = time.time()
+        build_shipped(root, list(cfg.objects.names))
+        _log(f"[shipped] done in {time.time() - t:.1f} s -> {root}")
+    if not arctic_given:
+        _log("[arctic] skipped: arctic.root is null (pass arctic.root=<ARCTIC data dir with meta/ and raw_seqs/>)")
+    if not mano_given:
+        _log("[mano] skipped: mano.root is null (pass mano.root=<dir with MANO_RIGHT.pkl and MANO_LEFT.pkl>)")
+    if arctic_given or mano_given:
+        prepare_data(cfg)
+
+
+@hydra.main(config_path="../conf", config_name="prepare", version_base="1.3")
+def main(cfg: DictConfig) -> None:
+    run(cfg)
+
+
+if __name__ == "__main__":
+    main()
