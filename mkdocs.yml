@@ -6,4 +6,5 @@ nav:
   - Quickstart: quickstart.md
   - Configuration: configuration.md
   - Architecture: architecture.md
+  - ARCTIC and MANO: arctic_mano.md
   - Results: results.md
