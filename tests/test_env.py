@@ -105,3 +105,22 @@ def test_malformed_reference_file_error(tmp_path):
 def test_bad_hand_side_error():
     with pytest.raises(ValueError, match="thumb"):
         make(hands=("thumb",))
+
+
+def test_reference_residual_base_holds_the_reference_with_zero_actions():
+    """residual_base="reference": zero residuals drive fingers and wrist to the reference pose,
+    whose fingertip pads touch the lid's lip (the reference's target contacts)."""
+    env = make(residual_base="reference")
+    env.reset(seed=0, options={"noise": False})
+    for _ in range(120):
+        _, _, _, _, info = env.step({"right": torch.zeros(1, 51)})
+    hand = env._state.hands["right"]
+    goal = env.goals["right"]
+    env.close()
+    torch.testing.assert_close(hand.q[:, 6:], goal["finger_q"], atol=0.02, rtol=0)
+    assert float(info["reward_terms"]["right"]["reward/contact_fraction"]) > 0.0
+
+
+def test_unknown_residual_base_names_the_options():
+    with pytest.raises(ValueError, match="residual_base"):
+        make(residual_base="target")

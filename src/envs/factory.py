@@ -39,6 +39,7 @@ def env_kwargs(cfg: DictConfig, hands: Sequence[str], fix_base: bool) -> dict:
         hand_length=float(hand.hand_length),
         gains=OmegaConf.to_container(hand.gains),
         action_scales=OmegaConf.to_container(hand.action_scales),
+        residual_base=str(hand.get("residual_base", "current")),
         reward_weights=OmegaConf.to_container(cfg.reward.weights),
         reward_clip=cfg.reward.clip,
         impulse_cap_per_kg=float(cfg.reward.impulse_cap_per_kg),

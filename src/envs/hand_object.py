@@ -33,7 +33,7 @@ from src.mdp import features as F
 from src.mdp import rewards as R
 from src.mdp.control import ActionScales, residual_to_targets, wrist_target_root
 from src.mdp.kinematics import HandKinematics
-from src.mdp.rotations import matrix_to_quat, quat_to_matrix
+from src.mdp.rotations import matrix_to_euler_xyz, matrix_to_quat, quat_to_matrix
 from src.mdp.terms import RewardTerms
 
 DEFAULT_REWARD_WEIGHTS = dict(
@@ -67,6 +67,7 @@ class HandObjectEnv(BaseEnv):
         hand_geometry_files: dict | None = None,
         gains: dict | None = None,
         action_scales: dict | None = None,
+        residual_base: str = "current",
         reward_weights: dict | None = None,
         reward_clip: float | None = 10.0,
         impulse_cap_per_kg: float = 5.0,
@@ -93,6 +94,10 @@ class HandObjectEnv(BaseEnv):
         self.hand_geometry_files = {s: str(p) for s, p in (hand_geometry_files or {}).items()}
         self.gains = HandGains(**(gains or {}))
         self.action_scales = ActionScales(**(action_scales or {}))
+        if residual_base not in ("current", "reference"):
+            raise ValueError(f"residual_base={residual_base!r}: choose 'current' (paper: residuals on the current "
+                             "joints) or 'reference' (residuals on the reference pose)")
+        self.residual_base = residual_base
         self.reward_terms = RewardTerms({**DEFAULT_REWARD_WEIGHTS, **(reward_weights or {})}, clip=reward_clip)
         self.impulse_cap_per_kg = impulse_cap_per_kg
         self.keypoint_tip_ratio = keypoint_tip_ratio
@@ -311,7 +316,8 @@ class HandObjectEnv(BaseEnv):
                 wrist_target = wrist_target_root(self.goals[side]["wrist_pos_p"], state.obj[side].part_pos_w,
                                                  state.obj[side].part_rot_w, self.root_pos[side], self.root_rot[side])
                 kin = self.kin[side]
-                targets = residual_to_targets(a, hand.q, wrist_target, kin.lower, kin.upper, self.action_scales)
+                base = hand.q if self.residual_base == "current" else self._reference_joints(side, state)
+                targets = residual_to_targets(a, base, wrist_target, kin.lower, kin.upper, self.action_scales)
                 targets = torch.where(self.goals[side]["active"][:, None], targets, self.hold_q[side])
                 self._set_drive_targets(side, targets)
             if self.gpu_sim_enabled:
@@ -326,6 +332,12 @@ class HandObjectEnv(BaseEnv):
         self._contacts_valid = True
         self._state = None
         return action
+
+    def _reference_joints(self, side: str, state: EnvState) -> torch.Tensor:
+        """(N, 51) the reference pose as joint angles: wrist rotation re-posed with the part, in the root frame."""
+        rot_root = self.root_rot[side].transpose(-1, -2) @ state.obj[side].part_rot_w @ self.goals[side]["wrist_rot_p"]
+        q = state.hands[side].q
+        return torch.cat((q[:, :3], matrix_to_euler_xyz(rot_root), self.goals[side]["finger_q"]), -1)
 
     # ------------------------------------------------------------------ state, success, reward
     def _gather(self) -> EnvState:

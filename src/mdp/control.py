@@ -28,8 +28,10 @@ def residual_to_targets(action: torch.Tensor, q: torch.Tensor, wrist_target: tor
                         lower: torch.Tensor, upper: torch.Tensor, scales: ActionScales) -> torch.Tensor:
     """action (N, 51) unclipped, q (N, 51), wrist_target (N, 3) -> PD targets (N, 51) clipped to limits.
 
-    Fingers and wrist rotation are residuals on the *current* joints; wrist translation is a
-    residual on the reference wrist attached to the moving part (wrist guidance).
+    Fingers and wrist rotation are residuals on ``q[:, 3:]``: the *current* joints in the paper
+    (SPEC §6), or the reference pose when the env is built with ``residual_base="reference"``.
+    Wrist translation is a residual on the reference wrist attached to the moving part (wrist
+    guidance).
     """
     target = torch.cat(
         (
