@@ -1,16 +1,22 @@
 # @package _global_
-# CPU-scale learning run (one env): phase-1 articulate, right hand, procedural box.
+# CPU-scale learning run (one env, ~10 minutes): phase-1 articulate, right hand, procedural box.
+#
 # The paper's scale (1400 envs x 300 steps = 420k transitions per update) is out of reach of one
-# CPU core (~250 steps/s). With 100-transition updates the paper's settings do not learn: returns
-# near -500 at gamma 0.996 swamp the untrained critic, and the adaptive-KL schedule drives the
-# learning rate to its 1e-5 floor on such small, noisy batches, and value clipping at 0.2 per update
-# keeps the critic from ever catching up with returns of that size. This preset changes exactly
-# those: shorter horizon, a fixed learning rate, unclipped value loss, 100-step rollouts (episodes
-# stay 300 steps).
+# CPU core (~250 steps/s). At 100 transitions per update the paper's settings did not learn in our
+# runs (docs/results.md): returns near -500 at gamma 0.996 swamp the untrained critic, value
+# clipping at 0.2 per update keeps it from catching up, the adaptive-KL schedule drives the
+# learning rate to its 1e-5 floor on such noisy batches, and with residuals on the current joints
+# the policy must first learn the feedback law that holds the reference pose. This preset changes
+# exactly those: shorter horizon, fixed learning rate, unclipped value loss, residuals on the
+# reference pose, a wrist-translation scale of 5 mm per unit; 100-step rollouts (episodes stay 300).
 task:
   hands: [right]
 objects:
   names: [box]
+hand:
+  residual_base: reference
+  action_scales:
+    wrist_translation: 0.005
 agent:
   num_steps_per_env: 100
   algorithm:
@@ -23,7 +29,7 @@ agent:
     distribution_cfg:
       init_std: 0.5
 train:
-  iterations: 3000
-  save_interval: 250
+  iterations: 1000
+  save_interval: 100
 eval:
   after_train: true
