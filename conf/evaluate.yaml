@@ -1,5 +1,5 @@
 # Evaluation entry point: python -m src.evaluate checkpoint=<run dir | phase dir | checkpoint dir>
-# The task/objects/hand/method groups must match the ones the checkpoint was trained with.
+# Task, hand, objects, method, reward and agent settings are read from the training run (eval.use_run_config).
 defaults:
   - config
   - _self_
@@ -7,6 +7,7 @@ defaults:
 checkpoint: null
 eval:
   fix_base: true             # articulation with a fixed base (phase-1 setting); false: free base
+  use_run_config: true       # take task/hand/objects/method/reward/agent from the run's .hydra/config.yaml
 
 hydra:
   run:

@@ -14,7 +14,7 @@ from pathlib import Path
 import hydra
 import torch
 from hydra.core.hydra_config import HydraConfig
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf, open_dict
 
 from src.envs.factory import make_env
 from src.eval.metrics import articulation_metrics, empty_metrics
@@ -75,12 +75,42 @@ def evaluate_checkpoint(cfg: DictConfig, checkpoint, out_path: Path, fix_base: b
     return metrics
 
 
+#: Config groups that define the env and the policies; evaluation takes them from the training run.
+RUN_GROUPS = ("task", "hand", "objects", "method", "reward", "agent", "seed")
+
+
+def training_config(checkpoint: Path) -> DictConfig | None:
+    """The resolved config of the training run a checkpoint belongs to (its ``.hydra/config.yaml``)."""
+    for d in (checkpoint, *checkpoint.parents):
+        path = d / ".hydra" / "config.yaml"
+        if path.is_file():
+            return OmegaConf.load(path)
+    return None
+
+
+def with_run_config(cfg: DictConfig, checkpoint: Path) -> DictConfig:
+    run_cfg = training_config(checkpoint)
+    if run_cfg is None:
+        print(f"[eval] no .hydra/config.yaml above {checkpoint}: using the command line's config as is")
+        return cfg
+    cfg = cfg.copy()
+    with open_dict(cfg):
+        for key in RUN_GROUPS:
+            if key in run_cfg:
+                cfg[key] = run_cfg[key]
+    print("[eval] task, hand, objects, method, reward and agent settings come from the training run's config")
+    return cfg
+
+
 @hydra.main(config_path="../conf", config_name="evaluate", version_base="1.3")
 def main(cfg: DictConfig) -> dict:
     if not cfg.get("checkpoint"):
         raise ValueError("pass checkpoint=<training run dir, phase dir or checkpoint dir>")
+    checkpoint = Path(str(cfg.checkpoint)).resolve()
+    if cfg.eval.get("use_run_config", True):
+        cfg = with_run_config(cfg, checkpoint)
     out = Path(HydraConfig.get().runtime.output_dir) / "metrics.json"
-    return evaluate_checkpoint(cfg, Path(str(cfg.checkpoint)), out, fix_base=bool(cfg.eval.fix_base))
+    return evaluate_checkpoint(cfg, checkpoint, out, fix_base=bool(cfg.eval.fix_base))
 
 
 if __name__ == "__main__":

@@ -73,3 +73,18 @@ def test_paper_hyperparameters():
     assert dict(cfg.reward.weights) == {"keypoint_position": 3.0, "pose_error": 0.2, "contact_fraction": 1.5,
                                         "contact_impulse": 1.5, "wrist_velocity": 0.5, "object_velocity": 0.2,
                                         "angle_error": 1.5, "base_displacement": 0.2}
+
+
+def test_evaluation_takes_env_and_policy_settings_from_the_training_run(tmp_path):
+    from src.evaluate import with_run_config
+
+    train_cfg = compose_cfg(["experiment=learn_box"])
+    (tmp_path / ".hydra").mkdir()
+    OmegaConf.save(train_cfg, tmp_path / ".hydra" / "config.yaml")
+    ckpt = tmp_path / "phase1" / "checkpoints" / "model_000100"
+    ckpt.mkdir(parents=True)
+    eval_cfg = compose_cfg([f"checkpoint={ckpt}", "eval.target_angles=[0.5]"], config_name="evaluate")
+    merged = with_run_config(eval_cfg, ckpt)
+    assert merged.hand.residual_base == "reference" and merged.agent.num_steps_per_env == 100
+    assert list(merged.task.hands) == ["right"] and list(merged.objects.names) == ["box"]
+    assert list(merged.eval.target_angles) == [0.5]  # evaluation settings stay the command line's
