@@ -1,11 +1,10 @@
 # @package _global_
-# Minutes on a laptop CPU: phase-1 articulate, right hand, the procedural box, then evaluation.
-task:
-  hands: [right]
-objects:
-  names: [box]
+# The README's main job (a few minutes on a laptop CPU): the learn_box settings for 300 iterations
+# (30k control steps), then the articulation protocol on the box; prints Suc.A / AAE / SD.
+defaults:
+  - learn_box
+  - _self_
+
 train:
-  iterations: 40
-  save_interval: 10
-eval:
-  after_train: true
+  iterations: 300
+  save_interval: 100
