@@ -45,9 +45,17 @@ def evaluate_checkpoint(cfg: DictConfig, checkpoint, out_path: Path, fix_base: b
         env = make_env(cfg, list(cfg.task.hands), fix_base, objects=(name,), num_envs=1)
         policies = load_policies(cfg, checkpoint, env)
 
+        noise_gen = torch.Generator().manual_seed(int(cfg.seed))
+        stochastic = bool(cfg.eval.get("stochastic", False))
+
         @torch.inference_mode()
         def policy(side, obs_td):
-            return policies[side](obs_td.to(str(cfg.sim.device))).to(env.device)
+            model = policies[side]
+            action = model(obs_td.to(str(cfg.sim.device))).cpu()
+            if stochastic:  # sample from the policy's Gaussian instead of taking its mean
+                std = model.output_std.detach().cpu().expand_as(action)
+                action = action + std * torch.randn(action.shape, generator=noise_gen)
+            return action.to(env.device)
 
         trials = articulation_trials(env, list(cfg.eval.target_angles), cfg.eval.get("max_references"))
         all_results += run_trials(env, trials, policy, int(cfg.task.episode_length), seed=int(cfg.seed))
@@ -57,6 +65,7 @@ def evaluate_checkpoint(cfg: DictConfig, checkpoint, out_path: Path, fix_base: b
         **articulation_metrics(all_results),
         "n_trials": len(all_results),
         "protocol": "articulate" + ("_fixed_base" if fix_base else "_free_base"),
+        "actions": "stochastic" if cfg.eval.get("stochastic", False) else "deterministic",
         "method": str(cfg.method.name),
         "ablation": str(cfg.get("ablation_name", "none")),
         "objects": list(cfg.objects.names),
@@ -70,7 +79,7 @@ def evaluate_checkpoint(cfg: DictConfig, checkpoint, out_path: Path, fix_base: b
     out_path = Path(out_path)
     atomic_write_text(out_path, json.dumps(metrics, indent=2))
     atomic_write_text(out_path.with_name("trials.json"), json.dumps(all_results, indent=1))
-    print(f"[eval] {metrics['protocol']} on {metrics['objects']}: Suc.A {metrics['suc_a']:.2f}  AAE {metrics['aae']:.3f} rad  "
+    print(f"[eval] {metrics['protocol']} ({metrics['actions']} actions) on {metrics['objects']}: Suc.A {metrics['suc_a']:.2f}  AAE {metrics['aae']:.3f} rad  "
           f"SD {metrics['sd']:.4f} m  ({metrics['n_trials']} trials) -> {out_path}")
     return metrics
 

@@ -27,7 +27,7 @@ agent:
     use_clipped_value_loss: false
   actor:
     distribution_cfg:
-      init_std: 0.5
+      init_std: 0.25           # near the official floor of 0.2: steadier than 0.5 in our runs
 train:
   iterations: 1000
   save_interval: 100
