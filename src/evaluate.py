@@ -45,16 +45,13 @@ def evaluate_checkpoint(cfg: DictConfig, checkpoint, out_path: Path, fix_base: b
         env = make_env(cfg, list(cfg.task.hands), fix_base, objects=(name,), num_envs=1)
         policies = load_policies(cfg, checkpoint, env)
 
-        noise_gen = torch.Generator().manual_seed(int(cfg.seed))
         stochastic = bool(cfg.eval.get("stochastic", False))
+        torch.manual_seed(int(cfg.seed))  # the policy samples with torch's global generator
 
         @torch.inference_mode()
         def policy(side, obs_td):
-            model = policies[side]
-            action = model(obs_td.to(str(cfg.sim.device))).cpu()
-            if stochastic:  # sample from the policy's Gaussian instead of taking its mean
-                std = model.output_std.detach().cpu().expand_as(action)
-                action = action + std * torch.randn(action.shape, generator=noise_gen)
+            # stochastic: sample from the policy's Gaussian; otherwise its mean (paper protocol)
+            action = policies[side](obs_td.to(str(cfg.sim.device)), stochastic_output=stochastic)
             return action.to(env.device)
 
         trials = articulation_trials(env, list(cfg.eval.target_angles), cfg.eval.get("max_references"))

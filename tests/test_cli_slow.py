@@ -34,9 +34,10 @@ def test_train_then_evaluate_cli_writes_metrics(tmp_path):
 
     eval_dir = tmp_path / "eval"
     run("src.evaluate", f"checkpoint={run_dir}/phase1", "experiment=smoke", "task.episode_length=30",
-        "eval.target_angles=[0.75]", f"hydra.run.dir={eval_dir}")
+        "eval.target_angles=[0.75]", "eval.stochastic=true", f"hydra.run.dir={eval_dir}")
     again = json.loads((eval_dir / "metrics.json").read_text())
     assert again["n_trials"] == 1 and len(json.loads((eval_dir / "trials.json").read_text())) == 1
+    assert metrics["actions"] == "deterministic" and again["actions"] == "stochastic"
 
 
 @pytest.mark.slow
