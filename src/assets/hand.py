@@ -27,12 +27,12 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from src.fileio import atomic_write_text
 
 # Names and orders are shared with the MANO importer, so they live there.
 from src.assets.mano_convention import (  # noqa: F401  (re-exported API)
@@ -290,16 +290,7 @@ def save_hand_geometry(geometry: HandGeometry, path) -> Path:
             "hand_length": float(geometry.hand_length),
             **{k: np.asarray(getattr(geometry, k), dtype=np.float64).tolist() for k in _GEOMETRY_ARRAYS},
             "link_masses": {k: float(v) for k, v in geometry.link_masses.items()}}
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(json.dumps(data, indent=1) + "\n")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return atomic_write_text(path, json.dumps(data, indent=1) + "\n")
 
 
 def load_hand_geometry(path) -> HandGeometry:

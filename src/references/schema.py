@@ -16,12 +16,13 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from src.fileio import atomic_write_text
 
 SCHEMA_NAME = "artigrasp.references"
 SCHEMA_VERSION = 1
@@ -189,17 +190,7 @@ def save_references(path: str | os.PathLike, refs: list[Reference]) -> Path:
         "object": objects.pop() if len(objects) == 1 else "mixed",
         "references": [_rounded(asdict(r)) for r in refs],
     }
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(data, f, indent=1)
-            f.write("\n")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return atomic_write_text(path, json.dumps(data, indent=1) + "\n")
 
 
 def _rounded(x: Any) -> Any:
