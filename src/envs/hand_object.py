@@ -1,8 +1,9 @@
 """HandObjectEnv: one or two MANO-topology hands and one articulated object on a table.
 
 The shared base of the grasp, articulate and dynamic tasks (ManiSkill ``BaseEnv``). Subclasses set
-``task_kind`` and implement ``_sample_target_angle`` and ``evaluate``; everything else — scene,
-references, residual actions, features and reward terms — lives here or in ``src.mdp``.
+``task_kind`` and ``part_name``, implement ``_success`` and may override ``_sample_target_angle``;
+everything else — scene, references, residual actions, features and reward terms — lives here or
+in ``src.mdp``. ``evaluate()`` feeds both the reward and the success flag.
 
 Observations (``obs_mode="state_dict"``): ``obs["extra"][side]`` is the (N, 276) feature vector of
 each hand (``src.mdp.features``). Actions: a dict ``{side: (N, 51)}`` of residuals, or one
