@@ -1,4 +1,5 @@
-"""Atomic file writes: a temp file in the target's folder, then a rename.
+"""File helpers: atomic writes (a temp file in the target's folder, then a rename) and JSON reads
+whose errors name the file.
 
 A reader (or a resumed run after a kill) sees either the old file or the new one, never half of
 one, and a failed write leaves no temp file behind.
@@ -6,6 +7,7 @@ one, and a failed write leaves no temp file behind.
 
 from __future__ import annotations
 
+import json
 import os
 import tempfile
 from collections.abc import Callable
@@ -29,3 +31,12 @@ def atomic_write(path: str | os.PathLike, write: Callable[[str], None]) -> Path:
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
     return atomic_write(path, lambda tmp: Path(tmp).write_text(text))
+
+
+def read_json(path: str | os.PathLike, error: type[Exception] = ValueError, hint: str = ""):
+    """Parse a JSON file; invalid JSON raises ``error`` naming the file (and ``hint``, the fix)."""
+    path = Path(path)
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as e:
+        raise error(f"{path}: not valid JSON ({e})" + (f"; {hint}" if hint else "")) from None

@@ -24,6 +24,7 @@ import numpy as np
 import trimesh
 from scipy.spatial.transform import Rotation
 
+from src.fileio import read_json
 from src.assets.convex import decompose, is_convex
 from src.assets.objects import COACD_PARAMS, dump_json, grasp_edge, write_obj
 from src.assets.registry import PROCEDURAL_OBJECTS
@@ -97,10 +98,7 @@ def _check_parts_json(d: Path) -> None:
     parts, mesh = d / "parts.json", d / "mesh.obj"
     if not (parts.is_file() and mesh.is_file()):
         return
-    try:
-        labels = json.loads(parts.read_text())
-    except json.JSONDecodeError as e:
-        raise ArcticInputError(f"{parts}: not valid JSON ({e}); expected a list with one 0/1 per vertex of mesh.obj") from None
+    labels = read_json(parts, ArcticInputError, "expected a list with one 0/1 per vertex of mesh.obj")
     n = len(trimesh.load(mesh, force="mesh", process=False).vertices)
     if not isinstance(labels, list) or len(labels) != n:
         got = len(labels) if isinstance(labels, list) else type(labels).__name__

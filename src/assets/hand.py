@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from src.fileio import atomic_write_text
+from src.fileio import atomic_write_text, read_json
 
 # Names and orders are shared with the MANO importer, so they live there.
 from src.assets.mano_convention import (  # noqa: F401  (re-exported API)
@@ -299,10 +299,7 @@ def load_hand_geometry(path) -> HandGeometry:
     hint = "rebuild it with `python -m src.prepare mano.root=<dir with MANO_*.pkl>`"
     if not path.is_file():
         raise FileNotFoundError(f"hand geometry file {path} does not exist; {hint}")
-    try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError as e:
-        raise ValueError(f"{path}: not valid JSON ({e}); {hint}") from None
+    data = read_json(path, ValueError, hint)
     if not isinstance(data, dict) or data.get("schema") != GEOMETRY_SCHEMA or data.get("version") != GEOMETRY_VERSION:
         raise ValueError(f"{path}: expected a JSON object with schema {GEOMETRY_SCHEMA!r}, version {GEOMETRY_VERSION}")
     for key in ("side", "hand_length", *_GEOMETRY_ARRAYS, "link_masses"):

@@ -6,10 +6,11 @@ it on every start just to find files.
 
 from __future__ import annotations
 
-import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
+
+from src.fileio import read_json
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 PROCEDURAL_ROOT = REPO_ROOT / "assets" / "objects" / "procedural"
@@ -151,10 +152,7 @@ def object_asset(name: str, source: str = "procedural", root: Path | str | None 
     for p in (urdf, meta_path):
         if not p.is_file():
             raise FileNotFoundError(f"object {name!r}: {p} not found; {hint}")
-    try:
-        meta = json.loads(meta_path.read_text())
-    except json.JSONDecodeError as e:
-        raise MalformedMetaError(f"{meta_path}: not valid JSON ({e}); {hint}") from None
+    meta = read_json(meta_path, MalformedMetaError, hint)
     validate_meta(meta, meta_path)
     return ObjectAsset(name=name, urdf_path=urdf, meta=meta)
 

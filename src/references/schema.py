@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from src.fileio import atomic_write_text
+from src.fileio import atomic_write_text, read_json
 
 SCHEMA_NAME = "artigrasp.references"
 SCHEMA_VERSION = 1
@@ -161,10 +161,7 @@ def load_references(path: str | os.PathLike) -> list[Reference]:
         raise FileNotFoundError(
             f"reference file {path} does not exist; regenerate the default ones with `python -m src.prepare`"
         )
-    try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError as e:
-        raise ReferenceFormatError(f"{path}: not valid JSON ({e})") from None
+    data = read_json(path, ReferenceFormatError)
     if not isinstance(data, dict) or data.get("schema") != SCHEMA_NAME:
         raise ReferenceFormatError(f"{path}: expected a JSON object with \"schema\": \"{SCHEMA_NAME}\"")
     version = data.get("version")
