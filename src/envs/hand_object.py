@@ -187,9 +187,9 @@ class HandObjectEnv(BaseEnv):
         self.hold_q = {s: torch.zeros(n, 51, device=dev) for s in self.sides}
         self.goals = {}
         self.max_opening = torch.zeros(n, device=dev)
-        contact_links = [name for s in self.sides for name in self._contact_names(s)]
+        contact_links = [name for s in self.sides for name in contact_link_names(s)]
         if self.gpu_sim_enabled:
-            links = [self.hand_agents[s].robot.links_map[name] for s in self.sides for name in self._contact_names(s)]
+            links = [self.hand_agents[s].robot.links_map[name] for s in self.sides for name in contact_link_names(s)]
             parts = [self.obj.links_map["top"], self.obj.links_map["bottom"]]
             self.contacts = GpuContactReader(self.scene, links, parts)
         else:
@@ -212,10 +212,6 @@ class HandObjectEnv(BaseEnv):
         from src.assets.hand import load_hand_geometry
 
         return load_hand_geometry(path)
-
-    @staticmethod
-    def _contact_names(side: str) -> list[str]:
-        return contact_link_names(side)
 
     # ------------------------------------------------------------------ episodes
     def _sample_target_angle(self, b: int) -> torch.Tensor:

@@ -76,9 +76,10 @@ class MultiHandRunner:
                         for s in group.sides:
                             obs[s] = next_obs[s].to(self.device)
                             self.learners[s].process_env_step(obs[s], rewards[s].to(self.device), dones.to(self.device), extras[s])
-                            logs[s]["reward"].append(rewards[s].mean().item())
+                            # Kept as tensors: a .item() per term per step would sync the GPU every step.
+                            logs[s]["reward"].append(rewards[s].mean())
                             for k, v in extras[s]["log"].items():
-                                logs[s][k].append(float(v))
+                                logs[s][k].append(v)
                 for s in self.sides:
                     self.learners[s].compute_returns(obs[s])
             t1 = time.perf_counter()
@@ -91,7 +92,7 @@ class MultiHandRunner:
                      "total_steps": self.total_steps}
             for s in self.sides:
                 for k, values in logs[s].items():
-                    stats[f"{s}/{k}"] = sum(values) / len(values)
+                    stats[f"{s}/{k}"] = float(torch.stack([torch.as_tensor(v, dtype=torch.float32) for v in values]).mean())
                 for k, v in losses[s].items():
                     stats[f"{s}/loss/{k}"] = float(v)
                 stats[f"{s}/policy/std"] = float(self.learners[s].get_policy().output_std.detach().mean())
