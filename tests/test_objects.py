@@ -221,17 +221,19 @@ def test_opening_moves_far_edge_up(asset):
         assert w1[2] - w0[2] > 0.02, "opening a lid must lift its far edge"
 
 
+def push_force(asset, arm: float) -> float:
+    """Enough to beat gravity on a closed lid (COM at arm/2) plus the joint damping at ~2 rad/s,
+    without slamming the part into its upper limit."""
+    return 0.75 * asset.mass_top * 9.81 + 2.0 * float(asset.meta.get("damping", 0.0)) / arm
+
+
 def test_push_opens_with_fixed_base(asset):
     scene = make_scene()
     art = load(scene, asset, fix_root=True)
     top, bottom = link(art, "top"), link(art, "bottom")
     p_bot0 = bottom.entity_pose
     edge = far_edge(asset)
-    arm = abs(edge[0])
-    damping = float(asset.meta.get("damping", 0.0))
-    # Enough to beat gravity on a closed lid (COM at arm/2) plus the joint
-    # damping at ~2 rad/s, without slamming the part into its upper limit.
-    force = 0.75 * asset.mass_top * 9.81 + 2.0 * damping / arm
+    force = push_force(asset, abs(edge[0]))
     q0 = float(art.qpos[0])
     for _ in range(int(0.5 / DT)):
         m = top.entity_pose.to_transformation_matrix()
@@ -253,9 +255,7 @@ def test_push_lip_from_below_opens(asset):
     top, bottom = link(art, "top"), link(art, "bottom")
     p_bot0 = bottom.entity_pose
     point = lip_underside(asset)
-    arm = abs(point[0])
-    damping = float(asset.meta.get("damping", 0.0))
-    force = 0.75 * asset.mass_top * 9.81 + 2.0 * damping / arm
+    force = push_force(asset, abs(point[0]))
     # Canonical +y of the fixed base: straight up for lids, toward opening for the door.
     up = p_bot0.to_transformation_matrix()[:3, 1]
     q0 = float(art.qpos[0])
