@@ -5,6 +5,10 @@ shared object (phase 2) or in separate envs (phase 1). This runner reuses rsl-rl
 models and rollout storage (one of each per hand) and only owns the rollout loop: every group env
 steps once per step with all its hands' actions, and each learner gets its own reward and the
 shared dones.
+
+Under torchrun (``multi_gpu_cfg`` from :mod:`src.rl.distributed`) each process holds such a runner
+with its own envs; rsl-rl's PPO all-reduces the gradients and :meth:`MultiHandRunner.learn` first
+broadcasts rank 0's parameters, as rsl-rl's ``OnPolicyRunner.learn`` does.
 """
 
 from __future__ import annotations
@@ -35,10 +39,12 @@ def scale_actor_output(actor: torch.nn.Module, gain: float) -> None:
 
 class MultiHandRunner:
     def __init__(self, groups: Sequence[HandGroupEnv], train_cfg: dict, device: str = "cpu",
-                 actor_output_gain: float | None = None):
+                 actor_output_gain: float | None = None, multi_gpu_cfg: dict | None = None):
         self.groups = list(groups)
         self.cfg = train_cfg
         self.device = device
+        self.multi_gpu_cfg = multi_gpu_cfg  # None: one process
+        self.world_size = int(multi_gpu_cfg["world_size"]) if multi_gpu_cfg else 1
         self.num_steps_per_env = int(train_cfg["num_steps_per_env"])
         self.learners: dict[str, PPO] = {}
         self.group_of: dict[str, HandGroupEnv] = {}
@@ -47,7 +53,7 @@ class MultiHandRunner:
                 if side in self.learners:
                     raise ValueError(f"the {side} hand appears in two environments; each hand has one learner")
                 cfg = copy.deepcopy(train_cfg)  # construct_algorithm writes resolved obs groups into it
-                cfg.setdefault("multi_gpu", None)
+                cfg["multi_gpu"] = multi_gpu_cfg
                 view = HandView(group, side)
                 self.learners[side] = PPO.construct_algorithm(view.get_observations().to(device), view, cfg, device)
                 self.group_of[side] = group
@@ -64,6 +70,9 @@ class MultiHandRunner:
         """Run ``num_iterations`` PPO iterations; ``on_iteration(iteration, stats)`` after each one."""
         for alg in self.learners.values():
             alg.train_mode()
+            if self.multi_gpu_cfg:
+                # Every rank starts from rank 0's weights and normalisers (its own init or the checkpoint all loaded).
+                alg.broadcast_parameters()
         obs = {s: self.group_of[s].get_observations()[s].to(self.device) for s in self.sides}
         for _ in range(num_iterations):
             t0 = time.perf_counter()
@@ -85,7 +94,8 @@ class MultiHandRunner:
             t1 = time.perf_counter()
             losses = {s: self.learners[s].update() for s in self.sides}
             t2 = time.perf_counter()
-            steps = self.num_steps_per_env * sum(g.num_envs for g in self.groups)
+            # Env steps of all processes (each rank steps as many envs as this one).
+            steps = self.num_steps_per_env * sum(g.num_envs for g in self.groups) * self.world_size
             self.total_steps += steps
             self.iteration += 1
             stats = {"time/collect_s": t1 - t0, "time/learn_s": t2 - t1, "perf/env_steps_per_s": steps / max(t1 - t0, 1e-9),
