@@ -3,6 +3,9 @@
 Builds the task envs for each curriculum phase, one rsl-rl PPO learner per hand, and runs the
 phases in order. Everything goes to Hydra's run dir; running again with the same
 ``hydra.run.dir`` resumes from the last complete checkpoint.
+
+``torchrun --standalone --nproc_per_node=N -m src.train ...`` trains with N processes whose
+learners average their gradients (src.rl.distributed, docs/multi_gpu.md); rank 0 writes the files.
 """
 
 from __future__ import annotations
@@ -15,11 +18,14 @@ from pathlib import Path
 import hydra
 import torch
 from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
 from src.envs.factory import make_batched_env
+from src.rl import distributed
 from src.rl.checkpoints import atomic_write_text, latest_checkpoint, list_checkpoints, load_hand_state, save_checkpoint
 from src.rl.curriculum import HANDOFF_LOAD_CFG, Phase, init_source, phases_from_config
+from src.rl.distributed import SINGLE, DistInfo
 from src.rl.export import export_policies
 from src.rl.logger import RunLogger
 from src.rl.multi_agent import MultiHandRunner
@@ -43,11 +49,12 @@ def git_info() -> dict:
     return {"sha": run("rev-parse", "HEAD"), "dirty": bool(run("status", "--porcelain"))}
 
 
-def build_runner(cfg: DictConfig, phase: Phase) -> MultiHandRunner:
+def build_runner(cfg: DictConfig, phase: Phase, dist: DistInfo = SINGLE) -> MultiHandRunner:
     groups = []
     for i, hands in enumerate(phase.env_hand_groups(list(cfg.task.hands))):
-        # sim.num_envs > 1 on the CPU backend: worker processes seeded seed + 1000·i + worker.
-        seed = int(cfg.seed) + 1000 * i
+        # sim.num_envs > 1 on the CPU backend: worker processes seeded seed + 1000·i + worker;
+        # under torchrun, seed is offset by the rank (distributed.RANK_SEED_STRIDE).
+        seed = dist.seed(cfg.seed) + 1000 * i
         try:
             env = make_batched_env(cfg, hands, phase.fix_base, seed=seed)
             env.reset(seed=seed)
@@ -56,69 +63,112 @@ def build_runner(cfg: DictConfig, phase: Phase) -> MultiHandRunner:
             for group in groups:  # worker processes of the groups built so far
                 group.close()
             raise
-    torch.manual_seed(int(cfg.seed))
+    torch.manual_seed(dist.seed(cfg.seed))  # action noise differs per rank; the weights are rank 0's (learn)
     return MultiHandRunner(groups, agent_train_cfg(cfg), device=str(cfg.sim.device),
-                           actor_output_gain=cfg.train.get("actor_output_gain"))
+                           actor_output_gain=cfg.train.get("actor_output_gain"), multi_gpu_cfg=dist.multi_gpu_cfg())
 
 
-def run_phase(cfg: DictConfig, phases: list[Phase], index: int, run_dir: Path) -> Path:
+def phase_start(cfg: DictConfig, phases: list[Phase], index: int, run_dir: Path) -> dict[str, Path | None]:
+    """Where a phase starts: ``{"complete": ckpt}`` (nothing left to do), ``{"resume": ckpt}``, or
+    ``{"init": ckpt}`` (the hand-off source; None: from scratch)."""
+    done = list_checkpoints(run_dir / phases[index].name) if cfg.train.resume else []
+    if done and done[-1][0] >= int(cfg.train.iterations):
+        return {"complete": done[-1][1]}
+    if done:
+        return {"resume": done[-1][1]}
+    return {"init": init_source(cfg, phases, index, run_dir)}
+
+
+def run_phase(cfg: DictConfig, phases: list[Phase], index: int, run_dir: Path, dist: DistInfo = SINGLE) -> Path:
     phase = phases[index]
     phase_dir = run_dir / phase.name
     target = int(cfg.train.iterations)
-    done = list_checkpoints(phase_dir)
-    if cfg.train.resume and done and done[-1][0] >= target:
-        print(f"[train] {phase.name}: already complete ({done[-1][1]}), skipping")
-        return done[-1][1]
-    runner = build_runner(cfg, phase)
-    last = latest_checkpoint(phase_dir) if cfg.train.resume else None
-    if last is not None:
+    say = print if dist.is_main else (lambda *args, **kwargs: None)
+    # Rank 0 reads the run dir and every rank follows its reading: all ranks skip, resume from or
+    # initialise from the same checkpoint, and none reads one that rank 0 is still writing.
+    start = distributed.on_main(dist, phase_start, cfg, phases, index, run_dir)
+    if "complete" in start:
+        say(f"[train] {phase.name}: already complete ({start['complete']}), skipping")
+        return start["complete"]
+    runner = build_runner(cfg, phase, dist)
+    if start.get("resume") is not None:
+        last = start["resume"]
         runner.load_state_dicts({s: load_hand_state(last, s) for s in runner.sides})
-        print(f"[train] {phase.name}: resuming from {last} (iteration {runner.iteration})")
-    else:
-        source = init_source(cfg, phases, index, run_dir)
-        if source is not None:
-            runner.load_state_dicts({s: load_hand_state(source, s) for s in runner.sides}, load_cfg=HANDOFF_LOAD_CFG)
-            print(f"[train] {phase.name}: initialised from {source}")
-    logger = RunLogger(run_dir, str(cfg.logger.name), prefix=phase.name, total=target,
-                       log_interval=int(cfg.train.log_interval),
-                       wandb_cfg=OmegaConf.to_container(cfg.logger) if cfg.logger.name == "wandb" else None)
+        say(f"[train] {phase.name}: resuming from {last} (iteration {runner.iteration})")
+    elif start.get("init") is not None:
+        source = start["init"]
+        runner.load_state_dicts({s: load_hand_state(source, s) for s in runner.sides}, load_cfg=HANDOFF_LOAD_CFG)
+        say(f"[train] {phase.name}: initialised from {source}")
+    logger = None
+    if dist.is_main:  # logs, checkpoints and exports: rank 0 only
+        logger = RunLogger(run_dir, str(cfg.logger.name), prefix=phase.name, total=target,
+                           log_interval=int(cfg.train.log_interval),
+                           wandb_cfg=OmegaConf.to_container(cfg.logger) if cfg.logger.name == "wandb" else None)
     save_every = max(1, int(cfg.train.save_interval))
     meta = {"phase": phase.name, "task": str(cfg.task.name)}
 
     def on_iteration(it: int, stats: dict) -> None:
+        if logger is None:
+            return
         logger.log(it, stats)
         if it % save_every == 0 or it == target:
             save_checkpoint(phase_dir, it, runner.state_dicts(meta), meta)
 
     remaining = target - runner.iteration
-    print(f"[train] {phase.name}: {remaining} iterations x {runner.num_steps_per_env} steps, hands "
-          f"{runner.sides}, base {'fixed' if phase.fix_base else 'free'}, "
-          f"{sum(g.num_envs for g in runner.groups)} envs on {cfg.sim.backend}", flush=True)
+    say(f"[train] {phase.name}: {remaining} iterations x {runner.num_steps_per_env} steps, hands "
+        f"{runner.sides}, base {'fixed' if phase.fix_base else 'free'}, "
+        f"{sum(g.num_envs for g in runner.groups)} envs on {cfg.sim.backend}"
+        + (f" in each of {dist.world_size} processes" if dist.enabled else ""), flush=True)
     t0 = time.time()
     runner.learn(remaining, on_iteration)
-    logger.close()
-    final = latest_checkpoint(phase_dir)
-    if cfg.train.export and final is not None:
+    if logger is not None:
+        logger.close()
+    if dist.enabled:
+        # One line per rank: equal checksums show the ranks' policies stayed identical.
+        for side, alg in runner.learners.items():
+            saved = alg.save()  # what a checkpoint holds
+            checksum = distributed.state_checksum({k: saved[k] for k in ("actor_state_dict", "critic_state_dict")})
+            print(f"[dist] rank {dist.rank}/{dist.world_size} {phase.name} seed {dist.seed(cfg.seed)} "
+                  f"{side} params {checksum}", flush=True)
+    final = distributed.on_main(dist, latest_checkpoint, phase_dir)  # after rank 0 wrote the last one
+    if cfg.train.export and final is not None and dist.is_main:
         export_policies(runner.inference_policies(), final / "exported")
     for group in runner.groups:
         group.close()
-    print(f"[train] {phase.name}: done in {time.time() - t0:.0f}s -> {final}")
+    say(f"[train] {phase.name}: done in {time.time() - t0:.0f}s -> {final}")
     return final
 
 
 @hydra.main(config_path="../conf", config_name="config", version_base="1.3")
 def main(cfg: DictConfig) -> dict | None:
-    run_dir = Path(HydraConfig.get().runtime.output_dir)
+    dist = distributed.info_from_env()
+    if dist.enabled and HydraConfig.get().mode == RunMode.MULTIRUN:
+        raise ValueError("-m sweeps under torchrun are not supported: launch torchrun once per configuration")
+    if dist.enabled:
+        # This process's GPU for the learners and the GPU sim (cuda -> cuda:LOCAL_RANK), in memory
+        # only: .hydra/config.yaml keeps the values as given.
+        cfg.sim.device = dist.device(str(cfg.sim.device))
+        cfg.sim.backend = dist.sim_backend(str(cfg.sim.backend))
+    distributed.setup(str(cfg.sim.device), dist)
+    try:
+        return train(cfg, dist)
+    finally:
+        distributed.teardown()
+
+
+def train(cfg: DictConfig, dist: DistInfo = SINGLE) -> dict:
+    run_dir = distributed.agree_run_dir(Path(HydraConfig.get().runtime.output_dir), dist)
     if cfg.train.get("torch_threads"):
         # Tiny MLPs and batched env math: extra intra-op threads only contend with the simulator.
         torch.set_num_threads(int(cfg.train.torch_threads))
     phases = phases_from_config(cfg)
-    atomic_write_text(run_dir / "git.json", json.dumps(git_info()))
+    if dist.is_main:
+        atomic_write_text(run_dir / "git.json", json.dumps(git_info()))
     final = None
     for i in range(len(phases)):
-        final = run_phase(cfg, phases, i, run_dir)
+        final = run_phase(cfg, phases, i, run_dir, dist)
     result = {"run_dir": str(run_dir), "checkpoint": str(final)}
-    if cfg.eval.after_train:
+    if cfg.eval.after_train and dist.is_main:
         from src.evaluate import evaluate_checkpoint
 
         metrics = evaluate_checkpoint(cfg, final, run_dir / "metrics.json", fix_base=phases[-1].fix_base)
