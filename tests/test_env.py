@@ -114,7 +114,7 @@ def test_reference_residual_base_holds_the_reference_with_zero_actions():
     env.reset(seed=0, options={"noise": False})
     for _ in range(120):
         _, _, _, _, info = env.step({"right": torch.zeros(1, 51)})
-    hand = env._state.hands["right"]
+    hand = env.current_state.hands["right"]
     goal = env.goals["right"]
     env.close()
     torch.testing.assert_close(hand.q[:, 6:], goal["finger_q"], atol=0.02, rtol=0)

@@ -8,3 +8,6 @@ num_envs: 1
 start_method: forkserver     # forkserver | spawn (never fork: SAPIEN state must not be inherited)
 device: cpu                  # where the learners run
 solver_position_iterations: 20
+# torch.compile the per-step math (state, features, rewards) into a few fused kernels: far fewer
+# tiny-op dispatches per step; the first step compiles (about a minute on 2 cores, cached on disk).
+compile: false

@@ -6,7 +6,6 @@ import torch
 from mani_skill.utils.registration import register_env
 
 from src.envs.hand_object import HandObjectEnv
-from src.envs.state import EnvState
 
 #: SPEC §10: opened by more than this (rad) at the end counts as success ...
 OPEN_THRESHOLD = 0.3
@@ -25,5 +24,5 @@ class ArticulateEnv(HandObjectEnv):
     task_kind = "articulate"
     part_name = "top"
 
-    def _success(self, state: EnvState, opening: torch.Tensor, base_disp: torch.Tensor) -> torch.Tensor:
-        return (opening > OPEN_THRESHOLD) & (base_disp < SLIP_DISTANCE)
+    def _success(self, step: dict) -> torch.Tensor:
+        return (step["opening"] > OPEN_THRESHOLD) & (step["base_displacement"] < SLIP_DISTANCE)

@@ -49,6 +49,7 @@ def env_kwargs(cfg: DictConfig, hands: Sequence[str], fix_base: bool) -> dict:
         target_angle_range=tuple(cfg.task.target_angle_range),
         friction=float(cfg.objects.friction),
         solver_position_iterations=int(cfg.sim.solver_position_iterations),
+        compile_step_math=bool(cfg.sim.get("compile", False)),
         max_episode_steps=int(cfg.task.episode_length),
     )
 

@@ -29,12 +29,11 @@ from src.envs.agents import OPEN_HAND_URDF, HandGains, make_hand_agent
 from src.envs.references import ReferenceBank, default_reference_dir
 from src.envs.scene import (CpuContactReader, GpuContactReader, build_table, closed_centre, filter_hand_collisions,
                             load_objects)
-from src.envs.state import EnvState, gather_state, hand_goal
-from src.mdp import features as F
-from src.mdp import rewards as R
-from src.mdp.control import ActionScales, residual_to_targets, wrist_target_root
+from src.envs.state import CpuSimReader, EnvState, read_sim_batched, state_from_readout
+from src.envs.step_math import ActionMath, StepMath
+from src.mdp.control import ActionScales
 from src.mdp.kinematics import HandKinematics
-from src.mdp.rotations import matrix_to_euler_xyz, matrix_to_quat, quat_to_matrix
+from src.mdp.rotations import matrix_to_quat, quat_to_matrix
 from src.mdp.terms import RewardTerms
 
 DEFAULT_REWARD_WEIGHTS = dict(
@@ -78,6 +77,7 @@ class HandObjectEnv(BaseEnv):
         target_angle_range: Sequence[float] = (0.5, 1.5),
         friction: float = 1.0,
         solver_position_iterations: int = 20,
+        compile_step_math: bool = False,
         **kwargs,
     ):
         self.sides = tuple(check_side(s) for s in hands)
@@ -110,6 +110,7 @@ class HandObjectEnv(BaseEnv):
         self.target_angle_range = tuple(float(x) for x in target_angle_range)
         self.friction = friction
         self.solver_position_iterations = solver_position_iterations
+        self.compile_step_math = bool(compile_step_math)
         self.sim_seconds = 0.0
         self.bank = ReferenceBank(self.object_names, self.reference_dir, self.task_kind, self.sides)
         agent_classes = tuple(make_hand_agent(s, self.hand_urdfs[s], self.gains) for s in self.sides)
@@ -202,8 +203,16 @@ class HandObjectEnv(BaseEnv):
         # canonical MANO order of src.assets.hand.joint_names, converted at the simulator boundary.
         self.to_canonical = {s: torch.as_tensor(sapien_to_canonical_index(s), device=dev) for s in self.sides}
         self.to_sapien = {s: torch.as_tensor(canonical_to_sapien_index(s), device=dev) for s in self.sides}
-
-        self._state: EnvState | None = None
+        self._cpu_reader = None if self.gpu_sim_enabled else CpuSimReader(self)
+        self.step_math = StepMath(self.sides, self.kin, self.reward_terms, self.part_name, self.fix_base,
+                                  self.articulation_features, self.impulse_cap_per_kg, self.keypoint_scale)
+        # Static shapes: num_envs is fixed for the env's life, partial resets only write into tensors.
+        self.action_math = ActionMath(self.sides, self.kin, self.action_scales, self.residual_base)
+        self._step_fn, self._action_fn = self.step_math, self.action_math
+        if self.compile_step_math:
+            self._step_fn = torch.compile(self.step_math, dynamic=False, fullgraph=True)
+            self._action_fn = torch.compile(self.action_math, dynamic=False, fullgraph=True)
+        self._step_out: dict | None = None
 
     def _hand_geometry(self, side: str):
         path = self.hand_geometry_files.get(side)
@@ -221,6 +230,7 @@ class HandObjectEnv(BaseEnv):
     def _initialize_episode(self, env_idx: torch.Tensor, options: dict):
         # Contacts reported by PhysX still describe the previous episode until the next substep.
         self._contacts_valid = False
+        self._step_out = None
         with torch.device(self.device):
             b = len(env_idx)
             # Evaluation pins the reference (index into self.bank.references) and the target angle.
@@ -307,16 +317,11 @@ class HandObjectEnv(BaseEnv):
 
     def _step_action(self, action):
         if action is not None:
-            state = self._state if self._state is not None else self._gather()
-            for side, a in self._split_action(action).items():
-                hand = state.hands[side]
-                wrist_target = wrist_target_root(self.goals[side]["wrist_pos_p"], state.obj[side].part_pos_w,
-                                                 state.obj[side].part_rot_w, self.root_pos[side], self.root_rot[side])
-                kin = self.kin[side]
-                base = hand.q if self.residual_base == "current" else self._reference_joints(side, state)
-                targets = residual_to_targets(a, base, wrist_target, kin.lower, kin.upper, self.action_scales)
-                targets = torch.where(self.goals[side]["active"][:, None], targets, self.hold_q[side])
-                self._set_drive_targets(side, targets)
+            out = self._step_outputs()
+            targets = self._action_fn(self._split_action(action), self._readout.q, out["part_pos_w"], out["part_rot_w"],
+                                      self._episode_tensors())
+            for side, t in targets.items():
+                self._set_drive_targets(side, t)
             if self.gpu_sim_enabled:
                 self.scene.px.gpu_apply_articulation_target_position()
         t0 = time.perf_counter()
@@ -327,89 +332,59 @@ class HandObjectEnv(BaseEnv):
         # Wall time inside PhysX, for the benchmark's "raw simulation of the same trajectory".
         self.sim_seconds += time.perf_counter() - t0
         self._contacts_valid = True
-        self._state = None
+        self._step_out = None
         return action
 
-    def _reference_joints(self, side: str, state: EnvState) -> torch.Tensor:
-        """(N, 51) the reference pose as joint angles: wrist rotation re-posed with the part, in the root frame."""
-        rot_root = self.root_rot[side].transpose(-1, -2) @ state.obj[side].part_rot_w @ self.goals[side]["wrist_rot_p"]
-        q = state.hands[side].q
-        return torch.cat((q[:, :3], matrix_to_euler_xyz(rot_root), self.goals[side]["finger_q"]), -1)
-
     # ------------------------------------------------------------------ state, success, reward
-    def _gather(self) -> EnvState:
-        self._state = gather_state(self)
-        return self._state
+    def _episode_tensors(self) -> dict:
+        return dict(goals=self.goals, root_pos=self.root_pos, root_rot=self.root_rot, target_angle=self.target_angle,
+                    init_angle=self.init_angle, base_pos_init=self.base_pos_init, mass_top=self.mass_top,
+                    mass_bottom=self.mass_bottom, hold_q=self.hold_q)
+
+    def _step_outputs(self) -> dict:
+        """State, features, reward terms and metrics of the current simulator state (computed once per step)."""
+        if self._step_out is None:
+            valid = getattr(self, "_contacts_valid", False)
+            self._readout = self._cpu_reader.read(valid) if self._cpu_reader is not None else read_sim_batched(self, valid)
+            self._step_out = self._step_fn(self._readout, self._episode_tensors())
+        return self._step_out
+
+    @property
+    def current_state(self) -> EnvState:
+        """Hands and object now, as the features see them (computed on demand: the step itself doesn't need it)."""
+        self._step_outputs()
+        return state_from_readout(self._readout, self.kin, self.root_pos, self.root_rot, self.part_name,
+                                  self.mass_top, self.mass_bottom)
 
     def evaluate(self) -> dict:
-        state = self._gather()
-        opening = state.angle - self.init_angle
-        self.max_opening = torch.maximum(self.max_opening, opening)
-        base_disp = (state.base_pos_w - self.base_pos_init).norm(dim=-1)
-        nan = ~torch.isfinite(state.finite_check)
+        self._step_out = None  # evaluate() is where ManiSkill starts a step's reads: always fresh
+        out = self._step_outputs()
+        self.max_opening = torch.maximum(self.max_opening, out["opening"])
         return dict(
-            success=self._success(state, opening, base_disp),
-            fail=nan,
-            angle=state.angle,
+            success=self._success(out),
+            fail=out["nan"],
+            angle=out["angle"],
             target_angle=self.target_angle.clone(),
-            angle_error=(self.target_angle - state.angle).abs(),
-            base_displacement=base_disp,
+            angle_error=(self.target_angle - out["angle"]).abs(),
+            base_displacement=out["base_displacement"],
             max_opening=self.max_opening.clone(),
         )
 
-    def _success(self, state: EnvState, opening: torch.Tensor, base_disp: torch.Tensor) -> torch.Tensor:
+    def _success(self, step: dict) -> torch.Tensor:
+        """(N,) bool from the step outputs of :class:`StepMath` (``opening``, ``base_displacement``, ...)."""
         raise NotImplementedError
 
     def _get_obs_agent(self):
         return {}
 
     def _get_obs_extra(self, info: dict):
-        state = self._state if self._state is not None else self._gather()
-        out = {}
-        for side in self.sides:
-            goal = hand_goal(self, side)
-            rot_err, kp_err_p = self._goal_errors(state, side)
-            feats = F.hand_object_features(state.hands[side], state.obj[side], goal, self.articulation_features,
-                                           rot_err, kp_err_p)
-            out[side] = torch.nan_to_num(feats, nan=0.0, posinf=0.0, neginf=0.0)
-        return out
-
-    def _goal_errors(self, state: EnvState, side: str) -> tuple[torch.Tensor, torch.Tensor]:
-        """Wrist rotation error (N, 3) and keypoint error (N, 21, 3), once per step for features and reward."""
-        if side not in state.goal_errors:
-            hand, obj, goal = state.hands[side], state.obj[side], hand_goal(self, side)
-            state.goal_errors[side] = (F.wrist_rotation_error(hand, obj, goal), F.keypoint_error_p(hand, obj, goal))
-        return state.goal_errors[side]
-
-    def hand_reward_terms(self, side: str, state: EnvState) -> dict[str, torch.Tensor]:
-        hand, obj, goal = state.hands[side], state.obj[side], hand_goal(self, side)
-        rot_err, kp_err_p = self._goal_errors(state, side)
-        pose_err = torch.cat((rot_err, goal.finger_q - hand.q[:, 6:]), -1)
-        impulse_cap = self.impulse_cap_per_kg * (obj.mass_part if self.part_name == "top" else obj.mass_part + obj.mass_base)
-        terms = dict(
-            keypoint_position=R.keypoint_position(kp_err_p, self.keypoint_scale),
-            pose_error=R.pose_error(pose_err),
-            contact_fraction=R.contact_fraction(goal.contacts, hand.contact_impulse),
-            contact_impulse=R.contact_impulse(goal.contacts, hand.contact_impulse, impulse_cap),
-            wrist_velocity=R.wrist_velocity(hand.wrist_linvel_w, hand.wrist_angvel_w),
-            object_velocity=R.object_velocity(state.angle_vel, state.base_linvel_w, state.base_angvel_w),
-            angle_error=R.angle_error(goal.angle, state.angle),
-        )
-        if not self.fix_base:
-            terms["base_displacement"] = R.base_displacement(self.base_pos_init, state.base_pos_w)
-        return terms
+        return dict(self._step_outputs()["obs"])
 
     def compute_dense_reward(self, obs, action, info: dict):
-        state = self._state if self._state is not None else self._gather()
-        per_hand, logs = {}, {}
-        for side in self.sides:
-            active = self.goals[side]["active"].float()
-            total, term_logs = self.reward_terms(self.hand_reward_terms(side, state), mask=active)
-            per_hand[side] = torch.nan_to_num(total, nan=0.0)
-            logs[side] = term_logs
-        info["hand_reward"] = per_hand
-        info["reward_terms"] = logs
-        return sum(per_hand.values())
+        out = self._step_outputs()
+        info["hand_reward"] = dict(out["hand_reward"])
+        info["reward_terms"] = {side: dict(logs) for side, logs in out["reward_terms"].items()}
+        return sum(info["hand_reward"].values())
 
     def compute_normalized_dense_reward(self, obs, action, info: dict):
         return self.compute_dense_reward(obs, action, info) / 10.0

@@ -1,15 +1,43 @@
-"""Reading the simulator once per control step into the batched states the features and rewards use."""
+"""Reading the simulator once per control step, and the batched states the features and rewards use.
+
+Two halves, so the math can be compiled (``sim.compile``) and runs the same on both backends:
+
+- :class:`CpuSimReader` and :func:`read_sim_batched` are the simulator boundary: joint states in
+  canonical MANO order, the object's root pose and twist, its hinge angle, per-link contact
+  impulses. On CPU the reader calls SAPIEN directly (one ManiSkill struct access costs more than
+  the PhysX call behind it); on GPU it takes ManiSkill's batched tensors.
+- :func:`state_from_readout` is a pure function of batched tensors: forward kinematics of the
+  hands, wrist twist, the object part's frame.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numpy as np
 import torch
 
 from src.mdp.features import HandGoal, HandState, ObjectState
+from src.mdp.kinematics import HandKinematics
 from src.mdp.rotations import axis_rotation, quat_to_matrix
 
 HINGE_AXIS_C = (0.0, 0.0, -1.0)  # every object's hinge in its canonical frame (ARCTIC convention)
+CONTACT_LINKS_PER_HAND = 16
+
+
+@dataclass
+class SimReadout:
+    """Everything read from the simulator in one control step, batched over N envs."""
+
+    base_pos_w: torch.Tensor  # (N, 3)
+    base_quat_w: torch.Tensor  # (N, 4) wxyz
+    base_linvel_w: torch.Tensor  # (N, 3), zeros with a fixed base
+    base_angvel_w: torch.Tensor  # (N, 3)
+    angle: torch.Tensor  # (N,) hinge angle
+    angle_vel: torch.Tensor  # (N,)
+    q: dict[str, torch.Tensor]  # side -> (N, 51) joint angles, canonical order
+    qd: dict[str, torch.Tensor]  # side -> (N, 51)
+    impulses: torch.Tensor  # (N, 16·H, 2 parts (top, bottom), 3) N·s over the last substep
 
 
 @dataclass
@@ -23,83 +51,107 @@ class EnvState:
     base_linvel_w: torch.Tensor  # (N, 3)
     base_angvel_w: torch.Tensor  # (N, 3)
     finite_check: torch.Tensor  # (N,) sum of everything read; NaN/inf marks a broken simulation
-    goal_errors: dict = field(default_factory=dict)  # side -> (rotation, keypoint) errors, filled lazily
+    goal_errors: dict = field(default_factory=dict)  # side -> (rotation (N, 3), keypoint (N, 21, 3)) errors
+
+
+class CpuSimReader:
+    """The simulator read for the CPU backend (one env): SAPIEN's own calls, no ManiSkill structs."""
+
+    def __init__(self, env):
+        self.obj = env.obj._objs[0]
+        self.fix_base = env.fix_base
+        self.hands = [(side, env.hand_agents[side].robot._objs[0], np.asarray(env.to_canonical[side].cpu()))
+                      for side in env.sides]
+        self.contacts = env.contacts
+
+    def read(self, contacts_valid: bool) -> SimReadout:
+        # Fresh arrays each step: the tensors wrap them without a copy and outlive the step (the
+        # env keeps the last readout), and separate tensors rather than views of one buffer keep
+        # the compiled step math free of input-aliasing bookkeeping.
+        pose = self.obj.get_root_pose()
+        base = np.zeros((6, 1, 3), dtype=np.float32)
+        base[0, 0] = pose.p
+        if not self.fix_base:
+            base[1, 0] = self.obj.get_root_linear_velocity()
+            base[2, 0] = self.obj.get_root_angular_velocity()
+        quat = np.asarray(pose.q, dtype=np.float32)[None]
+        hinge = np.array([self.obj.get_qpos()[:1], self.obj.get_qvel()[:1]], dtype=np.float32)
+        q = {side: torch.from_numpy(art.get_qpos()[idx].astype(np.float32)[None]) for side, art, idx in self.hands}
+        qd = {side: torch.from_numpy(art.get_qvel()[idx].astype(np.float32)[None]) for side, art, idx in self.hands}
+        impulses = self.contacts.read() if contacts_valid else torch.zeros(1, CONTACT_LINKS_PER_HAND * len(self.hands), 2, 3)
+        return SimReadout(torch.from_numpy(base[0]), torch.from_numpy(quat), torch.from_numpy(base[1]),
+                          torch.from_numpy(base[2]), torch.from_numpy(hinge[0]), torch.from_numpy(hinge[1]),
+                          q, qd, impulses)
+
+
+def read_sim_batched(env, contacts_valid: bool) -> SimReadout:
+    """The simulator read for the GPU backend: ManiSkill's batched views of all sub-scenes."""
+    dev, n = env.device, env.num_envs
+    pose = env.obj.pose
+    zeros = torch.zeros(n, 3, device=dev)
+    linvel = zeros if env.fix_base else env.obj.root_linear_velocity
+    angvel = zeros if env.fix_base else env.obj.root_angular_velocity
+    q, qd = {}, {}
+    for side in env.sides:
+        robot = env.hand_agents[side].robot
+        q[side] = robot.get_qpos()[:, env.to_canonical[side]]
+        qd[side] = robot.get_qvel()[:, env.to_canonical[side]]
+    if contacts_valid:
+        impulses = env.contacts.read()
+    else:
+        impulses = torch.zeros(n, CONTACT_LINKS_PER_HAND * len(env.sides), 2, 3, device=dev)
+    return SimReadout(pose.p, pose.q, linvel, angvel, env.obj.qpos[:, 0], env.obj.qvel[:, 0], q, qd, impulses)
 
 
 def euler_rates_to_angvel(euler: torch.Tensor, rates: torch.Tensor) -> torch.Tensor:
-    """Angular velocity (parent frame) of intrinsic x→y→z joints: (N, 3) angles, (N, 3) rates -> (N, 3)."""
-    n = euler.shape[0]
-    ex = torch.tensor([1.0, 0.0, 0.0], device=euler.device).expand(n, 3)
-    ey = torch.tensor([0.0, 1.0, 0.0], device=euler.device).expand(n, 3)
-    ez = torch.tensor([0.0, 0.0, 1.0], device=euler.device).expand(n, 3)
-    rx = axis_rotation(0, euler[:, 0])
-    rxy = rx @ axis_rotation(1, euler[:, 1])
-    return (ex * rates[:, :1] + (rx @ ey.unsqueeze(-1)).squeeze(-1) * rates[:, 1:2]
-            + (rxy @ ez.unsqueeze(-1)).squeeze(-1) * rates[:, 2:3])
+    """Angular velocity (parent frame) of intrinsic x→y→z joints: (N, 3) angles, (N, 3) rates -> (N, 3).
+
+    ω = ė_x·x̂ + ė_y·Rx ŷ + ė_z·Rx Ry ẑ, written out: Rx ŷ = (0, cos a, sin a) and
+    Rx Ry ẑ = (sin b, −sin a cos b, cos a cos b).
+    """
+    a, b = euler[:, 0], euler[:, 1]
+    ca, sa, cb, sb = torch.cos(a), torch.sin(a), torch.cos(b), torch.sin(b)
+    rx, ry, rz = rates.unbind(-1)
+    return torch.stack((rx + rz * sb, ry * ca - rz * sa * cb, ry * sa + rz * ca * cb), -1)
 
 
-def gather_state(env) -> EnvState:
-    """One read of hands, object and contacts. ``env`` is a :class:`HandObjectEnv`."""
-    dev = env.device
-    n = env.num_envs
-    base_pose = env.obj.pose
-    base_pos, base_rot = base_pose.p.to(dev), quat_to_matrix(base_pose.q.to(dev))
-    angle = env.obj.qpos[:, 0].to(dev)
-    angle_vel = env.obj.qvel[:, 0].to(dev)
-    if env.fix_base:
-        base_linvel = torch.zeros(n, 3, device=dev)
-        base_angvel = torch.zeros(n, 3, device=dev)
-    else:
-        base_linvel = env.obj.root_linear_velocity.to(dev)
-        base_angvel = env.obj.root_angular_velocity.to(dev)
-    axis_c = torch.tensor(HINGE_AXIS_C, device=dev)
-    axis_w = (base_rot @ axis_c).reshape(n, 3)
+def state_from_readout(r: SimReadout, kin: dict[str, HandKinematics], root_pos_w: dict[str, torch.Tensor],
+                       root_rot_w: dict[str, torch.Tensor], part_name: str, mass_top: torch.Tensor,
+                       mass_bottom: torch.Tensor) -> EnvState:
+    """Hands and object from one readout. ``kin``, ``root_*`` per side; ``part_name`` 'top' | 'bottom'."""
+    base_rot = quat_to_matrix(r.base_quat_w)
+    axis_w = base_rot[:, :, 2] * HINGE_AXIS_C[2]  # base_rot @ (0, 0, -1)
     # The hinge passes through the object origin, so the top's origin is the base's and its
     # orientation is the base's turned by the angle about (0, 0, -1).
-    top_rot = base_rot @ axis_rotation(2, -angle)
-    top_angvel = base_angvel + axis_w * angle_vel[:, None]
-
-    if getattr(env, "_contacts_valid", False):
-        impulses = env.contacts.read().to(dev)  # (N, L_all, 2 parts, 3)
-    else:
-        impulses = torch.zeros(n, 16 * len(env.sides), 2, 3, device=dev)
-    hands, objs = {}, {}
-    finite = angle + angle_vel + base_pos.sum(-1)
-    for i, side in enumerate(env.sides):
-        robot = env.hand_agents[side].robot
-        to_canonical = env.to_canonical[side]
-        q, qd = robot.get_qpos().to(dev)[:, to_canonical], robot.get_qvel().to(dev)[:, to_canonical]
-        root_pos, root_rot = env.root_pos[side], env.root_rot[side]
-        kin = env.kin[side]
-        wrist_pos_r, wrist_rot_r = kin.wrist_pose_root(q)
+    on_top = part_name == "top"
+    part_rot = base_rot @ axis_rotation(2, -r.angle) if on_top else base_rot
+    part_angvel = r.base_angvel_w + axis_w * r.angle_vel[:, None] if on_top else r.base_angvel_w
+    mass_part = mass_top if on_top else mass_bottom
+    obj = ObjectState(
+        part_pos_w=r.base_pos_w, part_rot_w=part_rot, part_linvel_w=r.base_linvel_w, part_angvel_w=part_angvel,
+        base_pos_w=r.base_pos_w, base_linvel_w=r.base_linvel_w, base_angvel_w=r.base_angvel_w,
+        angle=r.angle, angle_vel=r.angle_vel, axis_dir_w=axis_w, axis_point_w=r.base_pos_w,
+        mass_part=mass_part, mass_base=mass_bottom,
+    )
+    hands = {}
+    finite = r.angle + r.angle_vel + r.base_pos_w.sum(-1)
+    for i, (side, q) in enumerate(r.q.items()):
+        qd = r.qd[side]
+        root_pos, root_rot = root_pos_w[side], root_rot_w[side]
+        wrist_pos_r, wrist_rot_r = kin[side].wrist_pose_root(q)
         wrist_pos_w = root_pos + (root_rot @ wrist_pos_r.unsqueeze(-1)).squeeze(-1)
         wrist_rot_w = root_rot @ wrist_rot_r
-        linvel_w = (root_rot @ qd[:, 0:3].unsqueeze(-1)).squeeze(-1)
-        angvel_w = (root_rot @ euler_rates_to_angvel(q[:, 3:6], qd[:, 3:6]).unsqueeze(-1)).squeeze(-1)
-        keypoints_w = wrist_pos_w[:, None, :] + kin.keypoints_palm(q) @ wrist_rot_w.transpose(-1, -2)
-        hand_imp = impulses[:, 16 * i: 16 * (i + 1)]
-        on_top = env.part_name == "top"
+        # One product for both wrist velocities: [v, ω] rotated from the root frame to the world.
+        twist_r = torch.stack((qd[:, 0:3], euler_rates_to_angvel(q[:, 3:6], qd[:, 3:6])), -1)  # (N, 3, 2)
+        twist_w = root_rot @ twist_r
+        keypoints_w = wrist_pos_w[:, None, :] + kin[side].keypoints_palm(q) @ wrist_rot_w.transpose(-1, -2)
+        hand_imp = r.impulses[:, CONTACT_LINKS_PER_HAND * i: CONTACT_LINKS_PER_HAND * (i + 1)]
         impulse = (hand_imp[:, :, 0] if on_top else hand_imp.sum(2)).norm(dim=-1)
-        hands[side] = HandState(q, qd, wrist_pos_w, wrist_rot_w, linvel_w, angvel_w, keypoints_w, impulse)
-        objs[side] = ObjectState(
-            part_pos_w=base_pos,
-            part_rot_w=top_rot if on_top else base_rot,
-            part_linvel_w=base_linvel,
-            part_angvel_w=top_angvel if on_top else base_angvel,
-            base_pos_w=base_pos,
-            base_linvel_w=base_linvel,
-            base_angvel_w=base_angvel,
-            angle=angle,
-            angle_vel=angle_vel,
-            axis_dir_w=axis_w,
-            axis_point_w=base_pos,
-            mass_part=env.mass_top if on_top else env.mass_bottom,
-            mass_base=env.mass_bottom,
-        )
+        hands[side] = HandState(q, qd, wrist_pos_w, wrist_rot_w, twist_w[..., 0], twist_w[..., 1], keypoints_w, impulse)
         finite = finite + q.sum(-1) + qd.sum(-1) + impulse.sum(-1)
-    return EnvState(hands, objs, angle, angle_vel, base_pos, base_rot, base_linvel, base_angvel, finite)
+    objs = {side: obj for side in r.q}
+    return EnvState(hands, objs, r.angle, r.angle_vel, r.base_pos_w, base_rot, r.base_linvel_w, r.base_angvel_w, finite)
 
 
-def hand_goal(env, side: str) -> HandGoal:
-    g = env.goals[side]
-    return HandGoal(g["finger_q"], g["wrist_rot_p"], g["keypoints_p"], g["contacts"], env.target_angle)
+def hand_goal(goals: dict[str, torch.Tensor], target_angle: torch.Tensor) -> HandGoal:
+    return HandGoal(goals["finger_q"], goals["wrist_rot_p"], goals["keypoints_p"], goals["contacts"], target_angle)

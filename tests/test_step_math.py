@@ -1,0 +1,69 @@
+"""The per-step math: one pass serves info, observations and reward; compiled and eager agree."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import pytest
+import torch
+
+import src.envs  # noqa: F401
+from src.mdp import features as F
+from src.mdp.terms import TERM_NAMES
+
+
+def make(**kw):
+    kw.setdefault("hands", ("right", "left"))
+    return gym.make("ArtiGrasp-Articulate-v1", num_envs=1, sim_backend="physx_cpu", objects=("box",), **kw).unwrapped
+
+
+def rollout(env, steps=25, seed=3):
+    obs, _ = env.reset(seed=seed)
+    gen = torch.Generator().manual_seed(seed)
+    trace = []
+    for _ in range(steps):
+        action = {s: torch.randn(1, 51, generator=gen) for s in env.sides}
+        obs, reward, _, _, info = env.step(action)
+        trace.append((obs["extra"], reward, info["hand_reward"], info["reward_terms"], info["success"]))
+    return trace
+
+
+def test_observation_is_the_features_of_the_current_state():
+    """The cached pass and a fresh evaluation of the features on ``current_state`` give the same Φ."""
+    env = make(hands=("right",))
+    env.reset(seed=0)
+    gen = torch.Generator().manual_seed(0)
+    for _ in range(10):
+        obs, *_ = env.step({"right": torch.randn(1, 51, generator=gen)})
+    state = env.current_state
+    g = env.goals["right"]
+    goal = F.HandGoal(g["finger_q"], g["wrist_rot_p"], g["keypoints_p"], g["contacts"], env.target_angle)
+    expected = F.hand_object_features(state.hands["right"], state.obj["right"], goal)
+    env.close()
+    torch.testing.assert_close(obs["extra"]["right"], expected)
+
+
+def test_every_reward_term_is_logged_per_hand_and_sums_to_the_hand_reward():
+    env = make(hands=("right",))
+    trace = rollout(env, steps=5)
+    env.close()
+    _, reward, hand_reward, terms, _ = trace[-1]
+    # Fixed base: every term but the base displacement.
+    assert set(terms["right"]) == {f"reward/{t}" for t in TERM_NAMES if t != "base_displacement"}
+    torch.testing.assert_close(sum(terms["right"].values()), hand_reward["right"])
+    torch.testing.assert_close(reward, hand_reward["right"])
+
+
+@pytest.mark.slow
+def test_compiled_step_math_matches_eager():
+    """sim.compile=true (torch.compile of the step and action math) changes speed, not results."""
+    eager, compiled = make(), make(compile_step_math=True)
+    a, b = rollout(eager), rollout(compiled)
+    eager.close()
+    compiled.close()
+    for (obs_a, r_a, hr_a, terms_a, suc_a), (obs_b, r_b, hr_b, terms_b, suc_b) in zip(a, b):
+        for side in ("right", "left"):
+            torch.testing.assert_close(obs_b[side], obs_a[side], atol=1e-4, rtol=1e-4)
+            torch.testing.assert_close(hr_b[side], hr_a[side], atol=1e-4, rtol=1e-4)
+            assert terms_b[side].keys() == terms_a[side].keys()
+        torch.testing.assert_close(r_b, r_a, atol=1e-4, rtol=1e-4)
+        assert torch.equal(suc_a, suc_b)
