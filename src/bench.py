@@ -1,13 +1,21 @@
-"""Throughput benchmark: ``python -m src.bench [task=... sim=... bench.steps=...]``.
+"""Throughput benchmark: ``python -m src.bench [task=... sim=... sim.num_envs=... bench.measure=[...]]``.
 
-Measures, in one run on the same scene, control steps per second through our env (residual
-actions → PD targets, contacts, features, reward terms) and raw SAPIEN/PhysX stepping of the same
-trajectory (the wall time of the physics substeps inside those env steps). Prints JSON and
-appends it to ``bench.csv`` in the run dir. ``overhead_ratio`` = raw / env (1.0 = our layers are free).
+Measures, in one run on the same scene (``bench.measure`` picks which):
 
-``bench.scaling=[1,2,4]`` repeats the measurement for each ``sim.num_envs`` and writes one row per
-value. On the CPU backend K > 1 means K worker processes (``src.envs.parallel``):
-``env_steps_per_s`` is then the steps of all workers together per wall second, and
+- ``env``: control steps per second through our env (residual actions → PD targets, contacts,
+  features, reward terms) and raw SAPIEN/PhysX stepping of the same trajectory (the wall time of
+  the physics substeps inside those env steps). ``overhead_ratio`` = raw / env (1.0 = our layers
+  are free).
+- ``inference``: env steps per second with actions from the configured actor (normaliser and MLP
+  per hand, rsl-rl's inference policy) through the auto-resetting training wrapper.
+- ``train``: env steps per second of whole PPO iterations (rollout with sampling, returns,
+  ``agent.algorithm`` epochs of updates), ``bench.train_iterations`` of ``bench.rollout_steps``;
+  also the share of time in the update.
+
+Prints JSON and appends it to ``bench.csv`` in the run dir (or ``bench.csv=<path>``), one row per
+run, so runs can be compared. ``bench.scaling=[1,2,4]`` repeats everything for each
+``sim.num_envs`` and writes one row per value. On the CPU backend K > 1 means K worker processes
+(``src.envs.parallel``): steps/s are then the steps of all workers together per wall second, and
 ``raw_steps_per_s`` is total steps / (sum of the workers' PhysX seconds / K), i.e. what K workers
 would reach if each only ran PhysX, in parallel and with no waiting on each other or on the pipes;
 so ``overhead_ratio`` also counts the process plumbing and cores shared by more than one worker.
@@ -15,6 +23,7 @@ so ``overhead_ratio`` also counts the process plumbing and cores shared by more 
 
 from __future__ import annotations
 
+import copy
 import csv
 import json
 import os
@@ -27,7 +36,11 @@ import torch
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from src.envs.factory import make_batched_env
+from src.envs.factory import configure_torch, make_batched_env
+from src.rl.multi_agent import MultiHandRunner
+from src.rl.vecenv import HandGroupEnv
+
+MEASURES = ("env", "inference", "train")
 
 
 def time_env_steps(env, steps: int, seed: int) -> tuple[float, float]:
@@ -44,49 +57,103 @@ def time_env_steps(env, steps: int, seed: int) -> tuple[float, float]:
     return time.perf_counter() - t0, env.sim_seconds - sim_before
 
 
+def sync(env) -> None:
+    if env.gpu_sim_enabled:
+        torch.cuda.synchronize()
+
+
+def measure_env(env, steps: int, repeats: int, seed: int) -> dict:
+    # "Raw" = the PhysX substeps of the very same trajectory (same scene, same contacts), timed
+    # inside the env; everything else in an env step is our layers plus ManiSkill's bookkeeping.
+    env_time = raw_time = 0.0
+    for _ in range(repeats):
+        env.reset(seed=seed)
+        wall, sim = time_env_steps(env, steps, seed)
+        env_time += wall
+        raw_time += sim
+    # Worker processes each count their own PhysX time: the sum over K workers running side by
+    # side is K times the wall time the physics alone would take.
+    raw_time /= int(getattr(env, "num_workers", 1))
+    total = steps * repeats * env.num_envs
+    return {"control_steps": total, "env_steps_per_s": total / env_time, "raw_steps_per_s": total / raw_time,
+            "overhead_ratio": env_time / raw_time}
+
+
+def measure_inference(runner: MultiHandRunner, steps: int) -> dict:
+    group = runner.groups[0]
+    policies = runner.inference_policies()
+    obs = group.get_observations()
+    with torch.inference_mode():
+        obs, *_ = group.step({s: policies[s](obs[s]) for s in group.sides})  # warm-up
+        sync(group.env)
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            obs, *_ = group.step({s: policies[s](obs[s]) for s in group.sides})
+        sync(group.env)
+    wall = time.perf_counter() - t0
+    return {"inference_steps_per_s": steps * group.num_envs / wall}
+
+
+def measure_train(runner: MultiHandRunner, iterations: int) -> dict:
+    stats = []
+    runner.learn(1)  # warm-up: first rollout and update allocate storage and optimiser state
+    t0 = time.perf_counter()
+    runner.learn(iterations, lambda it, s: stats.append(s))
+    wall = time.perf_counter() - t0
+    steps = iterations * runner.num_steps_per_env * sum(g.num_envs for g in runner.groups)
+    learn = sum(s["time/learn_s"] for s in stats)
+    return {"train_steps_per_s": steps / wall, "train_update_share": learn / wall, "train_iterations": iterations,
+            "rollout_steps": runner.num_steps_per_env}
+
+
 def run_benchmark(cfg: DictConfig, num_envs: int | None = None) -> dict:
     """One row; ``num_envs`` overrides ``sim.num_envs`` (a ``bench.scaling`` entry)."""
+    from src.train import agent_train_cfg
+
+    measures = list(cfg.bench.get("measure") or ["env"])
+    unknown = sorted(set(measures) - set(MEASURES))
+    if unknown:
+        raise ValueError(f"bench.measure has unknown entries {unknown}; choose from {list(MEASURES)}")
     hands = list(cfg.bench.hands or cfg.task.hands)
     overrides = {"objects": (cfg.bench.object,)}
     if num_envs is not None:
         overrides["num_envs"] = int(num_envs)
-    env = make_batched_env(cfg, hands, fix_base=bool(cfg.bench.fix_base), seed=int(cfg.seed), **overrides)
+    seed, steps = int(cfg.seed), int(cfg.bench.steps)
+    env = make_batched_env(cfg, hands, fix_base=bool(cfg.bench.fix_base), seed=seed, **overrides)
+    result = {
+        "task": str(cfg.task.name),
+        "object": str(cfg.bench.object),
+        "hands": hands,
+        "fix_base": bool(cfg.bench.fix_base),
+        "backend": str(cfg.sim.backend),
+        "compile": bool(cfg.sim.get("compile", False)),
+        "num_envs": env.num_envs,
+        "workers": int(getattr(env, "num_workers", 1)),
+        "substeps_per_control_step": env._sim_steps_per_control,
+    }
     try:
-        env.reset(seed=int(cfg.seed))
-        steps = int(cfg.bench.steps)
-        # "Raw" = the PhysX substeps of the very same trajectory (same scene, same contacts), timed
-        # inside the env; everything else in an env step is our layers plus ManiSkill's bookkeeping.
-        env_time = raw_time = 0.0
-        for _ in range(int(cfg.bench.repeats)):
-            env.reset(seed=int(cfg.seed))
-            wall, sim = time_env_steps(env, steps, int(cfg.seed))
-            env_time += wall
-            raw_time += sim
-        # Worker processes each count their own PhysX time: the sum over K workers running side by
-        # side is K times the wall time the physics alone would take.
-        workers = int(getattr(env, "num_workers", 1))
-        raw_time /= workers
-        total = steps * int(cfg.bench.repeats) * env.num_envs
-        result = {
-            "task": str(cfg.task.name),
-            "object": str(cfg.bench.object),
-            "hands": hands,
-            "fix_base": bool(cfg.bench.fix_base),
-            "backend": str(cfg.sim.backend),
-            "num_envs": env.num_envs,
-            "workers": workers,
-            "control_steps": total,
-            "substeps_per_control_step": env._sim_steps_per_control,
-            "env_steps_per_s": total / env_time,
-            "raw_steps_per_s": total / raw_time,
-            "overhead_ratio": (total / raw_time) / (total / env_time),
-            "torch_threads": torch.get_num_threads(),
-            "cpu_count": os.cpu_count(),
-            "machine": platform.machine(),
-            "processor": platform.processor() or platform.machine(),
-        }
+        env.reset(seed=seed)
+        if "env" in measures:
+            result.update(measure_env(env, steps, int(cfg.bench.repeats), seed))
+        if "inference" in measures or "train" in measures:
+            train_cfg = copy.deepcopy(agent_train_cfg(cfg))
+            train_cfg["num_steps_per_env"] = int(cfg.bench.rollout_steps)
+            group = HandGroupEnv(env, max_episode_length=int(cfg.task.episode_length))
+            torch.manual_seed(seed)
+            runner = MultiHandRunner([group], train_cfg, device=str(cfg.sim.device))
+            if "inference" in measures:
+                result.update(measure_inference(runner, steps))
+            if "train" in measures:
+                result.update(measure_train(runner, int(cfg.bench.train_iterations)))
     finally:
         env.close()
+    result.update({
+        "device": torch.cuda.get_device_name() if torch.cuda.is_available() and env.gpu_sim_enabled else "cpu",
+        "torch_threads": torch.get_num_threads(),
+        "cpu_count": os.cpu_count(),
+        "machine": platform.machine(),
+        "processor": platform.processor() or platform.machine(),
+    })
     return result
 
 
@@ -114,6 +181,7 @@ def append_csv(path: Path, rows: list[dict]) -> None:
 @hydra.main(config_path="../conf", config_name="bench", version_base="1.3")
 def main(cfg: DictConfig) -> dict | list[dict]:
     out = Path(HydraConfig.get().runtime.output_dir)
+    configure_torch(cfg)
     path = Path(str(cfg.bench.csv)) if cfg.bench.get("csv") else out / "bench.csv"
     scaling = cfg.bench.get("scaling")
     if not scaling:

@@ -16,7 +16,7 @@ import torch
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-from src.envs.factory import make_env
+from src.envs.factory import configure_torch, make_env
 from src.eval.metrics import articulation_metrics, empty_metrics
 from src.eval.protocols import articulation_trials, run_trials
 from src.rl.checkpoints import atomic_write_text, load_hand_state, resolve_checkpoint
@@ -115,6 +115,7 @@ def main(cfg: DictConfig) -> dict:
     checkpoint = Path(str(cfg.checkpoint)).resolve()
     if cfg.eval.get("use_run_config", True):
         cfg = with_run_config(cfg, checkpoint)
+    configure_torch(cfg)
     out = Path(HydraConfig.get().runtime.output_dir) / "metrics.json"
     return evaluate_checkpoint(cfg, checkpoint, out, fix_base=bool(cfg.eval.fix_base))
 

@@ -21,7 +21,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
-from src.envs.factory import make_batched_env
+from src.envs.factory import configure_torch, make_batched_env
 from src.rl import distributed
 from src.rl.checkpoints import atomic_write_text, latest_checkpoint, list_checkpoints, load_hand_state, save_checkpoint
 from src.rl.curriculum import HANDOFF_LOAD_CFG, Phase, init_source, phases_from_config
@@ -158,9 +158,7 @@ def main(cfg: DictConfig) -> dict | None:
 
 def train(cfg: DictConfig, dist: DistInfo = SINGLE) -> dict:
     run_dir = distributed.agree_run_dir(Path(HydraConfig.get().runtime.output_dir), dist)
-    if cfg.train.get("torch_threads"):
-        # Tiny MLPs and batched env math: extra intra-op threads only contend with the simulator.
-        torch.set_num_threads(int(cfg.train.torch_threads))
+    configure_torch(cfg)
     phases = phases_from_config(cfg)
     if dist.is_main:
         atomic_write_text(run_dir / "git.json", json.dumps(git_info()))

@@ -42,11 +42,24 @@ def test_train_then_evaluate_cli_writes_metrics(tmp_path):
 
 @pytest.mark.slow
 def test_bench_prints_json(tmp_path):
-    out = run("src.bench", "bench.steps=30", "bench.repeats=1", f"hydra.run.dir={tmp_path}")
+    out = run("src.bench", "bench.steps=30", "bench.repeats=1", "bench.rollout_steps=10", "bench.train_iterations=1",
+              f"hydra.run.dir={tmp_path}")
     result = json.loads((tmp_path / "bench.json").read_text())
     assert {"env_steps_per_s", "raw_steps_per_s", "overhead_ratio", "num_envs", "backend"} <= set(result)
     assert result["raw_steps_per_s"] >= result["env_steps_per_s"] > 0
+    # Inference and training add work to every env step, so they cannot be faster than raw PhysX.
+    assert result["raw_steps_per_s"] > result["inference_steps_per_s"] > 0
+    assert result["raw_steps_per_s"] > result["train_steps_per_s"] > 0
+    assert 0.0 < result["train_update_share"] < 1.0
     assert '"overhead_ratio"' in out
+    rows = (tmp_path / "bench.csv").read_text().splitlines()
+    assert len(rows) == 2 and "train_steps_per_s" in rows[0]
+
+
+def test_bench_rejects_an_unknown_measure(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "src.bench", "bench.measure=[env,physics]", f"hydra.run.dir={tmp_path}"],
+                          cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert proc.returncode != 0 and "bench.measure" in proc.stderr and "physics" in proc.stderr
 
 
 @pytest.mark.slow

@@ -80,3 +80,13 @@ def make_batched_env(cfg: DictConfig, hands: Sequence[str], fix_base: bool, seed
     return ParallelHandObjectEnv(cfg.task.env_id, kwargs, num_workers=num_envs,
                                  seed=int(cfg.seed if seed is None else seed),
                                  start_method=cfg.sim.get("start_method"))
+
+
+def configure_torch(cfg: DictConfig) -> None:
+    """Process-wide torch settings every entry point applies (``train.torch_threads``)."""
+    if cfg.train.get("torch_threads"):
+        # Tiny MLPs and batched env math: extra intra-op threads only contend with the simulator
+        # (a 276x128 linear layer took 130 us on 2 threads vs 21 us on 1 here).
+        import torch
+
+        torch.set_num_threads(int(cfg.train.torch_threads))
