@@ -204,6 +204,7 @@ class HandObjectEnv(BaseEnv):
         self.to_canonical = {s: torch.as_tensor(sapien_to_canonical_index(s), device=dev) for s in self.sides}
         self.to_sapien = {s: torch.as_tensor(canonical_to_sapien_index(s), device=dev) for s in self.sides}
         self._cpu_reader = None if self.gpu_sim_enabled else CpuSimReader(self)
+        self._contacts_valid = torch.zeros(n, dtype=torch.bool, device=dev)
         self.step_math = StepMath(self.sides, self.kin, self.reward_terms, self.part_name, self.fix_base,
                                   self.articulation_features, self.impulse_cap_per_kg, self.keypoint_scale)
         # Static shapes: num_envs is fixed for the env's life, partial resets only write into tensors.
@@ -228,8 +229,8 @@ class HandObjectEnv(BaseEnv):
         return lo + (hi - lo) * torch.rand(b, device=self.device)
 
     def _initialize_episode(self, env_idx: torch.Tensor, options: dict):
-        # Contacts reported by PhysX still describe the previous episode until the next substep.
-        self._contacts_valid = False
+        # Contacts PhysX reports for these envs still describe the previous episode until the next substep.
+        self._contacts_valid[env_idx] = False
         self._step_out = None
         with torch.device(self.device):
             b = len(env_idx)
@@ -323,7 +324,7 @@ class HandObjectEnv(BaseEnv):
             for side, t in targets.items():
                 self._set_drive_targets(side, t)
             if self.gpu_sim_enabled:
-                self.scene.px.gpu_apply_articulation_target_position()
+                self.scene._gpu_apply_all()
         t0 = time.perf_counter()
         for _ in range(self._sim_steps_per_control):
             self.scene.step()
@@ -331,7 +332,7 @@ class HandObjectEnv(BaseEnv):
             self.scene._gpu_fetch_all()
         # Wall time inside PhysX, for the benchmark's "raw simulation of the same trajectory".
         self.sim_seconds += time.perf_counter() - t0
-        self._contacts_valid = True
+        self._contacts_valid[:] = True
         self._step_out = None
         return action
 
@@ -344,8 +345,9 @@ class HandObjectEnv(BaseEnv):
     def _step_outputs(self) -> dict:
         """State, features, reward terms and metrics of the current simulator state (computed once per step)."""
         if self._step_out is None:
-            valid = getattr(self, "_contacts_valid", False)
-            self._readout = self._cpu_reader.read(valid) if self._cpu_reader is not None else read_sim_batched(self, valid)
+            readout = self._cpu_reader.read() if self._cpu_reader is not None else read_sim_batched(self)
+            readout.impulses = readout.impulses * self._contacts_valid[:, None, None, None]
+            self._readout = readout
             self._step_out = self._step_fn(self._readout, self._episode_tensors())
         return self._step_out
 

@@ -60,8 +60,9 @@ def load_objects(scene, assets: Sequence[ObjectAsset], fix_base: bool) -> Articu
         arts.append(builder.build(name=f"object-{i}"))
     if num_envs == 1:
         return arts[0]
-    merged = Articulation.merge(arts, name="object", merge_links=False)
-    return merged
+    # Every object has the same two links (bottom, top), so links can be merged too: the task
+    # reads links_map["top"] / ["bottom"] across all sub-scenes.
+    return Articulation.merge(arts, name="object", merge_links=True)
 
 
 class CpuContactReader:

@@ -64,7 +64,7 @@ class CpuSimReader:
                       for side in env.sides]
         self.contacts = env.contacts
 
-    def read(self, contacts_valid: bool) -> SimReadout:
+    def read(self) -> SimReadout:
         # Fresh arrays each step: the tensors wrap them without a copy and outlive the step (the
         # env keeps the last readout), and separate tensors rather than views of one buffer keep
         # the compiled step math free of input-aliasing bookkeeping.
@@ -78,13 +78,12 @@ class CpuSimReader:
         hinge = np.array([self.obj.get_qpos()[:1], self.obj.get_qvel()[:1]], dtype=np.float32)
         q = {side: torch.from_numpy(art.get_qpos()[idx].astype(np.float32)[None]) for side, art, idx in self.hands}
         qd = {side: torch.from_numpy(art.get_qvel()[idx].astype(np.float32)[None]) for side, art, idx in self.hands}
-        impulses = self.contacts.read() if contacts_valid else torch.zeros(1, CONTACT_LINKS_PER_HAND * len(self.hands), 2, 3)
         return SimReadout(torch.from_numpy(base[0]), torch.from_numpy(quat), torch.from_numpy(base[1]),
                           torch.from_numpy(base[2]), torch.from_numpy(hinge[0]), torch.from_numpy(hinge[1]),
-                          q, qd, impulses)
+                          q, qd, self.contacts.read())
 
 
-def read_sim_batched(env, contacts_valid: bool) -> SimReadout:
+def read_sim_batched(env) -> SimReadout:
     """The simulator read for the GPU backend: ManiSkill's batched views of all sub-scenes."""
     dev, n = env.device, env.num_envs
     pose = env.obj.pose
@@ -96,11 +95,7 @@ def read_sim_batched(env, contacts_valid: bool) -> SimReadout:
         robot = env.hand_agents[side].robot
         q[side] = robot.get_qpos()[:, env.to_canonical[side]]
         qd[side] = robot.get_qvel()[:, env.to_canonical[side]]
-    if contacts_valid:
-        impulses = env.contacts.read()
-    else:
-        impulses = torch.zeros(n, CONTACT_LINKS_PER_HAND * len(env.sides), 2, 3, device=dev)
-    return SimReadout(pose.p, pose.q, linvel, angvel, env.obj.qpos[:, 0], env.obj.qvel[:, 0], q, qd, impulses)
+    return SimReadout(pose.p, pose.q, linvel, angvel, env.obj.qpos[:, 0], env.obj.qvel[:, 0], q, qd, env.contacts.read())
 
 
 def euler_rates_to_angvel(euler: torch.Tensor, rates: torch.Tensor) -> torch.Tensor:
