@@ -24,9 +24,10 @@ OUT=${OUT:-gpu_results}
 mkdir -p "$OUT" && OUT=$(cd "$OUT" && pwd) || exit 3
 GPU_BENCH_SCALING=${GPU_BENCH_SCALING:-256,1024,4096}
 WORK=/tmp/gpu_check            # Hydra run dirs (many small files) live here, not under $OUT
+read -r -a BENCH_EXTRA <<< "${GPU_BENCH_EXTRA:-}"   # split on spaces, no globbing of [..]
 # The benchmark's overrides, in one place (bench.json is copied from the run dir afterwards).
 BENCH_OVERRIDES=(sim=gpu "bench.scaling=[${GPU_BENCH_SCALING}]" "bench.csv=${OUT}/bench.csv"
-                 "hydra.run.dir=${WORK}/bench_run" ${GPU_BENCH_EXTRA:-})
+                 "hydra.run.dir=${WORK}/bench_run" "${BENCH_EXTRA[@]}")
 TRAIN_OVERRIDES=(experiment=smoke sim=gpu logger=none "hydra.run.dir=${WORK}/train_run")
 T_PYTEST=${GPU_TIMEOUT_PYTEST:-120}
 T_BENCH=${GPU_TIMEOUT_BENCH:-240}
@@ -133,7 +134,10 @@ step() {
   local status=ok
   if [[ $rc == 124 || $rc == 137 ]]; then status=TIMEOUT; FAILED=1
   elif [[ $name == pytest && $rc == 5 ]]; then status="FAIL(5)"; FAILED=1; log="$log (no test collected)"
-  elif [[ $rc != 0 ]]; then status="FAIL($rc)"; FAILED=1; fi
+  elif [[ $rc != 0 ]]; then status="FAIL($rc)"; FAILED=1
+  elif [[ $name == pytest ]] && tail -1 "$OUT/$log" | grep -q skipped && ! tail -1 "$OUT/$log" | grep -q passed; then
+    status=SKIPPED; FAILED=1; log="$log (every test skipped)"   # on a GPU machine that checks nothing
+  fi
   note "$name" "$status" $((SECONDS - t)) "$log"
   echo "--- $name: $status in $((SECONDS - t))s"
 }
