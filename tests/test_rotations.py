@@ -13,6 +13,8 @@ from src.mdp.rotations import (
     axis_rotation,
     euler_xyz_to_matrix,
     geodesic_angle,
+    mat_mul,
+    mat_vec,
     matrix_to_euler_xyz,
     matrix_to_quat,
     matrix_to_rotvec,
@@ -20,6 +22,7 @@ from src.mdp.rotations import (
     quat_conj,
     quat_mul,
     quat_to_matrix,
+    vec_mat,
 )
 
 DT = torch.float64
@@ -283,3 +286,12 @@ def test_geodesic_angle_stays_finite_for_slightly_non_orthonormal_input():
     out = geodesic_angle(m, m)
     assert torch.isfinite(out).all()
     assert out.max().item() < 1e-2
+
+
+def test_broadcast_products_equal_matmul():
+    gen = torch.Generator().manual_seed(0)
+    a, b = torch.randn(4, 5, 3, 3, generator=gen), torch.randn(4, 1, 3, 3, generator=gen)
+    v = torch.randn(4, 5, 3, generator=gen)
+    torch.testing.assert_close(mat_mul(a, b), a @ b)
+    torch.testing.assert_close(mat_vec(a, v), (a @ v.unsqueeze(-1)).squeeze(-1))
+    torch.testing.assert_close(vec_mat(v, b), (v.unsqueeze(-2) @ b).squeeze(-2))

@@ -188,13 +188,12 @@ class HandObjectEnv(BaseEnv):
         self.hold_q = {s: torch.zeros(n, 51, device=dev) for s in self.sides}
         self.goals = {}
         self.max_opening = torch.zeros(n, device=dev)
-        contact_links = [name for s in self.sides for name in contact_link_names(s)]
+        links = [self.hand_agents[s].robot.links_map[name] for s in self.sides for name in contact_link_names(s)]
+        parts = [self.obj.links_map["top"], self.obj.links_map["bottom"]]
         if self.gpu_sim_enabled:
-            links = [self.hand_agents[s].robot.links_map[name] for s in self.sides for name in contact_link_names(s)]
-            parts = [self.obj.links_map["top"], self.obj.links_map["bottom"]]
             self.contacts = GpuContactReader(self.scene, links, parts)
         else:
-            self.contacts = CpuContactReader(self.scene, contact_links, ["top", "bottom"])
+            self.contacts = CpuContactReader(self.scene, links, parts)
             self._cpu_joints = {}
             for s in self.sides:
                 active = self.hand_agents[s].robot._objs[0].get_active_joints()
@@ -211,8 +210,11 @@ class HandObjectEnv(BaseEnv):
         self.action_math = ActionMath(self.sides, self.kin, self.action_scales, self.residual_base)
         self._step_fn, self._action_fn = self.step_math, self.action_math
         if self.compile_step_math:
-            self._step_fn = torch.compile(self.step_math, dynamic=False, fullgraph=True)
-            self._action_fn = torch.compile(self.action_math, dynamic=False, fullgraph=True)
+            # On CPU the kernels are cheap and the Python wrapper around them is not (a hundred
+            # buffer views per call): a C++ wrapper halves the call (190 -> 110 us on one env).
+            options = {} if self.gpu_sim_enabled else {"cpp_wrapper": True}
+            self._step_fn = torch.compile(self.step_math, dynamic=False, fullgraph=True, options=options)
+            self._action_fn = torch.compile(self.action_math, dynamic=False, fullgraph=True, options=options)
         self._step_out: dict | None = None
 
     def _hand_geometry(self, side: str):

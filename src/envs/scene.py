@@ -69,27 +69,28 @@ class CpuContactReader:
     """Per-link contact impulses between hands and object parts from one pass over PhysX contacts.
 
     ``read()`` -> (1, L, P, 3) summed impulse vectors (N·s over the last substep) on link l of the
-    hands from object part p. CPU only: ManiSkill's pairwise query loops over all contacts per pair,
-    which would be 32 loops per hand per step.
+    hands from object part p. ``links`` and ``parts`` are ManiSkill links. CPU only: ManiSkill's
+    pairwise query loops over all contacts per pair, which would be 32 loops per hand per step.
     """
 
-    def __init__(self, scene, link_names: Sequence[str], part_names: Sequence[str]):
+    def __init__(self, scene, links: Sequence, parts: Sequence):
         self.px = scene.px
-        self.link_index = {n: i for i, n in enumerate(link_names)}
-        self.part_index = {n: i for i, n in enumerate(part_names)}
-        self.shape = (1, len(link_names), len(part_names), 3)
+        # SAPIEN hands out the same Python object for a body each time, so bodies key a dict
+        # directly (no per-contact entity-name lookups).
+        self.link_of = {link._bodies[0]: i for i, link in enumerate(links)}
+        self.part_of = {part._bodies[0]: j for j, part in enumerate(parts)}
+        self.shape = (1, len(links), len(parts), 3)
 
     def read(self) -> torch.Tensor:
         out = np.zeros(self.shape, dtype=np.float32)
+        link_of, part_of = self.link_of, self.part_of
         for contact in self.px.get_contacts():
             b0, b1 = contact.bodies
-            n0, n1 = b0.entity.name, b1.entity.name
-            if n0 in self.link_index and n1 in self.part_index:
-                li, pi, sign = self.link_index[n0], self.part_index[n1], 1.0
-            elif n1 in self.link_index and n0 in self.part_index:
-                li, pi, sign = self.link_index[n1], self.part_index[n0], -1.0
-            else:
-                continue
+            li, pi, sign = link_of.get(b0), part_of.get(b1), 1.0
+            if li is None or pi is None:
+                li, pi, sign = link_of.get(b1), part_of.get(b0), -1.0
+                if li is None or pi is None:
+                    continue
             for point in contact.points:
                 out[0, li, pi] += sign * np.asarray(point.impulse, dtype=np.float32)
         return torch.from_numpy(out)

@@ -19,7 +19,7 @@ import torch
 
 from src.mdp.features import HandGoal, HandState, ObjectState
 from src.mdp.kinematics import HandKinematics
-from src.mdp.rotations import axis_rotation, quat_to_matrix
+from src.mdp.rotations import axis_rotation, mat_mul, mat_vec, quat_to_matrix
 
 HINGE_AXIS_C = (0.0, 0.0, -1.0)  # every object's hinge in its canonical frame (ARCTIC convention)
 CONTACT_LINKS_PER_HAND = 16
@@ -119,7 +119,7 @@ def state_from_readout(r: SimReadout, kin: dict[str, HandKinematics], root_pos_w
     # The hinge passes through the object origin, so the top's origin is the base's and its
     # orientation is the base's turned by the angle about (0, 0, -1).
     on_top = part_name == "top"
-    part_rot = base_rot @ axis_rotation(2, -r.angle) if on_top else base_rot
+    part_rot = mat_mul(base_rot, axis_rotation(2, -r.angle)) if on_top else base_rot
     part_angvel = r.base_angvel_w + axis_w * r.angle_vel[:, None] if on_top else r.base_angvel_w
     mass_part = mass_top if on_top else mass_bottom
     obj = ObjectState(
@@ -134,15 +134,15 @@ def state_from_readout(r: SimReadout, kin: dict[str, HandKinematics], root_pos_w
         qd = r.qd[side]
         root_pos, root_rot = root_pos_w[side], root_rot_w[side]
         wrist_pos_r, wrist_rot_r = kin[side].wrist_pose_root(q)
-        wrist_pos_w = root_pos + (root_rot @ wrist_pos_r.unsqueeze(-1)).squeeze(-1)
-        wrist_rot_w = root_rot @ wrist_rot_r
+        wrist_pos_w = root_pos + mat_vec(root_rot, wrist_pos_r)
+        wrist_rot_w = mat_mul(root_rot, wrist_rot_r)
         # One product for both wrist velocities: [v, ω] rotated from the root frame to the world.
-        twist_r = torch.stack((qd[:, 0:3], euler_rates_to_angvel(q[:, 3:6], qd[:, 3:6])), -1)  # (N, 3, 2)
-        twist_w = root_rot @ twist_r
-        keypoints_w = wrist_pos_w[:, None, :] + kin[side].keypoints_palm(q) @ wrist_rot_w.transpose(-1, -2)
+        twist_r = torch.stack((qd[:, 0:3], euler_rates_to_angvel(q[:, 3:6], qd[:, 3:6])), 1)  # (N, 2, 3)
+        twist_w = mat_vec(root_rot.unsqueeze(1), twist_r)
+        keypoints_w = wrist_pos_w[:, None, :] + mat_vec(wrist_rot_w.unsqueeze(1), kin[side].keypoints_palm(q))
         hand_imp = r.impulses[:, CONTACT_LINKS_PER_HAND * i: CONTACT_LINKS_PER_HAND * (i + 1)]
         impulse = (hand_imp[:, :, 0] if on_top else hand_imp.sum(2)).norm(dim=-1)
-        hands[side] = HandState(q, qd, wrist_pos_w, wrist_rot_w, twist_w[..., 0], twist_w[..., 1], keypoints_w, impulse)
+        hands[side] = HandState(q, qd, wrist_pos_w, wrist_rot_w, twist_w[:, 0], twist_w[:, 1], keypoints_w, impulse)
         finite = finite + q.sum(-1) + qd.sum(-1) + impulse.sum(-1)
     objs = {side: obj for side in r.q}
     return EnvState(hands, objs, r.angle, r.angle_vel, r.base_pos_w, base_rot, r.base_linvel_w, r.base_angvel_w, finite)

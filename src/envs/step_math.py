@@ -19,7 +19,7 @@ from src.mdp import features as F
 from src.mdp import rewards as R
 from src.mdp.control import ActionScales, residual_to_targets, wrist_target_root
 from src.mdp.kinematics import HandKinematics
-from src.mdp.rotations import matrix_to_euler_xyz
+from src.mdp.rotations import mat_mul, matrix_to_euler_xyz
 from src.mdp.terms import RewardTerms
 
 
@@ -114,7 +114,7 @@ class ActionMath:
             if self.residual_base == "current":
                 base = q[side]
             else:  # the reference pose as joints: its wrist rotation re-posed with the part, in the root frame
-                rot_root = root_rot.transpose(-1, -2) @ part_rot_w @ goal["wrist_rot_p"]
+                rot_root = mat_mul(mat_mul(root_rot.transpose(-1, -2), part_rot_w), goal["wrist_rot_p"])
                 base = torch.cat((q[side][:, :3], matrix_to_euler_xyz(rot_root), goal["finger_q"]), -1)
             kin = self.kin[side]
             t = residual_to_targets(actions[side], base, wrist_target, kin.lower, kin.upper, self.scales)

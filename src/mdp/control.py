@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 import torch
 
+from src.mdp.rotations import mat_vec, vec_mat
+
 
 @dataclass(frozen=True)
 class ActionScales:
@@ -20,8 +22,8 @@ def wrist_target_root(wrist_pos_p: torch.Tensor, part_pos_w: torch.Tensor, part_
 
     wrist_pos_p (N, 3) in the part frame; part/root poses (N, 3) + (N, 3, 3) -> (N, 3).
     """
-    wrist_w = part_pos_w + (part_rot_w @ wrist_pos_p.unsqueeze(-1)).squeeze(-1)
-    return ((wrist_w - root_pos_w).unsqueeze(-2) @ root_rot_w).squeeze(-2)
+    wrist_w = part_pos_w + mat_vec(part_rot_w, wrist_pos_p)
+    return vec_mat(wrist_w - root_pos_w, root_rot_w)
 
 
 def residual_to_targets(action: torch.Tensor, q: torch.Tensor, wrist_target: torch.Tensor,

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import torch
 
-from src.mdp.rotations import matrix_to_rotvec
+from src.mdp.rotations import mat_mul, mat_vec, matrix_to_rotvec, vec_mat
 
 FEATURE_DIM = 276
 ARTICULATION_FEATURE_DIM = 9
@@ -83,7 +83,7 @@ def to_local(vec_w: torch.Tensor, rot_w: torch.Tensor) -> torch.Tensor:
     """Express world vectors (N, ..., 3) in the frame with rotation rot_w (N, 3, 3)."""
     shape = vec_w.shape
     flat = vec_w.reshape(shape[0], -1, 3)
-    return (flat @ rot_w).reshape(shape)  # row-vector form of R^T v
+    return vec_mat(flat, rot_w.unsqueeze(1)).reshape(shape)
 
 
 def points_to_local(points_w: torch.Tensor, frame_pos_w: torch.Tensor, frame_rot_w: torch.Tensor) -> torch.Tensor:
@@ -147,8 +147,8 @@ def articulation_features(hand: HandState, obj: ObjectState) -> torch.Tensor:
 
 def wrist_rotation_error(hand: HandState, obj: ObjectState, goal: HandGoal) -> torch.Tensor:
     """(N, 3) rotation vector from the current to the goal wrist orientation, in the wrist frame."""
-    wrist_rot_p = obj.part_rot_w.transpose(-1, -2) @ hand.wrist_rot_w
-    return matrix_to_rotvec(wrist_rot_p.transpose(-1, -2) @ goal.wrist_rot_p)
+    wrist_rot_p = mat_mul(obj.part_rot_w.transpose(-1, -2), hand.wrist_rot_w)
+    return matrix_to_rotvec(mat_mul(wrist_rot_p.transpose(-1, -2), goal.wrist_rot_p))
 
 
 def keypoint_error_p(hand: HandState, obj: ObjectState, goal: HandGoal) -> torch.Tensor:
@@ -168,7 +168,7 @@ def goal_features(hand: HandState, obj: ObjectState, goal: HandGoal,
         rot_err = wrist_rotation_error(hand, obj, goal)
     if kp_err_p is None:
         kp_err_p = keypoint_error_p(hand, obj, goal)
-    kp_err_w = kp_err_p @ obj.part_rot_w.transpose(-1, -2)
+    kp_err_w = mat_vec(obj.part_rot_w.unsqueeze(1), kp_err_p)
     kp_err_h = to_local(kp_err_w, hand.wrist_rot_w).reshape(n, -1)
     return torch.cat(
         (

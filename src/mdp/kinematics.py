@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from src.mdp.rotations import euler_xyz_to_matrix
+from src.mdp.rotations import euler_xyz_to_matrix, mat_mul, mat_vec
 
 NUM_KEYPOINTS = 21
 
@@ -43,10 +43,10 @@ class HandKinematics:
         rot = torch.eye(3, dtype=q.dtype, device=q.device).expand(n, 5, 3, 3)
         joints = []
         for k in range(3):
-            pos = pos + (rot @ offsets[:, k].unsqueeze(-1)).squeeze(-1)
+            pos = pos + mat_vec(rot, offsets[:, k])
             joints.append(pos)
-            rot = rot @ rots[:, :, k]
-        tips = pos + (rot @ self.tip_offsets.unsqueeze(-1)).squeeze(-1)
+            rot = mat_mul(rot, rots[:, :, k])
+        tips = pos + mat_vec(rot, self.tip_offsets)
         per_finger = torch.stack((*joints, tips), dim=2)  # (N, 5, 4, 3): joints 1-3, tip
         return torch.cat((q.new_zeros(n, 1, 3), per_finger.reshape(n, 20, 3)), dim=1)
 

@@ -9,6 +9,26 @@ from __future__ import annotations
 import torch
 
 
+def mat_mul(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """(..., 3, 3) · (..., 3, 3) -> (..., 3, 3), batch dims broadcast.
+
+    Written as one multiply and one sum rather than ``@``: for 3×3 blocks a batched matmul is
+    mostly dispatch, and under ``torch.compile`` a matmul is an external kernel that splits the
+    fused step math into many small kernels and buffers.
+    """
+    return (a.unsqueeze(-1) * b.unsqueeze(-3)).sum(-2)
+
+
+def mat_vec(r: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+    """R v: (..., 3, 3), (..., 3) -> (..., 3), batch dims broadcast."""
+    return (r * v.unsqueeze(-2)).sum(-1)
+
+
+def vec_mat(v: torch.Tensor, r: torch.Tensor) -> torch.Tensor:
+    """Row vectors times R, i.e. Rᵀ v: (..., 3), (..., 3, 3) -> (..., 3), batch dims broadcast."""
+    return (v.unsqueeze(-1) * r).sum(-2)
+
+
 def quat_to_matrix(q: torch.Tensor) -> torch.Tensor:
     """(..., 4) wxyz -> (..., 3, 3)."""
     q = q / q.norm(dim=-1, keepdim=True).clamp_min(1e-12)
