@@ -43,18 +43,18 @@ from src.rl.vecenv import HandGroupEnv
 MEASURES = ("env", "inference", "train")
 
 
-def time_env_steps(env, steps: int, seed: int) -> tuple[float, float]:
-    """(wall time of ``steps`` env steps, of which time inside PhysX's substeps) with random residuals."""
+def time_env_steps(env, steps: int, seed: int) -> tuple[float, dict[str, float]]:
+    """(wall time of ``steps`` env steps with random residuals, seconds per stage of those steps)."""
     gen = torch.Generator().manual_seed(seed)
     actions = [{s: torch.randn(env.num_envs, 51, generator=gen).to(env.device) for s in env.sides} for _ in range(steps)]
     env.step(actions[0])  # warm-up: first step builds caches
-    sim_before = env.sim_seconds
+    before = dict(env.stage_seconds)
     t0 = time.perf_counter()
     for a in actions:
         env.step(a)
-    if env.gpu_sim_enabled:
-        torch.cuda.synchronize()
-    return time.perf_counter() - t0, env.sim_seconds - sim_before
+    sync(env)
+    wall = time.perf_counter() - t0
+    return wall, {k: v - before[k] for k, v in env.stage_seconds.items()}
 
 
 def sync(env) -> None:
@@ -63,20 +63,28 @@ def sync(env) -> None:
 
 
 def measure_env(env, steps: int, repeats: int, seed: int) -> dict:
+    """Env steps/s, raw PhysX steps/s of the same trajectory, and the time per stage of a step."""
     # "Raw" = the PhysX substeps of the very same trajectory (same scene, same contacts), timed
     # inside the env; everything else in an env step is our layers plus ManiSkill's bookkeeping.
-    env_time = raw_time = 0.0
+    env_time, stages = 0.0, {}
     for _ in range(repeats):
         env.reset(seed=seed)
-        wall, sim = time_env_steps(env, steps, seed)
+        wall, spent = time_env_steps(env, steps, seed)
         env_time += wall
-        raw_time += sim
-    # Worker processes each count their own PhysX time: the sum over K workers running side by
-    # side is K times the wall time the physics alone would take.
-    raw_time /= int(getattr(env, "num_workers", 1))
+        stages = {k: stages.get(k, 0.0) + v for k, v in spent.items()}
+    # Worker processes each count their own stage times: the sum over K workers running side by
+    # side is K times the wall time each stage alone would take.
+    workers = int(getattr(env, "num_workers", 1))
+    raw_time = stages["physics"] / workers
     total = steps * repeats * env.num_envs
-    return {"control_steps": total, "env_steps_per_s": total / env_time, "raw_steps_per_s": total / raw_time,
-            "overhead_ratio": env_time / raw_time}
+    row = {"control_steps": total, "env_steps_per_s": total / env_time, "raw_steps_per_s": total / raw_time,
+           "overhead_ratio": env_time / raw_time}
+    # Microseconds per control step of one env (one worker); "other" is ManiSkill's step and
+    # whatever of ours is not a timed stage (with K workers: also the pipes and waiting).
+    per_step = {k: v / (steps * repeats) * 1e6 / workers for k, v in stages.items()}
+    per_step["other"] = env_time / (steps * repeats) * 1e6 - sum(per_step.values())
+    row.update({f"us_{k}": round(v, 1) for k, v in per_step.items()})
+    return row
 
 
 def measure_inference(runner: MultiHandRunner, steps: int) -> dict:

@@ -48,6 +48,10 @@ DEFAULT_INIT = dict(
 )
 
 
+#: Stages of a control step timed in ``HandObjectEnv.stage_seconds``.
+STAGES = ("read", "step_math", "action_math", "drive_targets", "physics")
+
+
 class HandObjectEnv(BaseEnv):
     SUPPORTED_OBS_MODES = ("state_dict", "state", "none")
     SUPPORTED_REWARD_MODES = ("dense", "normalized_dense", "none")
@@ -111,7 +115,10 @@ class HandObjectEnv(BaseEnv):
         self.friction = friction
         self.solver_position_iterations = solver_position_iterations
         self.compile_step_math = bool(compile_step_math)
-        self.sim_seconds = 0.0
+        # Wall seconds per stage of a control step, summed over the env's life (the benchmark's
+        # breakdown; "physics" is its raw-simulation time). CPU wall time: on GPU, kernels are
+        # asynchronous, so a stage shows its launch cost unless something syncs inside it.
+        self.stage_seconds = dict.fromkeys(STAGES, 0.0)
         self.bank = ReferenceBank(self.object_names, self.reference_dir, self.task_kind, self.sides)
         agent_classes = tuple(make_hand_agent(s, self.hand_urdfs[s], self.gains) for s in self.sides)
         # More objects than sub-scenes (a CPU env holds one): rebuild the scene at every reset,
@@ -318,22 +325,32 @@ class HandObjectEnv(BaseEnv):
         action = torch.as_tensor(action, device=self.device, dtype=torch.float32).reshape(self.num_envs, 51 * len(self.sides))
         return {s: action[:, 51 * i: 51 * (i + 1)] for i, s in enumerate(self.sides)}
 
+    @property
+    def sim_seconds(self) -> float:
+        """Wall seconds inside PhysX so far: the benchmark's "raw simulation of the same trajectory"."""
+        return self.stage_seconds["physics"]
+
     def _step_action(self, action):
+        clock = self.stage_seconds
         if action is not None:
             out = self._step_outputs()
+            t0 = time.perf_counter()
             targets = self._action_fn(self._split_action(action), self._readout.q, out["part_pos_w"], out["part_rot_w"],
                                       self._episode_tensors())
+            t1 = time.perf_counter()
             for side, t in targets.items():
                 self._set_drive_targets(side, t)
             if self.gpu_sim_enabled:
                 self.scene._gpu_apply_all()
+            t2 = time.perf_counter()
+            clock["action_math"] += t1 - t0
+            clock["drive_targets"] += t2 - t1
         t0 = time.perf_counter()
         for _ in range(self._sim_steps_per_control):
             self.scene.step()
         if self.gpu_sim_enabled:
             self.scene._gpu_fetch_all()
-        # Wall time inside PhysX, for the benchmark's "raw simulation of the same trajectory".
-        self.sim_seconds += time.perf_counter() - t0
+        clock["physics"] += time.perf_counter() - t0
         self._contacts_valid[:] = True
         self._step_out = None
         return action
@@ -347,10 +364,14 @@ class HandObjectEnv(BaseEnv):
     def _step_outputs(self) -> dict:
         """State, features, reward terms and metrics of the current simulator state (computed once per step)."""
         if self._step_out is None:
+            t0 = time.perf_counter()
             readout = self._cpu_reader.read() if self._cpu_reader is not None else read_sim_batched(self)
             readout.impulses = readout.impulses * self._contacts_valid[:, None, None, None]
             self._readout = readout
+            t1 = time.perf_counter()
             self._step_out = self._step_fn(self._readout, self._episode_tensors())
+            self.stage_seconds["read"] += t1 - t0
+            self.stage_seconds["step_math"] += time.perf_counter() - t1
         return self._step_out
 
     @property

@@ -246,9 +246,15 @@ class ParallelHandObjectEnv:
         return self._broadcast("get_attr", [name] * self.num_workers, idx)
 
     @property
+    def stage_seconds(self) -> dict[str, float]:
+        """Each worker's ``HandObjectEnv.stage_seconds``, summed over workers."""
+        per_worker = self.get_attr("stage_seconds")
+        return {k: float(sum(d[k] for d in per_worker)) for k in per_worker[0]}
+
+    @property
     def sim_seconds(self) -> float:
         """Wall time inside PhysX substeps, summed over workers (each HandObjectEnv counts its own)."""
-        return float(sum(self.get_attr("sim_seconds")))
+        return self.stage_seconds["physics"]
 
     # ------------------------------------------------------------------ gym API
     def reset(self, seed: int | Sequence[int] | None = None, options: dict | None = None):
