@@ -145,8 +145,8 @@ ls -l "$DEST"/*.whl | awk '{printf "  %8.2f MiB  %s\n", $5 / 1048576, $NF}'
 whl_bytes=$(cat "$DEST"/*.whl | wc -c)
 n=$(ls "$DEST"/*.whl | wc -l)
 
-# What the device tool sends: tracked + untracked-not-ignored files (+ shared/), plus the carried folder.
-tree_bytes=$( (git ls-files -z --cached --others --exclude-standard; if [[ -d shared ]]; then find shared -type f -print0; fi) \
+# What travels with the check: tracked + untracked-not-ignored files, plus the wheel folder.
+tree_bytes=$(git ls-files -z --cached --others --exclude-standard \
   | xargs -0 -r stat -c %s 2>/dev/null | awk '{s += $1} END {print s + 0}')
 total=$((tree_bytes + whl_bytes))
 mib() { awk -v b="$1" 'BEGIN {printf "%.2f", b / 1048576}'; }
@@ -154,6 +154,6 @@ echo
 echo "fetch_gpu_wheels: $n wheels $(mib "$whl_bytes") MiB + working tree $(mib "$tree_bytes") MiB" \
   "= $(mib "$total") MiB (limit 64 MiB, $(mib $((LIMIT - total))) MiB to spare)"
 if [[ $SIZE_CHECK == 1 && $total -gt $LIMIT ]]; then
-  echo "fetch_gpu_wheels: ERROR: working tree + wheels exceed 64 MiB; the device tool would refuse the call." >&2
+  echo "fetch_gpu_wheels: ERROR: working tree + wheels exceed the 64 MiB budget for one copy to the GPU machine." >&2
   exit 1
 fi

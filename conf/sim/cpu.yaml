@@ -8,6 +8,7 @@ num_envs: 1
 start_method: forkserver     # forkserver | spawn (never fork: SAPIEN state must not be inherited)
 device: cpu                  # where the learners run
 solver_position_iterations: 20
-# torch.compile the per-step math (state, features, rewards) into a few fused kernels: far fewer
-# tiny-op dispatches per step; the first step compiles (about a minute on 2 cores, cached on disk).
+# torch.compile the per-step math (state, features, rewards) into one fused kernel instead of
+# hundreds of tiny ops. The first env build compiles it (20-30 s on 2 cores; cached on disk by
+# torch inductor); on CPU it needs a C++ compiler. Same results (tests/test_step_math.py).
 compile: false

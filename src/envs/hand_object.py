@@ -215,13 +215,13 @@ class HandObjectEnv(BaseEnv):
                                   self.articulation_features, self.impulse_cap_per_kg, self.keypoint_scale)
         # Static shapes: num_envs is fixed for the env's life, partial resets only write into tensors.
         self.action_math = ActionMath(self.sides, self.kin, self.action_scales, self.residual_base)
-        self._step_fn, self._action_fn = self.step_math, self.action_math
+        self._step_fn = self.step_math
         if self.compile_step_math:
             # On CPU the kernels are cheap and the Python wrapper around them is not (a hundred
             # buffer views per call): a C++ wrapper halves the call (190 -> 110 us on one env).
+            # The action math is a few ops: compiled, it measured no faster than eager.
             options = {} if self.gpu_sim_enabled else {"cpp_wrapper": True}
             self._step_fn = torch.compile(self.step_math, dynamic=False, fullgraph=True, options=options)
-            self._action_fn = torch.compile(self.action_math, dynamic=False, fullgraph=True, options=options)
         self._step_out: dict | None = None
 
     def _hand_geometry(self, side: str):
@@ -335,7 +335,7 @@ class HandObjectEnv(BaseEnv):
         if action is not None:
             out = self._step_outputs()
             t0 = time.perf_counter()
-            targets = self._action_fn(self._split_action(action), self._readout.q, out["part_pos_w"], out["part_rot_w"],
+            targets = self.action_math(self._split_action(action), self._readout.q, out["part_pos_w"], out["part_rot_w"],
                                       self._episode_tensors())
             t1 = time.perf_counter()
             for side, t in targets.items():
