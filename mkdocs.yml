@@ -7,4 +7,6 @@ nav:
   - Configuration: configuration.md
   - Architecture: architecture.md
   - ARCTIC and MANO: arctic_mano.md
+  - GPU runs: gpu.md
+  - Multi-GPU training: multi_gpu.md
   - Results: results.md
