@@ -88,3 +88,37 @@ def test_actor_starts_with_near_zero_mean_action(tmp_path):
         g.close()
     assert mean_action.shape == (1, 51)
     assert float(mean_action.abs().max()) < 0.05
+
+
+def test_same_seed_same_training(tmp_path):
+    """Seeded runs are reproducible: the env draws its episodes from its own seeded generator, so
+    building envs before the trainer seeds torch changes nothing."""
+    cfg, phases = smoke(["train.iterations=2"])
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    a = load_hand_state(run_phase(cfg, phases, 0, tmp_path / "a"), "right")
+    torch.rand(7)  # whatever else consumed the global generator in between
+    b = load_hand_state(run_phase(cfg, phases, 0, tmp_path / "b"), "right")
+    for key, value in a["actor_state_dict"].items():
+        assert torch.equal(value, b["actor_state_dict"][key]), key
+
+
+def test_env_episode_draws_follow_the_reset_seed():
+    """Unseeded resets (the auto-resets in training) continue the env's own stream from its last
+    seed; the global torch generator, which the policy samples from, does not enter."""
+    import gymnasium as gym
+
+    import src.envs  # noqa: F401
+
+    env = gym.make("ArtiGrasp-Articulate-v1", num_envs=1, sim_backend="physx_cpu", hands=("right",),
+                   objects=("box",)).unwrapped
+    draws = []
+    for global_seed in (1, 2):
+        env.reset(seed=3)
+        torch.manual_seed(global_seed)
+        obs, _ = env.reset()
+        draws.append(obs["extra"]["right"])
+    other, _ = env.reset(seed=4)
+    env.close()
+    assert torch.equal(draws[0], draws[1])
+    assert not torch.equal(draws[0], other["extra"]["right"])

@@ -233,9 +233,29 @@ class HandObjectEnv(BaseEnv):
         return load_hand_geometry(path)
 
     # ------------------------------------------------------------------ episodes
+    def reset(self, seed=None, options=None):
+        # Episode randomness (reference, target angle, initial-pose noise) comes from the env's own
+        # generator, seeded here: the global torch RNG is the policy's, and was unseeded when the
+        # trainer built its envs, which made seeded runs differ.
+        if seed is not None:
+            self._episode_seed = int(torch.as_tensor(seed).reshape(-1)[0])
+            self.episode_generator.manual_seed(self._episode_seed)
+        return super().reset(seed=seed, options=options)
+
+    @property
+    def episode_generator(self) -> torch.Generator:
+        """CPU generator of every episode draw: the same stream on the CPU and GPU backends."""
+        if getattr(self, "_episode_generator", None) is None:
+            self._episode_generator = torch.Generator().manual_seed(getattr(self, "_episode_seed", 0))
+        return self._episode_generator
+
+    def _uniform(self, *shape: int) -> torch.Tensor:
+        """U(0, 1) samples of ``shape`` from :attr:`episode_generator`, on the env's device."""
+        return torch.rand(*shape, generator=self.episode_generator, device="cpu").to(self.device)
+
     def _sample_target_angle(self, b: int) -> torch.Tensor:
         lo, hi = self.target_angle_range
-        return lo + (hi - lo) * torch.rand(b, device=self.device)
+        return lo + (hi - lo) * self._uniform(b)
 
     def _initialize_episode(self, env_idx: torch.Tensor, options: dict):
         # Contacts PhysX reports for these envs still describe the previous episode until the next substep.
@@ -247,7 +267,8 @@ class HandObjectEnv(BaseEnv):
             if options.get("reference_index") is not None:
                 self.ref_index[env_idx] = int(options["reference_index"])
             else:
-                self.ref_index[env_idx] = self.bank.sample(self.env_object_index[env_idx].cpu()).to(self.device)
+                self.ref_index[env_idx] = self.bank.sample(self.env_object_index[env_idx].cpu(),
+                                                           generator=self.episode_generator).to(self.device)
             if options.get("target_angle") is not None:
                 self.target_angle[env_idx] = float(options["target_angle"])
             else:
@@ -294,14 +315,14 @@ class HandObjectEnv(BaseEnv):
         away = away / away.norm(dim=-1, keepdim=True).clamp_min(1e-6)
         start = wrist_w + cfg["pregrasp_offset"] * away
         noise = self._noise_scale
-        start[:, :2] += (2 * torch.rand(b, 2) - 1) * cfg["noise_xy"] * noise
+        start[:, :2] += (2 * self._uniform(b, 2) - 1) * cfg["noise_xy"] * noise
         start[:, 2] += cfg["noise_z"] * noise
         parked = centre_w + torch.tensor([0.0, -1.0 if side == "right" else 1.0, 0.5]) * cfg["inactive_offset"]
         root_pos = torch.where(active[:, None], start, parked)
         root_rot = torch.where(active[:, None, None], wrist_rot_w, torch.eye(3).expand(b, 3, 3))
         q = torch.zeros(b, 51)
         q[:, 6:] = cfg["finger_scale"] * goal["finger_q"]
-        q[:, 3:] += (2 * torch.rand(b, 48) - 1) * cfg["noise_joint"] * noise
+        q[:, 3:] += (2 * self._uniform(b, 48) - 1) * cfg["noise_joint"] * noise
         q = torch.where(active[:, None], kin.clip(q), torch.zeros_like(q))
         self.root_pos[side][env_idx], self.root_rot[side][env_idx] = root_pos, root_rot
         self.hold_q[side][env_idx] = q
