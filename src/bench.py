@@ -23,7 +23,6 @@ so ``overhead_ratio`` also counts the process plumbing and cores shared by more 
 
 from __future__ import annotations
 
-import copy
 import csv
 import json
 import os
@@ -144,7 +143,7 @@ def run_benchmark(cfg: DictConfig, num_envs: int | None = None) -> dict:
         if "env" in measures:
             result.update(measure_env(env, steps, int(cfg.bench.repeats), seed))
         if "inference" in measures or "train" in measures:
-            train_cfg = copy.deepcopy(agent_train_cfg(cfg))
+            train_cfg = agent_train_cfg(cfg)  # a fresh container
             train_cfg["num_steps_per_env"] = int(cfg.bench.rollout_steps)
             group = HandGroupEnv(env, max_episode_length=int(cfg.task.episode_length))
             torch.manual_seed(seed)

@@ -119,6 +119,8 @@ class HandObjectEnv(BaseEnv):
         # breakdown; "physics" is its raw-simulation time). CPU wall time: on GPU, kernels are
         # asynchronous, so a stage shows its launch cost unless something syncs inside it.
         self.stage_seconds = dict.fromkeys(STAGES, 0.0)
+        # CPU generator of every episode draw (see reset): the same stream on the CPU and GPU backends.
+        self.episode_generator = torch.Generator().manual_seed(0)
         self.bank = ReferenceBank(self.object_names, self.reference_dir, self.task_kind, self.sides)
         agent_classes = tuple(make_hand_agent(s, self.hand_urdfs[s], self.gains) for s in self.sides)
         # More objects than sub-scenes (a CPU env holds one): rebuild the scene at every reset,
@@ -213,13 +215,13 @@ class HandObjectEnv(BaseEnv):
         self._contacts_valid = torch.zeros(n, dtype=torch.bool, device=dev)
         self.step_math = StepMath(self.sides, self.kin, self.reward_terms, self.part_name, self.fix_base,
                                   self.articulation_features, self.impulse_cap_per_kg, self.keypoint_scale)
-        # Static shapes: num_envs is fixed for the env's life, partial resets only write into tensors.
         self.action_math = ActionMath(self.sides, self.kin, self.action_scales, self.residual_base)
         self._step_fn = self.step_math
         if self.compile_step_math:
             # On CPU the kernels are cheap and the Python wrapper around them is not (a hundred
             # buffer views per call): a C++ wrapper halves the call (190 -> 110 us on one env).
-            # The action math is a few ops: compiled, it measured no faster than eager.
+            # The action math is a few ops: compiled, it measured no faster than eager. Static
+            # shapes: num_envs is fixed for the env's life, partial resets only write into tensors.
             options = {} if self.gpu_sim_enabled else {"cpp_wrapper": True}
             self._step_fn = torch.compile(self.step_math, dynamic=False, fullgraph=True, options=options)
         self._step_out: dict | None = None
@@ -238,16 +240,8 @@ class HandObjectEnv(BaseEnv):
         # generator, seeded here: the global torch RNG is the policy's, and was unseeded when the
         # trainer built its envs, which made seeded runs differ.
         if seed is not None:
-            self._episode_seed = int(torch.as_tensor(seed).reshape(-1)[0])
-            self.episode_generator.manual_seed(self._episode_seed)
+            self.episode_generator.manual_seed(int(torch.as_tensor(seed).reshape(-1)[0]))
         return super().reset(seed=seed, options=options)
-
-    @property
-    def episode_generator(self) -> torch.Generator:
-        """CPU generator of every episode draw: the same stream on the CPU and GPU backends."""
-        if getattr(self, "_episode_generator", None) is None:
-            self._episode_generator = torch.Generator().manual_seed(getattr(self, "_episode_seed", 0))
-        return self._episode_generator
 
     def _uniform(self, *shape: int) -> torch.Tensor:
         """U(0, 1) samples of ``shape`` from :attr:`episode_generator`, on the env's device."""

@@ -68,19 +68,17 @@ class CpuSimReader:
         # Fresh arrays each step: the tensors wrap them without a copy and outlive the step (the
         # env keeps the last readout), and separate tensors rather than views of one buffer keep
         # the compiled step math free of input-aliasing bookkeeping.
+        def row(values) -> torch.Tensor:
+            return torch.from_numpy(np.asarray(values, dtype=np.float32).reshape(1, -1))
+
         pose = self.obj.get_root_pose()
-        base = np.zeros((6, 1, 3), dtype=np.float32)
-        base[0, 0] = pose.p
-        if not self.fix_base:
-            base[1, 0] = self.obj.get_root_linear_velocity()
-            base[2, 0] = self.obj.get_root_angular_velocity()
-        quat = np.asarray(pose.q, dtype=np.float32)[None]
-        hinge = np.array([self.obj.get_qpos()[:1], self.obj.get_qvel()[:1]], dtype=np.float32)
-        q = {side: torch.from_numpy(art.get_qpos()[idx].astype(np.float32)[None]) for side, art, idx in self.hands}
-        qd = {side: torch.from_numpy(art.get_qvel()[idx].astype(np.float32)[None]) for side, art, idx in self.hands}
-        return SimReadout(torch.from_numpy(base[0]), torch.from_numpy(quat), torch.from_numpy(base[1]),
-                          torch.from_numpy(base[2]), torch.from_numpy(hinge[0]), torch.from_numpy(hinge[1]),
-                          q, qd, self.contacts.read())
+        zeros = np.zeros(3)
+        linvel = zeros if self.fix_base else self.obj.get_root_linear_velocity()
+        angvel = zeros if self.fix_base else self.obj.get_root_angular_velocity()
+        q = {side: row(art.get_qpos()[idx]) for side, art, idx in self.hands}
+        qd = {side: row(art.get_qvel()[idx]) for side, art, idx in self.hands}
+        return SimReadout(row(pose.p), row(pose.q), row(linvel), row(angvel), row(self.obj.get_qpos()[:1])[0],
+                          row(self.obj.get_qvel()[:1])[0], q, qd, self.contacts.read())
 
 
 def read_sim_batched(env) -> SimReadout:
