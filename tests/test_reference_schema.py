@@ -296,3 +296,19 @@ def test_reference_from_dict_directly():
 
 def test_format_error_is_a_value_error():
     assert issubclass(ReferenceFormatError, ValueError)
+
+
+# --- per-hand parts (cooperative references) ---------------------------------------------------
+def test_a_hand_can_act_on_another_part_and_it_round_trips(tmp_path):
+    holder = hand(True, 2)
+    holder.part = "bottom"
+    ref = reference(hands={"right": hand(True), "left": holder}, name="box_articulate_coop")
+    loaded = load_references(save_references(tmp_path / "box.json", [ref]))[0]
+    assert loaded.hand_part("right") == "top" and loaded.hand_part("left") == "bottom"
+    raw = json.loads((tmp_path / "box.json").read_text())["references"][0]["hands"]
+    assert "part" not in raw["right"] and raw["left"]["part"] == "bottom"
+
+
+def test_an_unknown_hand_part_is_named(tmp_path):
+    msg = load_error(tmp_path, lambda d: d["hands"]["right"].__setitem__("part", "lid"))
+    assert "hands.right.part" in msg and "'lid'" in msg

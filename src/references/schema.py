@@ -45,6 +45,9 @@ class HandReference:
     wrist_pos_p: (3,) wrist position in the part frame (m).
     wrist_quat_p: (4,) wrist orientation in the part frame (w, x, y, z).
     contacts: (16,) target contact flags, links palm, index1-3, middle1-3, pinky1-3, ring1-3, thumb1-3.
+    part: the part this hand acts on, when it differs from the reference's (a cooperative
+        articulation: one hand opens the top while the other holds the base, ``part="bottom"``).
+        None: the reference's ``part``. The wrist pose and contacts are in that part's frame.
     """
 
     active: bool
@@ -52,8 +55,11 @@ class HandReference:
     wrist_pos_p: list[float]
     wrist_quat_p: list[float]
     contacts: list[float]
+    part: str | None = None
 
     def validate(self, where: str) -> None:
+        if self.part is not None and self.part not in PARTS:
+            raise ReferenceFormatError(f"{where}.part is {self.part!r}; expected one of {PARTS} or null")
         _expect_len(self.finger_q, NUM_FINGER_DOF, f"{where}.finger_q")
         _expect_len(self.wrist_pos_p, 3, f"{where}.wrist_pos_p")
         _expect_len(self.wrist_quat_p, 4, f"{where}.wrist_quat_p")
@@ -73,6 +79,11 @@ class Reference:
     hands: dict[str, HandReference]
     name: str = ""
     provenance: dict[str, Any] = field(default_factory=dict)
+
+    def hand_part(self, side: str) -> str:
+        """The part ``side`` acts on: its own ``part`` if set, else the reference's."""
+        hand = self.hands.get(side)
+        return hand.part if hand is not None and hand.part is not None else self.part
 
     @property
     def active_sides(self) -> tuple[str, ...]:
@@ -123,6 +134,7 @@ def _hand_from_dict(d: dict, where: str) -> HandReference:
             wrist_pos_p=list(d["wrist_pos_p"]),
             wrist_quat_p=list(d["wrist_quat_p"]),
             contacts=list(d["contacts"]),
+            part=None if d.get("part") is None else str(d["part"]),
         )
     except KeyError as e:
         raise ReferenceFormatError(f"{where} is missing the field {e.args[0]!r}") from None
@@ -185,9 +197,18 @@ def save_references(path: str | os.PathLike, refs: list[Reference]) -> Path:
         "schema": SCHEMA_NAME,
         "version": SCHEMA_VERSION,
         "object": objects.pop() if len(objects) == 1 else "mixed",
-        "references": [_rounded(asdict(r)) for r in refs],
+        "references": [_rounded(_without_default_parts(asdict(r))) for r in refs],
     }
     return atomic_write_text(path, json.dumps(data, indent=1) + "\n")
+
+
+def _without_default_parts(d: dict) -> dict:
+    # A hand without its own part is written without the key, so files without cooperative
+    # references stay as they were.
+    for hand in d["hands"].values():
+        if hand.get("part") is None:
+            hand.pop("part", None)
+    return d
 
 
 def _rounded(x: Any) -> Any:
