@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 import math
 
 import pytest
@@ -10,6 +11,8 @@ import torch
 
 from src.assets.hand import joint_names, open_hand_geometry
 from src.mdp.control import ActionScales, residual_to_targets, wrist_target_root
+
+PAPER_SCALES = ActionScales(wrist_translation=0.001, wrist_rotation=0.01, fingers=0.015)  # SPEC §6
 from src.mdp.rotations import axis_rotation, quat_to_matrix
 
 WIDE = 100.0
@@ -28,9 +31,12 @@ def wide_limits(n: int = 51):
 
 
 # --- scales ----------------------------------------------------------------------------------
-def test_default_scales():
-    s = ActionScales()
-    assert (s.wrist_translation, s.wrist_rotation, s.fingers) == (0.001, 0.01, 0.015)
+def test_the_shipped_hand_config_has_the_paper_scales():
+    from omegaconf import OmegaConf
+
+    conf = OmegaConf.load(Path(__file__).resolve().parents[1] / "conf" / "hand" / "open.yaml")
+    s = ActionScales(**conf.action_scales)
+    assert s == PAPER_SCALES
     with pytest.raises(dataclasses.FrozenInstanceError):
         s.fingers = 1.0  # type: ignore[misc]
 
@@ -44,7 +50,7 @@ def test_residual_to_targets_scales_each_block():
     wrist_target = t([0.1, 0.2, 0.3], [-0.1, 0.0, 0.0])
     action = torch.ones(2, 51, dtype=torch.float64)
     action[1] = -2.0
-    out = residual_to_targets(action, q, wrist_target, lower, upper, ActionScales())
+    out = residual_to_targets(action, q, wrist_target, lower, upper, PAPER_SCALES)
     assert out.shape == (2, 51)
     torch.testing.assert_close(out[0, 0:3], t(0.101, 0.201, 0.301))
     torch.testing.assert_close(out[1, 0:3], t(-0.102, -0.002, -0.002))
@@ -59,7 +65,7 @@ def test_zero_action_holds_fingers_and_wrist_rotation_and_tracks_the_reference_w
     g = torch.Generator().manual_seed(0)
     q = torch.randn(3, 51, generator=g, dtype=torch.float64)
     wrist_target = torch.randn(3, 3, generator=g, dtype=torch.float64)
-    out = residual_to_targets(torch.zeros(3, 51, dtype=torch.float64), q, wrist_target, lower, upper, ActionScales())
+    out = residual_to_targets(torch.zeros(3, 51, dtype=torch.float64), q, wrist_target, lower, upper, PAPER_SCALES)
     torch.testing.assert_close(out[:, 0:3], wrist_target)
     torch.testing.assert_close(out[:, 3:], q[:, 3:])
 
@@ -79,7 +85,7 @@ def test_raw_actions_are_not_clipped_before_scaling():
     action = torch.zeros(1, 51, dtype=torch.float64)
     action[0, 0], action[0, 4], action[0, 10] = 50.0, -30.0, 40.0
     out = residual_to_targets(action, torch.zeros(1, 51, dtype=torch.float64), torch.zeros(1, 3, dtype=torch.float64),
-                              lower, upper, ActionScales())
+                              lower, upper, PAPER_SCALES)
     assert out[0, 0].item() == pytest.approx(0.05)  # not 0.001
     assert out[0, 4].item() == pytest.approx(-0.3)  # not -0.01
     assert out[0, 10].item() == pytest.approx(0.6)  # not 0.015
@@ -95,7 +101,7 @@ def test_targets_are_clipped_to_the_hand_limits():
     action[1] = -1e4
     i = joint_names("right").index("right_index1_z")  # limits (-0.3, 1.6)
     action[2, i] = 50.0  # 0.75 rad: inside the limits, so kept even though |action| > 1
-    out = residual_to_targets(action, q, torch.zeros(3, 3), lower, upper, ActionScales())
+    out = residual_to_targets(action, q, torch.zeros(3, 3), lower, upper, PAPER_SCALES)
     torch.testing.assert_close(out[0], upper)
     torch.testing.assert_close(out[1], lower)
     assert out[2, i].item() == pytest.approx(0.75)
@@ -106,7 +112,7 @@ def test_clipping_applies_to_the_wrist_translation_target_too():
     lower, upper = wide_limits()
     lower[0:3], upper[0:3] = -1.0, 1.0
     out = residual_to_targets(torch.zeros(1, 51, dtype=torch.float64), torch.zeros(1, 51, dtype=torch.float64),
-                              t([3.0, -3.0, 0.5]), lower, upper, ActionScales())
+                              t([3.0, -3.0, 0.5]), lower, upper, PAPER_SCALES)
     torch.testing.assert_close(out[0, :3], t(1.0, -1.0, 0.5))
 
 
@@ -114,7 +120,7 @@ def test_per_env_limits_broadcast():
     lower = torch.full((2, 51), -1.0)
     upper = torch.full((2, 51), 1.0)
     upper[1] = 0.5
-    out = residual_to_targets(torch.full((2, 51), 1e3), torch.zeros(2, 51), torch.zeros(2, 3), lower, upper, ActionScales())
+    out = residual_to_targets(torch.full((2, 51), 1e3), torch.zeros(2, 51), torch.zeros(2, 3), lower, upper, PAPER_SCALES)
     torch.testing.assert_close(out, upper)
 
 

@@ -115,7 +115,7 @@ def test_reference_residual_base_holds_the_reference_with_zero_actions():
     for _ in range(120):
         _, _, _, _, info = env.step({"right": torch.zeros(1, 51)})
     hand = env.current_state.hands["right"]
-    goal = env.goals["right"]
+    goal = env.episode.goals["right"]
     env.close()
     torch.testing.assert_close(hand.q[:, 6:], goal["finger_q"], atol=0.02, rtol=0)
     assert float(info["reward_terms"]["right"]["reward/contact_fraction"]) > 0.0

@@ -35,8 +35,8 @@ def test_observation_is_the_features_of_the_current_state():
     for _ in range(10):
         obs, *_ = env.step({"right": torch.randn(1, 51, generator=gen)})
     state = env.current_state
-    g = env.goals["right"]
-    goal = F.HandGoal(g["finger_q"], g["wrist_rot_p"], g["keypoints_p"], g["contacts"], env.target_angle)
+    g = env.episode.goals["right"]
+    goal = F.HandGoal(g["finger_q"], g["wrist_rot_p"], g["keypoints_p"], g["contacts"], env.episode.target_angle)
     expected = F.hand_object_features(state.hands["right"], state.obj["right"], goal)
     env.close()
     torch.testing.assert_close(obs["extra"]["right"], expected)

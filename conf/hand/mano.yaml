@@ -12,6 +12,9 @@ gains:                       # PD gains (SAPIEN drives; ManiSkill turns off grav
   finger_p: 50.0
   finger_d: 0.2
   force_limit: 1000.0
+synthesis_gains:             # wrist stiffness during motion synthesis (see hand/open.yaml)
+  wrist_translation_p: 1000.0
+  wrist_rotation_p: 1000.0
 residual_base: current       # fingers/wrist rotation: residual on the current joints (paper) | reference
 action_scales:               # residual action scales (SPEC §6)
   wrist_translation: 0.001

@@ -10,6 +10,9 @@ gains:                       # PD gains (SAPIEN drives; ManiSkill turns off grav
   finger_p: 50.0
   finger_d: 0.2
   force_limit: 1000.0
+synthesis_gains:             # wrist stiffness while motion synthesis carries the object (SPEC §2: P 1000);
+  wrist_translation_p: 1000.0  # applied through the drives above by scaling the target error, so
+  wrist_rotation_p: 1000.0     # the switch is per env at run time on both backends; damping stays
 residual_base: current       # fingers/wrist rotation: residual on the current joints (paper) | reference
 action_scales:               # residual action scales (SPEC §6)
   wrist_translation: 0.001

@@ -1,5 +1,6 @@
 # The embedded default: one procedural object per ARCTIC category (assets/objects/procedural).
 source: procedural
 names: [box, espressomachine, ketchup, laptop, microwave, mixer, notebook, waffleiron]
-reference_dir: null          # null: assets/references/procedural
+reference_dir: null          # null: assets/references/procedural (<dir>/{train,test}/<object>.json)
+reference_split: train       # train | test
 friction: 1.0

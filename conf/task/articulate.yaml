@@ -2,11 +2,26 @@
 name: articulate
 env_id: ArtiGrasp-Articulate-v1
 hands: [right, left]          # phase 1 trains each in its own env; phase 2 both in one
+reference_kinds: [articulate] # which references of objects.reference_dir the episodes draw
 episode_length: 300           # control steps (100 Hz)
-target_angle_range: [0.5, 1.5]
+# Reward terms of this task (src/mdp/rewards.py), weighted by reward.weights; base_displacement
+# only counts while the base is free.
+reward_terms: [keypoint_position, pose_error, contact_fraction, contact_impulse, wrist_velocity,
+               object_velocity, angle_error, base_displacement]
+target_angle_range: [0.5, 1.5]  # rad, ω̄ ~ U(lo, hi) per episode
+target_base:                  # target 6-DoF base pose, relative to its initial pose: stay put
+  position_range: [[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]  # m, x, y, z offsets ~ U(lo, hi)
+  rotation_noise: 0.0         # rad per axis ~ U(-r, r)
+synthesis:                    # motion synthesis (unused here; see task/grasp.yaml)
+  position_rate: 0.001
+  rotation_rate: 0.0005
+success:
+  open_threshold: 0.3         # rad opened (Suc.A, SPEC §10) ...
+  slip_distance: 0.4          # ... while the base moved less than this (m): the official "no slip" check
 init:
   pregrasp_offset: 0.10       # m, along object centre -> wrist (z halved)
   finger_scale: 0.3           # initial fingers = 0.3 x reference
   noise_xy: 0.02              # phase-1 noise (m)
-  noise_z: 0.01
+  noise_z: 0.01               # a fixed +1 cm, as in the official code
   noise_joint: 0.05           # rad, wrist rotation + fingers
+  inactive_offset: 0.30       # m: where hands a reference does not use are parked

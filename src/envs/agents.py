@@ -34,15 +34,18 @@ TABLE_IGNORE_BIT = 1 << 22
 
 @dataclass(frozen=True)
 class HandGains:
-    """PD gains per joint group (stiffness in N/m or N·m/rad, damping in N·s/m or N·m·s/rad)."""
+    """PD gains per joint group (stiffness in N/m or N·m/rad, damping in N·s/m or N·m·s/rad).
 
-    wrist_translation_p: float = 400.0
-    wrist_translation_d: float = 20.0
-    wrist_rotation_p: float = 50.0
-    wrist_rotation_d: float = 0.5
-    finger_p: float = 50.0
-    finger_d: float = 0.2
-    force_limit: float = 1000.0
+    The values live in ``conf/hand/*.yaml`` (``hand.gains``); :func:`shipped_gains` reads the open hand's.
+    """
+
+    wrist_translation_p: float
+    wrist_translation_d: float
+    wrist_rotation_p: float
+    wrist_rotation_d: float
+    finger_p: float
+    finger_d: float
+    force_limit: float
 
     def arrays(self) -> tuple[np.ndarray, np.ndarray]:
         stiffness = np.array([self.wrist_translation_p] * 3 + [self.wrist_rotation_p] * 3 + [self.finger_p] * 45)
@@ -50,11 +53,19 @@ class HandGains:
         return stiffness, damping
 
 
+@lru_cache(maxsize=None)
+def shipped_gains() -> HandGains:
+    """The open hand's gains from ``conf/hand/open.yaml`` (for agents made without Hydra)."""
+    from omegaconf import OmegaConf
+
+    return HandGains(**OmegaConf.to_container(OmegaConf.load(REPO_ROOT / "conf" / "hand" / "open.yaml").gains))
+
+
 class HandAgent(BaseAgent):
     """Base class of the hand agents; ``side`` and ``gains`` are set on the concrete subclass."""
 
     side: str = "right"
-    gains: HandGains = HandGains()
+    gains: HandGains | None = None  # None: shipped_gains()
     fix_root_link = True
     # Self-collision filtering is done per hand in the task (see SELF_COLLISION_BIT).
     disable_self_collisions = False
@@ -62,14 +73,14 @@ class HandAgent(BaseAgent):
 
     @property
     def _controller_configs(self):
-        stiffness, damping = self.gains.arrays()
+        stiffness, damping = (self.gains or shipped_gains()).arrays()
         pd = PDJointPosControllerConfig(
             joint_names(self.side),
             lower=None,
             upper=None,
             stiffness=stiffness.tolist(),
             damping=damping.tolist(),
-            force_limit=self.gains.force_limit,
+            force_limit=(self.gains or shipped_gains()).force_limit,
             normalize_action=False,
             use_delta=False,
         )
@@ -86,7 +97,7 @@ class HandAgent(BaseAgent):
 
 
 @lru_cache(maxsize=None)
-def make_hand_agent(side: str, urdf_path: str, gains: HandGains = HandGains()) -> type[HandAgent]:
+def make_hand_agent(side: str, urdf_path: str, gains: HandGains | None = None) -> type[HandAgent]:
     """A HandAgent subclass for one side, URDF and gain set (cached: same arguments, same class)."""
     side = check_side(side)
     if not Path(urdf_path).is_file():

@@ -5,24 +5,22 @@ from __future__ import annotations
 import torch
 from mani_skill.utils.registration import register_env
 
+from src.envs.defaults import episode_length
 from src.envs.hand_object import HandObjectEnv
 
-#: SPEC §10: opened by more than this (rad) at the end counts as success ...
-OPEN_THRESHOLD = 0.3
-#: ... unless the base slid or fell more than this (m): the official "no slip" exclusion.
-SLIP_DISTANCE = 0.4
 
-
-@register_env("ArtiGrasp-Articulate-v1", max_episode_steps=300)
+@register_env("ArtiGrasp-Articulate-v1", max_episode_steps=episode_length("articulate"))
 class ArticulateEnv(HandObjectEnv):
-    """Hands open the object's top part (``part_name="top"``) to ω̄ ~ U(0.5, 1.5) rad.
+    """Hands open the object's top part to ω̄ ~ U(task.target_angle_range) (conf/task/articulate.yaml).
 
-    Success (SPEC §10, Suc.A): the part is opened by more than 0.3 rad and the base has not
-    slipped more than 0.4 m. Only contacts with the top part count in the contact reward.
+    Success (SPEC §10, Suc.A): the part is opened by more than ``success.open_threshold`` and the
+    base has not slipped more than ``success.slip_distance``. Only contacts with the part a hand
+    acts on count in its contact reward.
     """
 
-    task_kind = "articulate"
-    part_name = "top"
+    task_name = "articulate"
+    episode_metrics = ("success", "angle_error", "max_opening", "base_displacement")
 
     def _success(self, step: dict) -> torch.Tensor:
-        return (step["opening"] > OPEN_THRESHOLD) & (step["base_displacement"] < SLIP_DISTANCE)
+        return ((step["opening"] > self.success_cfg["open_threshold"])
+                & (step["base_displacement"] < self.success_cfg["slip_distance"]))

@@ -5,53 +5,15 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import gymnasium as gym
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 import src.envs  # noqa: F401  (registers the ArtiGrasp-* env ids)
-from src.assets.registry import SOURCES
+from src.envs import defaults
 
 
 def env_kwargs(cfg: DictConfig, hands: Sequence[str], fix_base: bool) -> dict:
     """Keyword arguments of ``gym.make(cfg.task.env_id, **kwargs)`` for one env."""
-    names = list(cfg.objects.names)
-    known = SOURCES.get(cfg.objects.source)
-    if known is None:
-        raise ValueError(f"objects.source={cfg.objects.source!r} is unknown; choose one of {sorted(SOURCES)}")
-    bad = [n for n in names if n not in known]
-    if bad:
-        raise ValueError(f"objects.names has unknown objects {bad}; known {cfg.objects.source} objects: {list(known)}")
-    hand = cfg.hand
-    urdfs = geometry = None
-    if hand.get("urdf"):
-        urdfs = {side: str(hand.urdf).format(side=side) for side in hands}
-    if hand.get("geometry"):
-        geometry = {side: str(hand.geometry).format(side=side) for side in hands}
-    return dict(
-        num_envs=int(cfg.sim.num_envs),
-        sim_backend=str(cfg.sim.backend),
-        hands=tuple(hands),
-        objects=tuple(names),
-        object_source=str(cfg.objects.source),
-        fix_base=bool(fix_base),
-        reference_dir=cfg.objects.get("reference_dir"),
-        hand_urdfs=urdfs,
-        hand_geometry_files=geometry,
-        hand_length=float(hand.hand_length),
-        gains=OmegaConf.to_container(hand.gains),
-        action_scales=OmegaConf.to_container(hand.action_scales),
-        residual_base=str(hand.get("residual_base", "current")),
-        reward_weights=OmegaConf.to_container(cfg.reward.weights),
-        reward_clip=cfg.reward.clip,
-        impulse_cap_per_kg=float(cfg.reward.impulse_cap_per_kg),
-        keypoint_tip_ratio=float(cfg.reward.tip_ratio),
-        articulation_features=bool(cfg.method.features.articulation),
-        init=OmegaConf.to_container(cfg.task.init),
-        target_angle_range=tuple(cfg.task.target_angle_range),
-        friction=float(cfg.objects.friction),
-        solver_position_iterations=int(cfg.sim.solver_position_iterations),
-        compile_step_math=bool(cfg.sim.get("compile", False)),
-        max_episode_steps=int(cfg.task.episode_length),
-    )
+    return {**defaults.env_kwargs(cfg, hands, fix_base), "max_episode_steps": int(cfg.task.episode_length)}
 
 
 def make_env(cfg: DictConfig, hands: Sequence[str], fix_base: bool, **overrides):

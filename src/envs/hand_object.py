@@ -1,14 +1,19 @@
 """HandObjectEnv: one or two MANO-topology hands and one articulated object on a table.
 
-The shared base of the grasp, articulate and dynamic tasks (ManiSkill ``BaseEnv``). Subclasses set
-``task_kind`` and ``part_name``, implement ``_success`` and may override ``_sample_target_angle``;
-everything else — scene, references, residual actions, features and reward terms — lives here or
-in ``src.mdp``. ``evaluate()`` feeds both the reward and the success flag.
+The shared base of the grasp, articulate and dynamic tasks (ManiSkill ``BaseEnv``). A task is a thin
+subclass: its ``task_name`` (whose ``conf/task/<name>.yaml`` holds its defaults), its success test
+(``_success``) and, where it has stages, ``_advance_stages``. Everything else — scene, references,
+episodes as per-env tensors (``src.envs.episodes``), residual actions, features and the reward
+terms the task's config names — lives here or in ``src.mdp``. ``evaluate()`` feeds both the
+reward and the success flag.
 
 Observations (``obs_mode="state_dict"``): ``obs["extra"][side]`` is the (N, 276) feature vector of
 each hand (``src.mdp.features``). Actions: a dict ``{side: (N, 51)}`` of residuals, or one
 (N, 51·H) tensor in ``self.sides`` order. ``info["hand_reward"][side]`` is each hand's reward, which
 is what the per-hand learners train on; the env's scalar reward is their sum.
+
+Keyword arguments are those of :func:`src.envs.defaults.env_kwargs`; any not given take the
+task's shipped config (:func:`src.envs.defaults.task_defaults`).
 """
 
 from __future__ import annotations
@@ -26,102 +31,80 @@ from src.assets.hand import (TIP_KEYPOINT_INDICES, canonical_to_sapien_index, ch
                              open_hand_geometry, sapien_to_canonical_index)
 from src.assets.registry import object_asset
 from src.envs.agents import OPEN_HAND_URDF, HandGains, make_hand_agent
+from src.envs.defaults import task_defaults
+from src.envs.episodes import EpisodeTensors, approach_pose, pose_from_vector, target_base_pose
 from src.envs.references import ReferenceBank, default_reference_dir
 from src.envs.scene import (CpuContactReader, GpuContactReader, build_table, closed_centre, filter_hand_collisions,
                             load_objects)
-from src.envs.state import CpuSimReader, EnvState, read_sim_batched, state_from_readout
-from src.envs.step_math import ActionMath, StepMath
+from src.envs.state import CpuSimReader, EnvState, read_sim_batched
+from src.envs.step_math import ActionMath, StepMath, episode_state
 from src.mdp.control import ActionScales
 from src.mdp.kinematics import HandKinematics
-from src.mdp.rotations import matrix_to_quat, quat_to_matrix
+from src.mdp.rotations import mat_vec, matrix_to_quat, quat_to_matrix
 from src.mdp.terms import RewardTerms
-
-DEFAULT_REWARD_WEIGHTS = dict(
-    keypoint_position=3.0, pose_error=0.2, contact_fraction=1.5, contact_impulse=1.5,
-    wrist_velocity=0.5, object_velocity=0.2, angle_error=1.5, base_displacement=0.2,
-)
-DEFAULT_INIT = dict(
-    pregrasp_offset=0.10,  # m, along object centre → wrist, z halved
-    finger_scale=0.3,  # initial fingers = finger_scale × reference
-    noise_xy=0.02, noise_z=0.01, noise_joint=0.05,  # phase-1 noise (z is a fixed +1 cm, as in the official code)
-    inactive_offset=0.30,  # m: where hands a reference does not use are parked
-)
-
 
 #: Stages of a control step timed in ``HandObjectEnv.stage_seconds``.
 STAGES = ("read", "step_math", "action_math", "drive_targets", "physics")
+INIT_KEYS = ("pregrasp_offset", "finger_scale", "noise_xy", "noise_z", "noise_joint", "inactive_offset")
 
 
 class HandObjectEnv(BaseEnv):
     SUPPORTED_OBS_MODES = ("state_dict", "state", "none")
     SUPPORTED_REWARD_MODES = ("dense", "normalized_dense", "none")
-    task_kind = "articulate"
-    part_name = "top"  # the part the hands act on; grasp tasks use "bottom"
+    task_name = "articulate"  # conf/task/<task_name>.yaml holds the defaults
+    #: info keys the trainer averages over finished episodes (``episode/<key>`` in the logs).
+    episode_metrics: tuple[str, ...] = ("success", "base_displacement")
 
-    def __init__(
-        self,
-        *args,
-        hands: Sequence[str] = ("right",),
-        objects: Sequence[str] | str = ("box",),
-        object_source: str = "procedural",
-        fix_base: bool = True,
-        reference_dir: str | None = None,
-        hand_urdfs: dict | None = None,
-        hand_length: float = 0.19,
-        hand_geometry_files: dict | None = None,
-        gains: dict | None = None,
-        action_scales: dict | None = None,
-        residual_base: str = "current",
-        reward_weights: dict | None = None,
-        reward_clip: float | None = 10.0,
-        impulse_cap_per_kg: float = 5.0,
-        keypoint_tip_ratio: float = 4.0,
-        articulation_features: bool = True,
-        init: dict | None = None,
-        target_angle_range: Sequence[float] = (0.5, 1.5),
-        friction: float = 1.0,
-        solver_position_iterations: int = 20,
-        compile_step_math: bool = False,
-        **kwargs,
-    ):
+    def __init__(self, *args, hands: Sequence[str] = ("right",), **kwargs):
+        options = task_defaults(self.task_name)
+        env_keys = set(options) | {"objects"}
+        options.update({k: kwargs.pop(k) for k in list(kwargs) if k in env_keys})
         self.sides = tuple(check_side(s) for s in hands)
         if len(set(self.sides)) != len(self.sides) or not self.sides:
             raise ValueError(f"hands must be a non-empty list of distinct sides from ('right', 'left'), got {list(hands)}")
+        objects = options["objects"]
         self.object_names = [objects] if isinstance(objects, str) else list(objects)
-        self.object_source = object_source
-        self.fix_base = bool(fix_base)
-        self.assets = {name: object_asset(name, object_source) for name in dict.fromkeys(self.object_names)}
-        self.reference_dir = reference_dir or str(default_reference_dir(object_source))
-        self.hand_urdfs = {s: str((hand_urdfs or {}).get(s, OPEN_HAND_URDF[s])) for s in self.sides}
-        self.hand_length = hand_length
+        self.object_source = options["object_source"]
+        self.fix_base = bool(options["fix_base"])
+        self.assets = {name: object_asset(name, self.object_source) for name in dict.fromkeys(self.object_names)}
+        self.reference_dir = str(options["reference_dir"] or default_reference_dir(self.object_source))
+        self.hand_urdfs = {s: str((options["hand_urdfs"] or {}).get(s, OPEN_HAND_URDF[s])) for s in self.sides}
+        self.hand_length = float(options["hand_length"])
         # A hand other than the open one (e.g. the MANO hand built by `python -m src.prepare`) ships
         # its FK geometry as JSON beside its URDF; the open hand's is computed from hand_length.
-        self.hand_geometry_files = {s: str(p) for s, p in (hand_geometry_files or {}).items()}
-        self.gains = HandGains(**(gains or {}))
-        self.action_scales = ActionScales(**(action_scales or {}))
-        if residual_base not in ("current", "reference"):
-            raise ValueError(f"residual_base={residual_base!r}: choose 'current' (paper: residuals on the current "
-                             "joints) or 'reference' (residuals on the reference pose)")
-        self.residual_base = residual_base
-        self.reward_terms = RewardTerms({**DEFAULT_REWARD_WEIGHTS, **(reward_weights or {})}, clip=reward_clip)
-        self.impulse_cap_per_kg = impulse_cap_per_kg
-        self.keypoint_tip_ratio = keypoint_tip_ratio
-        self.articulation_features = articulation_features
-        self.init_cfg = {**DEFAULT_INIT, **(init or {})}
-        unknown = set(self.init_cfg) - set(DEFAULT_INIT)
-        if unknown:
-            raise ValueError(f"unknown init options {sorted(unknown)}; known: {sorted(DEFAULT_INIT)}")
-        self.target_angle_range = tuple(float(x) for x in target_angle_range)
-        self.friction = friction
-        self.solver_position_iterations = solver_position_iterations
-        self.compile_step_math = bool(compile_step_math)
+        self.hand_geometry_files = {s: str(p) for s, p in (options["hand_geometry_files"] or {}).items()}
+        self.gains = HandGains(**options["gains"])
+        self.synthesis_gains = dict(options["synthesis_gains"])
+        self.action_scales = ActionScales(**options["action_scales"])
+        if options["residual_base"] not in ("current", "reference"):
+            raise ValueError(f"residual_base={options['residual_base']!r}: choose 'current' (paper: residuals on the "
+                             "current joints) or 'reference' (residuals on the reference pose)")
+        self.residual_base = options["residual_base"]
+        self.reward_terms = RewardTerms(options["reward_weights"], clip=options["reward_clip"])
+        self.impulse_cap_per_kg = float(options["impulse_cap_per_kg"])
+        self.keypoint_tip_ratio = float(options["keypoint_tip_ratio"])
+        self.articulation_features = bool(options["articulation_features"])
+        self.init_cfg = dict(options["init"])
+        unknown, missing = set(self.init_cfg) - set(INIT_KEYS), set(INIT_KEYS) - set(self.init_cfg)
+        if unknown or missing:
+            raise ValueError(f"init options: unknown {sorted(unknown)}, missing {sorted(missing)}; expected {list(INIT_KEYS)}")
+        self.target_angle_range = tuple(float(x) for x in options["target_angle_range"])
+        self.target_base_cfg = dict(options["target_base"])
+        self.success_cfg = dict(options["success"])
+        self.grasp_steps = int(options["grasp_steps"])
+        self.synthesis_steps = int(options["synthesis_steps"])
+        self.synthesis_rates = tuple(options["synthesis_rates"])
+        self.friction = float(options["friction"])
+        self.solver_position_iterations = int(options["solver_position_iterations"])
+        self.compile_step_math = bool(options["compile_step_math"])
         # Wall seconds per stage of a control step, summed over the env's life (the benchmark's
         # breakdown; "physics" is its raw-simulation time). CPU wall time: on GPU, kernels are
         # asynchronous, so a stage shows its launch cost unless something syncs inside it.
         self.stage_seconds = dict.fromkeys(STAGES, 0.0)
         # CPU generator of every episode draw (see reset): the same stream on the CPU and GPU backends.
         self.episode_generator = torch.Generator().manual_seed(0)
-        self.bank = ReferenceBank(self.object_names, self.reference_dir, self.task_kind, self.sides)
+        self.bank = ReferenceBank(self.object_names, self.reference_dir, options["reference_kinds"], self.sides,
+                                  split=options["reference_split"])
         agent_classes = tuple(make_hand_agent(s, self.hand_urdfs[s], self.gains) for s in self.sides)
         # More objects than sub-scenes (a CPU env holds one): rebuild the scene at every reset,
         # cycling through the objects, so every object is trained on.
@@ -178,8 +161,10 @@ class HandObjectEnv(BaseEnv):
         self.bank.to(dev)
         self.env_object_index = torch.tensor([self.bank.object_index(n) for n in self.env_object_names], device=dev)
         asset_list = [self.assets[n] for n in self.env_object_names]
-        self.mass_top = torch.tensor([a.mass_top for a in asset_list], device=dev)
-        self.mass_bottom = torch.tensor([a.mass_bottom for a in asset_list], device=dev)
+        n = self.num_envs
+        self.episode = EpisodeTensors(self.sides, n, dev)
+        self.episode.mass_top = torch.tensor([a.mass_top for a in asset_list], device=dev)
+        self.episode.mass_bottom = torch.tensor([a.mass_bottom for a in asset_list], device=dev)
         self.rest_pos = torch.tensor([[0.0, 0.0, a.rest_z] for a in asset_list], device=dev)
         self.rest_rot = quat_to_matrix(torch.tensor([a.rest_quat_wxyz for a in asset_list], dtype=torch.float32, device=dev))
         self.object_centre_c = torch.tensor([closed_centre(a) for a in asset_list], dtype=torch.float32, device=dev)
@@ -187,16 +172,8 @@ class HandObjectEnv(BaseEnv):
         keypoint_scale = torch.ones(21, device=dev)
         keypoint_scale[list(TIP_KEYPOINT_INDICES)] = self.keypoint_tip_ratio
         self.keypoint_scale = keypoint_scale
-        n = self.num_envs
-        self.ref_index = torch.zeros(n, dtype=torch.long, device=dev)
-        self.target_angle = torch.zeros(n, device=dev)
-        self.init_angle = torch.zeros(n, device=dev)
-        self.base_pos_init = self.rest_pos.clone()
-        self.root_pos = {s: torch.zeros(n, 3, device=dev) for s in self.sides}
-        self.root_rot = {s: torch.eye(3, device=dev).repeat(n, 1, 1) for s in self.sides}
-        self.hold_q = {s: torch.zeros(n, 51, device=dev) for s in self.sides}
-        self.goals = {}
         self.max_opening = torch.zeros(n, device=dev)
+        self.max_lift = torch.zeros(n, device=dev)
         links = [self.hand_agents[s].robot.links_map[name] for s in self.sides for name in contact_link_names(s)]
         parts = [self.obj.links_map["top"], self.obj.links_map["bottom"]]
         if self.gpu_sim_enabled:
@@ -213,9 +190,13 @@ class HandObjectEnv(BaseEnv):
         self.to_sapien = {s: torch.as_tensor(canonical_to_sapien_index(s), device=dev) for s in self.sides}
         self._cpu_reader = None if self.gpu_sim_enabled else CpuSimReader(self)
         self._contacts_valid = torch.zeros(n, dtype=torch.bool, device=dev)
-        self.step_math = StepMath(self.sides, self.kin, self.reward_terms, self.part_name, self.fix_base,
-                                  self.articulation_features, self.impulse_cap_per_kg, self.keypoint_scale)
-        self.action_math = ActionMath(self.sides, self.kin, self.action_scales, self.residual_base)
+        self.step_math = StepMath(self.sides, self.kin, self.reward_terms, self.fix_base, self.articulation_features,
+                                  self.impulse_cap_per_kg, self.keypoint_scale)
+        gains = self.gains
+        ratio = torch.tensor([self.synthesis_gains["wrist_translation_p"] / gains.wrist_translation_p] * 3
+                             + [self.synthesis_gains["wrist_rotation_p"] / gains.wrist_rotation_p] * 3, device=dev)
+        self.action_math = ActionMath(self.sides, self.kin, self.action_scales, self.residual_base,
+                                      self.synthesis_rates if self.synthesis_steps > 0 else None, ratio)
         self._step_fn = self.step_math
         if self.compile_step_math:
             # On CPU the kernels are cheap and the Python wrapper around them is not (a hundred
@@ -247,29 +228,35 @@ class HandObjectEnv(BaseEnv):
         """U(0, 1) samples of ``shape`` from :attr:`episode_generator`, on the env's device."""
         return torch.rand(*shape, generator=self.episode_generator, device="cpu").to(self.device)
 
-    def _sample_target_angle(self, b: int) -> torch.Tensor:
-        lo, hi = self.target_angle_range
-        return lo + (hi - lo) * self._uniform(b)
+    def _option(self, options: dict, key: str, b: int, width: int | None = None) -> torch.Tensor | None:
+        """A reset option for ``b`` envs: a scalar/row for all of them, or one per env; None if absent."""
+        value = options.get(key)
+        if value is None:
+            return None
+        value = torch.as_tensor(value, dtype=torch.float32, device=self.device)
+        if width is None:
+            return value.reshape(-1).expand(b) if value.numel() == 1 else value.reshape(b)
+        return value.reshape(-1, width).expand(b, width)
 
     def _initialize_episode(self, env_idx: torch.Tensor, options: dict):
         # Contacts PhysX reports for these envs still describe the previous episode until the next substep.
         self._contacts_valid[env_idx] = False
         self._step_out = None
+        ep = self.episode
         with torch.device(self.device):
             b = len(env_idx)
-            # Evaluation pins the reference (index into self.bank.references) and the target angle.
-            if options.get("reference_index") is not None:
-                self.ref_index[env_idx] = int(options["reference_index"])
-            else:
-                self.ref_index[env_idx] = self.bank.sample(self.env_object_index[env_idx].cpu(),
-                                                           generator=self.episode_generator).to(self.device)
-            if options.get("target_angle") is not None:
-                self.target_angle[env_idx] = float(options["target_angle"])
-            else:
-                self.target_angle[env_idx] = self._sample_target_angle(b)
+            # Evaluation pins the reference (index into self.bank.references) and the targets.
+            ref = self._option(options, "reference_index", b)
+            if ref is None:
+                ref = self.bank.sample(self.env_object_index[env_idx], generator=self.episode_generator)
+            ep.assign_reference(env_idx, self.bank, ref.long().to(self.device), self.kin)
+            angle = self._option(options, "target_angle", b)
+            lo, hi = self.target_angle_range
+            ep.set_targets(env_idx, target_angle=angle if angle is not None else lo + (hi - lo) * self._uniform(b))
             self._noise_scale = 0.0 if options.get("noise") is False else 1.0
-            self.init_angle[env_idx] = 0.0
+            ep.init_angle[env_idx] = 0.0
             self.max_opening[env_idx] = 0.0
+            self.max_lift[env_idx] = 0.0
             base_pos, base_rot = self.rest_pos[env_idx], self.rest_rot[env_idx]
             self.obj.set_root_pose(Pose.create_from_pq(base_pos, matrix_to_quat(base_rot)))
             self.obj.set_qpos(torch.zeros(b, 1))
@@ -277,37 +264,35 @@ class HandObjectEnv(BaseEnv):
             if not self.fix_base:
                 self.obj.set_root_linear_velocity(torch.zeros(b, 3))
                 self.obj.set_root_angular_velocity(torch.zeros(b, 3))
-            self.base_pos_init[env_idx] = base_pos
-            # At reset the part is closed (angle 0), so its frame is the base frame.
-            part_pos, part_rot = base_pos, base_rot
-            centre_w = base_pos + (base_rot @ self.object_centre_c[env_idx].unsqueeze(-1)).squeeze(-1)
+            ep.set_base_start(env_idx, base_pos, base_rot)
+            target_pos, target_rot = self._target_base_pose(options, base_pos, base_rot)
+            ep.set_targets(env_idx, target_base_pos=target_pos, target_base_rot=target_rot)
+            ep.set_stage(env_idx, 0)
+            centre_w = base_pos + mat_vec(base_rot, self.object_centre_c[env_idx])
             for side in self.sides:
-                self._initialize_hand(side, env_idx, part_pos, part_rot, centre_w)
+                # At reset the part is closed (angle 0), so every part's frame is the base frame.
+                self._initialize_hand(side, env_idx, base_pos, base_rot, centre_w)
+
+    def _target_base_pose(self, options: dict, base_pos: torch.Tensor, base_rot: torch.Tensor):
+        b = len(base_pos)
+        pose = self._option(options, "target_base_pose", b, 7)
+        if pose is not None:
+            return pose_from_vector(pose)
+        offset = self._option(options, "target_base_offset", b, 6)
+        if offset is None:
+            (xlo, xhi), (ylo, yhi), (zlo, zhi) = self.target_base_cfg["position_range"]
+            lo = torch.tensor([xlo, ylo, zlo], device=self.device)
+            hi = torch.tensor([xhi, yhi, zhi], device=self.device)
+            noise = float(self.target_base_cfg["rotation_noise"])
+            offset = torch.cat((lo + (hi - lo) * self._uniform(b, 3), noise * (2 * self._uniform(b, 3) - 1)), -1)
+        return target_base_pose(base_pos, base_rot, offset)
 
     def _initialize_hand(self, side, env_idx, part_pos, part_rot, centre_w):
-        b, cfg, ref = len(env_idx), self.init_cfg, self.ref_index[env_idx]
-        kin, bank = self.kin[side], self.bank
-        active = bank.active[side][ref]
-        goal = {
-            "finger_q": bank.finger_q[side][ref],
-            "wrist_pos_p": bank.wrist_pos_p[side][ref],
-            "wrist_rot_p": bank.wrist_rot_p[side][ref],
-            "contacts": bank.contacts[side][ref],
-            "active": active,
-        }
-        q_goal = torch.cat((torch.zeros(b, 6), goal["finger_q"]), -1)
-        kp_palm = kin.keypoints_palm(q_goal)
-        goal["keypoints_p"] = goal["wrist_pos_p"][:, None, :] + kp_palm @ goal["wrist_rot_p"].transpose(-1, -2)
-        for key, value in goal.items():
-            self.goals.setdefault(side, {}).setdefault(key, torch.zeros((self.num_envs,) + value.shape[1:], dtype=value.dtype))
-            self.goals[side][key][env_idx] = value
-
-        wrist_w = part_pos + (part_rot @ goal["wrist_pos_p"].unsqueeze(-1)).squeeze(-1)
-        wrist_rot_w = part_rot @ goal["wrist_rot_p"]
-        away = wrist_w - centre_w
-        away[:, 2] *= 0.5
-        away = away / away.norm(dim=-1, keepdim=True).clamp_min(1e-6)
-        start = wrist_w + cfg["pregrasp_offset"] * away
+        b, cfg, goal = len(env_idx), self.init_cfg, self.episode.goals[side]
+        kin, active = self.kin[side], goal["active"][env_idx]
+        wrist_w = part_pos + mat_vec(part_rot, goal["wrist_pos_p"][env_idx])
+        wrist_rot_w = part_rot @ goal["wrist_rot_p"][env_idx]
+        start = approach_pose(wrist_w, centre_w, cfg["pregrasp_offset"])
         noise = self._noise_scale
         start[:, :2] += (2 * self._uniform(b, 2) - 1) * cfg["noise_xy"] * noise
         start[:, 2] += cfg["noise_z"] * noise
@@ -315,16 +300,19 @@ class HandObjectEnv(BaseEnv):
         root_pos = torch.where(active[:, None], start, parked)
         root_rot = torch.where(active[:, None, None], wrist_rot_w, torch.eye(3).expand(b, 3, 3))
         q = torch.zeros(b, 51)
-        q[:, 6:] = cfg["finger_scale"] * goal["finger_q"]
+        q[:, 6:] = cfg["finger_scale"] * goal["finger_q"][env_idx]
         q[:, 3:] += (2 * self._uniform(b, 48) - 1) * cfg["noise_joint"] * noise
         q = torch.where(active[:, None], kin.clip(q), torch.zeros_like(q))
-        self.root_pos[side][env_idx], self.root_rot[side][env_idx] = root_pos, root_rot
-        self.hold_q[side][env_idx] = q
+        self.episode.root_pos[side][env_idx], self.episode.root_rot[side][env_idx] = root_pos, root_rot
+        self.episode.hold_q[side][env_idx] = q
         robot = self.hand_agents[side].robot
         robot.set_root_pose(Pose.create_from_pq(root_pos, matrix_to_quat(root_rot)))
         robot.set_qpos(q[:, self.to_sapien[side]])
         robot.set_qvel(torch.zeros(b, 51))
         self._set_drive_targets(side, q)
+
+    def _advance_stages(self) -> None:
+        """Move envs between stages after a control step (``self.episode.stage``); a task with one stage has none."""
 
     # ------------------------------------------------------------------ actions
     def _set_drive_targets(self, side: str, targets: torch.Tensor) -> None:
@@ -350,8 +338,7 @@ class HandObjectEnv(BaseEnv):
         if action is not None:
             out = self._step_outputs()
             t0 = time.perf_counter()
-            targets = self.action_math(self._split_action(action), self._readout.q, out["part_pos_w"], out["part_rot_w"],
-                                      self._episode_tensors())
+            targets = self.action_math(self._split_action(action), self._readout.q, out, self.episode.as_dict())
             t1 = time.perf_counter()
             for side, t in targets.items():
                 self._set_drive_targets(side, t)
@@ -367,15 +354,11 @@ class HandObjectEnv(BaseEnv):
             self.scene._gpu_fetch_all()
         clock["physics"] += time.perf_counter() - t0
         self._contacts_valid[:] = True
+        self.episode.stage_steps += 1
         self._step_out = None
         return action
 
     # ------------------------------------------------------------------ state, success, reward
-    def _episode_tensors(self) -> dict:
-        return dict(goals=self.goals, root_pos=self.root_pos, root_rot=self.root_rot, target_angle=self.target_angle,
-                    init_angle=self.init_angle, base_pos_init=self.base_pos_init, mass_top=self.mass_top,
-                    mass_bottom=self.mass_bottom, hold_q=self.hold_q)
-
     def _step_outputs(self) -> dict:
         """State, features, reward terms and metrics of the current simulator state (computed once per step)."""
         if self._step_out is None:
@@ -384,7 +367,7 @@ class HandObjectEnv(BaseEnv):
             readout.impulses = readout.impulses * self._contacts_valid[:, None, None, None]
             self._readout = readout
             t1 = time.perf_counter()
-            self._step_out = self._step_fn(self._readout, self._episode_tensors())
+            self._step_out = self._step_fn(self._readout, self.episode.as_dict())
             self.stage_seconds["read"] += t1 - t0
             self.stage_seconds["step_math"] += time.perf_counter() - t1
         return self._step_out
@@ -393,25 +376,39 @@ class HandObjectEnv(BaseEnv):
     def current_state(self) -> EnvState:
         """Hands and object now, as the features see them (computed on demand: the step itself doesn't need it)."""
         self._step_outputs()
-        return state_from_readout(self._readout, self.kin, self.root_pos, self.root_rot, self.part_name,
-                                  self.mass_top, self.mass_bottom)
+        return episode_state(self._readout, self.kin, self.episode.as_dict())
 
     def evaluate(self) -> dict:
+        self._advance_stages()  # after the step counters moved: the stage of the next action
         self._step_out = None  # evaluate() is where ManiSkill starts a step's reads: always fresh
         out = self._step_outputs()
+        ep = self.episode
         self.max_opening = torch.maximum(self.max_opening, out["opening"])
+        self.max_lift = torch.maximum(self.max_lift, out["lift_height"])
         return dict(
             success=self._success(out),
             fail=out["nan"],
             angle=out["angle"],
-            target_angle=self.target_angle.clone(),
-            angle_error=(self.target_angle - out["angle"]).abs(),
-            base_displacement=out["base_displacement"],
+            target_angle=ep.target_angle.clone(),
+            angle_error=(ep.target_angle - out["angle"]).abs(),
             max_opening=self.max_opening.clone(),
+            base_pos=out["base_pos_w"],
+            base_quat=out["base_quat_w"],
+            base_pos_init=ep.base_pos_init.clone(),
+            base_quat_init=matrix_to_quat(ep.base_rot_init),
+            target_base_pos=ep.target_base_pos.clone(),
+            target_base_quat=matrix_to_quat(ep.target_base_rot),
+            base_displacement=out["base_displacement"],
+            lift_height=out["lift_height"],
+            max_lift=self.max_lift.clone(),
+            position_error=out["position_error"],
+            orientation_error=out["orientation_error"],
+            stage=ep.stage.clone(),
+            hand_qpos={s: self._readout.q[s] for s in self.sides},
         )
 
     def _success(self, step: dict) -> torch.Tensor:
-        """(N,) bool from the step outputs of :class:`StepMath` (``opening``, ``base_displacement``, ...)."""
+        """(N,) bool from the step outputs of :class:`StepMath` (``opening``, ``lift_height``, ...)."""
         raise NotImplementedError
 
     def _get_obs_agent(self):

@@ -66,6 +66,21 @@ def _batch(trees: list):
     return list(trees)
 
 
+#: Reset options that may hold one row per env (see HandObjectEnv._initialize_episode).
+PER_ENV_OPTIONS = ("reference_index", "target_angle", "target_base_offset", "target_base_pose")
+
+
+def _worker_options(options: dict, i: int, num_workers: int) -> dict:
+    """Worker i's reset options: row i of each per-env option given for all K envs, the rest as is."""
+    out = dict(options)
+    for key in PER_ENV_OPTIONS:
+        value = out.get(key)
+        per_env_ndim = 2 if key.startswith("target_base") else 1  # a (6,) offset is one offset for all envs
+        if isinstance(value, np.ndarray) and value.ndim == per_env_ndim and value.shape[0] == num_workers:
+            out[key] = value[i:i + 1]
+    return out
+
+
 def _worker(index: int, conn, env_id: str, kwargs: dict, seed: int) -> None:
     # Ctrl-C reaches the whole process group; the parent decides when workers stop (close()),
     # so a worker must not die halfway through a reply.
@@ -81,7 +96,7 @@ def _worker(index: int, conn, env_id: str, kwargs: dict, seed: int) -> None:
 
         env = gym.make(env_id, **kwargs).unwrapped
         conn.send(("ok", {"sides": tuple(env.sides), "sim_steps_per_control": int(env._sim_steps_per_control),
-                          "object_names": list(env.object_names)}))
+                          "object_names": list(env.object_names), "episode_metrics": tuple(env.episode_metrics)}))
     except Exception as exc:
         conn.send(("error", (f"{type(exc).__name__}: {exc}", traceback.format_exc())))
         conn.close()
@@ -191,6 +206,7 @@ class ParallelHandObjectEnv:
         self.sides = meta[0]["sides"]
         self._sim_steps_per_control = meta[0]["sim_steps_per_control"]
         self.object_names = list(dict.fromkeys(n for m in meta for n in m["object_names"]))
+        self.episode_metrics = meta[0]["episode_metrics"]
         self._last_obs: list = [None] * self.num_workers
 
     # ------------------------------------------------------------------ plumbing
@@ -282,7 +298,8 @@ class ParallelHandObjectEnv:
         else:
             seeds = [int(seed) + i for i in idx]
         options = _to_numpy(options)
-        replies = self._broadcast("reset", [(s, options) for s in seeds], idx)
+        replies = self._broadcast("reset", [(s, _worker_options(options, i, self.num_workers)) for s, i in zip(seeds, idx)],
+                                  idx)
         for i, (obs, _) in zip(idx, replies):
             self._last_obs[i] = obs
         if any(o is None for o in self._last_obs):

@@ -1,4 +1,4 @@
-"""References as batched tensors, indexed per env at reset."""
+"""References as batched tensors, indexed per env at reset (and mid-episode by the dynamic task)."""
 
 from __future__ import annotations
 
@@ -8,37 +8,68 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from src.references.schema import Reference, load_references
+from src.envs.state import PART_BASE, PART_TOP
 from src.mdp.rotations import quat_to_matrix
+from src.references.schema import Reference, load_references
+
+SPLITS = ("train", "test")
+
+
+def reference_file(reference_dir: str | Path, split: str, name: str) -> Path:
+    """``<reference_dir>/<split>/<name>.json``; a flat ``<reference_dir>/<name>.json`` (no split
+    folders, e.g. references a user wrote by hand) serves every split."""
+    if split not in SPLITS:
+        raise ValueError(f"objects.reference_split={split!r} is unknown; choose one of {list(SPLITS)}")
+    root = Path(reference_dir)
+    split_path = root / split / f"{name}.json"
+    flat = root / f"{name}.json"
+    if split_path.is_file() or not flat.is_file():
+        return split_path
+    return flat
+
+
+def contact_parts_of(ref: Reference, side: str) -> list[float]:
+    """Whose contacts count for ``side``, over (top, bottom): the part it acts on; a grasp, the whole object."""
+    part = ref.hand_part(side)
+    if ref.kind == "grasp":
+        return [1.0, 1.0]
+    return [1.0, 0.0] if part == "top" else [0.0, 1.0]
 
 
 class ReferenceBank:
-    """All references of the env's objects for one task kind, as tensors per object.
+    """All references of the env's objects for the task's kinds, as tensors per object.
 
     ``bank.sample(object_index (b,), generator)`` -> reference indices (b,) into the flat tables
     ``finger_q[side]`` (R, 45), ``wrist_pos_p[side]`` (R, 3), ``wrist_rot_p[side]`` (R, 3, 3),
-    ``contacts[side]`` (R, 16) and ``active[side]`` (R,).
+    ``contacts[side]`` (R, 16), ``active[side]`` (R,), ``part[side]`` (R,) (PART_TOP | PART_BASE),
+    ``contact_parts[side]`` (R, 2), and ``is_grasp`` (R,).
     """
 
-    def __init__(self, object_names: Sequence[str], reference_dir: str | Path, kind: str, sides: Sequence[str]):
+    def __init__(self, object_names: Sequence[str], reference_dir: str | Path, kinds: Sequence[str],
+                 sides: Sequence[str], split: str = "train"):
         self.object_names = list(dict.fromkeys(object_names))
         self.sides = tuple(sides)
+        self.kinds = tuple(kinds)
+        self.split = split
+        self.files: list[Path] = []
         refs: list[Reference] = []
         owner: list[int] = []
         for oi, name in enumerate(self.object_names):
-            path = Path(reference_dir) / f"{name}.json"
-            usable = [r for r in load_references(path) if r.kind == kind and set(r.active_sides) <= set(self.sides)]
+            path = reference_file(reference_dir, split, name)
+            self.files.append(path)
+            usable = [r for r in load_references(path) if r.kind in self.kinds and set(r.active_sides) <= set(self.sides)]
             if not usable:
                 raise ValueError(
-                    f"{path} has no {kind!r} reference for hands {list(self.sides)}; "
+                    f"{path} has no {' or '.join(map(repr, self.kinds))} reference for hands {list(self.sides)}; "
                     f"regenerate references with `python -m src.prepare` or choose other hands/objects"
                 )
             refs += usable
             owner += [oi] * len(usable)
         self.references = refs
         self.owner = torch.tensor(owner)
-        self.part = [r.part for r in refs]
+        self.is_grasp = torch.tensor([r.kind == "grasp" for r in refs])
         self.finger_q, self.wrist_pos_p, self.wrist_rot_p, self.contacts, self.active = {}, {}, {}, {}, {}
+        self.part, self.contact_parts = {}, {}
         for side in self.sides:
             hands = [r.hands.get(side) for r in refs]
             self.active[side] = torch.tensor([h is not None and h.active for h in hands])
@@ -47,23 +78,33 @@ class ReferenceBank:
             quats = _stack([h.wrist_quat_p if h else [1.0, 0, 0, 0] for h in hands])
             self.wrist_rot_p[side] = quat_to_matrix(quats)
             self.contacts[side] = _stack([h.contacts if h else [0.0] * 16 for h in hands])
-        # Per object, the indices of its references, for uniform sampling per env.
-        self._per_object = [torch.nonzero(self.owner == oi).flatten() for oi in range(len(self.object_names))]
+            self.part[side] = torch.tensor([PART_TOP if r.hand_part(side) == "top" else PART_BASE for r in refs])
+            self.contact_parts[side] = _stack([contact_parts_of(r, side) for r in refs])
+        # References are grouped by object: object oi owns [first[oi], first[oi] + count[oi]).
+        self.count = torch.bincount(self.owner, minlength=len(self.object_names))
+        self.first = torch.cumsum(self.count, 0) - self.count
 
     def object_index(self, name: str) -> int:
         return self.object_names.index(name)
 
+    def indices(self, kind: str | None = None, object_name: str | None = None) -> list[int]:
+        """Indices of the references of one kind and/or object (evaluation enumerates them)."""
+        return [i for i, r in enumerate(self.references)
+                if (kind is None or r.kind == kind) and (object_name is None or r.object == object_name)]
+
     def sample(self, object_index: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
-        out = torch.empty(len(object_index), dtype=torch.long)
-        for i, oi in enumerate(object_index.tolist()):
-            choices = self._per_object[oi]
-            out[i] = choices[torch.randint(len(choices), (1,), generator=generator)]
-        return out
+        """A uniformly drawn reference of each env's object: object_index (b,) -> (b,) on the CPU."""
+        object_index = object_index.cpu()
+        u = torch.rand(len(object_index), generator=generator)
+        count = self.count[object_index]
+        return self.first[object_index] + (u * count).long().clamp_max(count - 1)
 
     def to(self, device) -> "ReferenceBank":
-        for table in (self.finger_q, self.wrist_pos_p, self.wrist_rot_p, self.contacts, self.active):
+        for table in (self.finger_q, self.wrist_pos_p, self.wrist_rot_p, self.contacts, self.active, self.part,
+                      self.contact_parts):
             for side in table:
                 table[side] = table[side].to(device)
+        self.is_grasp = self.is_grasp.to(device)
         return self
 
 
@@ -75,7 +116,8 @@ REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
 def default_reference_dir(object_source: str = "procedural") -> Path:
-    """Where references for an object source live: shipped for procedural objects, user data for ARCTIC."""
+    """The reference root of an object source (``<root>/{train,test}/<object>.json``): shipped for
+    procedural objects, ``$ARTIGRASP_DATA/arctic/references`` (written by ``python -m src.prepare``) for ARCTIC."""
     if object_source == "procedural":
         return REPO_ROOT / "assets" / "references" / "procedural"
     from src.assets.registry import arctic_root

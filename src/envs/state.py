@@ -108,27 +108,38 @@ def euler_rates_to_angvel(euler: torch.Tensor, rates: torch.Tensor) -> torch.Ten
     return torch.stack((rx + rz * sb, ry * ca - rz * sa * cb, ry * sa + rz * ca * cb), -1)
 
 
+#: Part indices of the per-env, per-hand ``part`` tensors: the frame a hand's goals live in.
+PART_TOP, PART_BASE = 0, 1
+
+
 def state_from_readout(r: SimReadout, kin: dict[str, HandKinematics], root_pos_w: dict[str, torch.Tensor],
-                       root_rot_w: dict[str, torch.Tensor], part_name: str, mass_top: torch.Tensor,
+                       root_rot_w: dict[str, torch.Tensor], part: dict[str, torch.Tensor],
+                       contact_parts: dict[str, torch.Tensor], mass_top: torch.Tensor,
                        mass_bottom: torch.Tensor) -> EnvState:
-    """Hands and object from one readout. ``kin``, ``root_*`` per side; ``part_name`` 'top' | 'bottom'."""
+    """Hands and object from one readout; per side ``kin``, ``root_*``, and per env and side:
+
+    ``part[side]`` (N,) long, :data:`PART_TOP` or :data:`PART_BASE`: the part whose frame the hand's
+    goals and object features use; ``contact_parts[side]`` (N, 2) 0/1 over (top, bottom): whose
+    contacts count as the hand's contact impulse (the top only for articulation, both for a grasp,
+    the bottom only for a hand holding the base).
+    """
     base_rot = quat_to_matrix(r.base_quat_w)
     axis_w = base_rot[:, :, 2] * HINGE_AXIS_C[2]  # base_rot @ (0, 0, -1)
     # The hinge passes through the object origin, so the top's origin is the base's and its
     # orientation is the base's turned by the angle about (0, 0, -1).
-    on_top = part_name == "top"
-    part_rot = mat_mul(base_rot, axis_rotation(2, -r.angle)) if on_top else base_rot
-    part_angvel = r.base_angvel_w + axis_w * r.angle_vel[:, None] if on_top else r.base_angvel_w
-    mass_part = mass_top if on_top else mass_bottom
-    obj = ObjectState(
-        part_pos_w=r.base_pos_w, part_rot_w=part_rot, part_linvel_w=r.base_linvel_w, part_angvel_w=part_angvel,
-        base_pos_w=r.base_pos_w, base_linvel_w=r.base_linvel_w, base_angvel_w=r.base_angvel_w,
-        angle=r.angle, angle_vel=r.angle_vel, axis_dir_w=axis_w, axis_point_w=r.base_pos_w,
-        mass_part=mass_part, mass_base=mass_bottom,
-    )
-    hands = {}
+    top_rot = mat_mul(base_rot, axis_rotation(2, -r.angle))
+    top_angvel = r.base_angvel_w + axis_w * r.angle_vel[:, None]
+    hands, objs = {}, {}
     finite = r.angle + r.angle_vel + r.base_pos_w.sum(-1)
     for i, (side, q) in enumerate(r.q.items()):
+        on_top = part[side] == PART_TOP
+        objs[side] = ObjectState(
+            part_pos_w=r.base_pos_w, part_rot_w=torch.where(on_top[:, None, None], top_rot, base_rot),
+            part_linvel_w=r.base_linvel_w, part_angvel_w=torch.where(on_top[:, None], top_angvel, r.base_angvel_w),
+            base_pos_w=r.base_pos_w, base_linvel_w=r.base_linvel_w, base_angvel_w=r.base_angvel_w,
+            angle=r.angle, angle_vel=r.angle_vel, axis_dir_w=axis_w, axis_point_w=r.base_pos_w,
+            mass_part=torch.where(on_top, mass_top, mass_bottom), mass_base=mass_bottom,
+        )
         qd = r.qd[side]
         root_pos, root_rot = root_pos_w[side], root_rot_w[side]
         wrist_pos_r, wrist_rot_r = kin[side].wrist_pose_root(q)
@@ -138,11 +149,10 @@ def state_from_readout(r: SimReadout, kin: dict[str, HandKinematics], root_pos_w
         twist_r = torch.stack((qd[:, 0:3], euler_rates_to_angvel(q[:, 3:6], qd[:, 3:6])), 1)  # (N, 2, 3)
         twist_w = mat_vec(root_rot.unsqueeze(1), twist_r)
         keypoints_w = wrist_pos_w[:, None, :] + mat_vec(wrist_rot_w.unsqueeze(1), kin[side].keypoints_palm(q))
-        hand_imp = r.impulses[:, CONTACT_LINKS_PER_HAND * i: CONTACT_LINKS_PER_HAND * (i + 1)]
-        impulse = (hand_imp[:, :, 0] if on_top else hand_imp.sum(2)).norm(dim=-1)
+        hand_imp = r.impulses[:, CONTACT_LINKS_PER_HAND * i: CONTACT_LINKS_PER_HAND * (i + 1)]  # (N, 16, 2, 3)
+        impulse = (hand_imp * contact_parts[side][:, None, :, None]).sum(2).norm(dim=-1)
         hands[side] = HandState(q, qd, wrist_pos_w, wrist_rot_w, twist_w[:, 0], twist_w[:, 1], keypoints_w, impulse)
         finite = finite + q.sum(-1) + qd.sum(-1) + impulse.sum(-1)
-    objs = {side: obj for side in r.q}
     return EnvState(hands, objs, r.angle, r.angle_vel, r.base_pos_w, base_rot, r.base_linvel_w, r.base_angvel_w, finite)
 
 

@@ -6,6 +6,14 @@ rest from its outputs. Everything here is a function of batched tensors and of c
 construction, so the whole pass can go through ``torch.compile`` (``compile=True``): on a CPU env
 the step math is a few hundred tiny tensor ops whose per-op dispatch costs more than the arithmetic
 (see ``docs/results.md``, "Where the time goes").
+
+Episodes are data: ``episode`` (passed per call) holds the per-env tensors that resets and the
+dynamic task's stage machine rewrite — per hand its goals (``goals[side]``: ``finger_q``,
+``wrist_pos_p``, ``wrist_rot_p``, ``keypoints_p``, ``contacts``, ``active``, ``part``,
+``contact_parts``), its root pose (``root_pos``, ``root_rot``), and per env ``target_angle``,
+``init_angle``, ``base_pos_init``, ``base_rot_init``, ``base_pos_goal`` (where the base should be
+now), ``target_base_pos``, ``target_base_rot``, ``stage``, ``synthesis_steps`` (steps spent in
+motion synthesis), ``mass_top``, ``mass_bottom``, ``hold_q``.
 """
 
 from __future__ import annotations
@@ -16,100 +24,136 @@ import torch
 
 from src.envs.state import EnvState, SimReadout, hand_goal, state_from_readout
 from src.mdp import features as F
-from src.mdp import rewards as R
-from src.mdp.control import ActionScales, residual_to_targets, wrist_target_root
+from src.mdp.control import ActionScales, residual_to_targets, synthesis_wrist_targets, wrist_target_root
 from src.mdp.kinematics import HandKinematics
-from src.mdp.rotations import mat_mul, matrix_to_euler_xyz
+from src.mdp.rotations import mat_mul, matrix_to_euler_xyz, matrix_to_quat, matrix_to_rotvec
 from src.mdp.terms import RewardTerms
+
+#: ``episode["stage"]`` values. The grasp task goes GRASP -> SYNTHESIS; the dynamic task adds its own.
+STAGE_GRASP, STAGE_SYNTHESIS = 0, 1
+
+
+def episode_state(readout: SimReadout, kin: dict[str, HandKinematics], episode: dict) -> EnvState:
+    """The hands and object of ``readout`` as the episode's goals see them (each hand in its part's frame)."""
+    goals = episode["goals"]
+    return state_from_readout(readout, kin, episode["root_pos"], episode["root_rot"],
+                              {s: g["part"] for s, g in goals.items()}, {s: g["contact_parts"] for s, g in goals.items()},
+                              episode["mass_top"], episode["mass_bottom"])
 
 
 class StepMath:
-    """Readout -> observations, per-hand rewards and their terms, and what success and the actions need.
-
-    ``episode`` (passed per call) holds the per-env tensors that change at resets: ``goals[side]``
-    (``finger_q``, ``wrist_rot_p``, ``keypoints_p``, ``contacts``, ``active``), ``root_pos[side]``,
-    ``root_rot[side]``, ``target_angle``, ``init_angle``, ``base_pos_init``, ``mass_top``,
-    ``mass_bottom``.
-    """
+    """Readout -> observations, per-hand rewards and their terms, and what success and the actions need."""
 
     def __init__(self, sides: Sequence[str], kin: dict[str, HandKinematics], reward_terms: RewardTerms,
-                 part_name: str, fix_base: bool, articulation_features: bool, impulse_cap_per_kg: float,
+                 fix_base: bool, articulation_features: bool, impulse_cap_per_kg: float,
                  keypoint_scale: torch.Tensor):
         self.sides = tuple(sides)
         self.kin = kin
         self.reward_terms = reward_terms
-        self.part_name = part_name
         self.fix_base = fix_base
         self.articulation_features = articulation_features
         self.impulse_cap_per_kg = impulse_cap_per_kg
         self.keypoint_scale = keypoint_scale
 
     def __call__(self, readout: SimReadout, episode: dict) -> dict:
-        state = state_from_readout(readout, self.kin, episode["root_pos"], episode["root_rot"], self.part_name,
-                                   episode["mass_top"], episode["mass_bottom"])
+        state = episode_state(readout, self.kin, episode)
         obs, hand_reward, reward_terms = {}, {}, {}
         for side in self.sides:
-            hand, obj = state.hands[side], state.obj[side]
-            goal = hand_goal(episode["goals"][side], episode["target_angle"])
+            hand, obj, goals = state.hands[side], state.obj[side], episode["goals"][side]
+            goal = hand_goal(goals, episode["target_angle"])
             rot_err, kp_err_p = F.wrist_rotation_error(hand, obj, goal), F.keypoint_error_p(hand, obj, goal)
-            state.goal_errors[side] = (rot_err, kp_err_p)
             feats = F.hand_object_features(hand, obj, goal, self.articulation_features, rot_err, kp_err_p)
             obs[side] = torch.nan_to_num(feats, nan=0.0, posinf=0.0, neginf=0.0)
-            terms = self.hand_reward_terms(state, side, goal, episode["base_pos_init"])
-            total, logs = self.reward_terms(terms, mask=episode["goals"][side]["active"].float())
+            inputs = self.term_inputs(state, side, goal, goals, episode, rot_err, kp_err_p)
+            values = self.reward_terms.values(inputs, free_base=not self.fix_base)
+            total, logs = self.reward_terms(values, mask=goals["active"].float()) if values else (
+                torch.zeros_like(state.angle), {})
             hand_reward[side] = torch.nan_to_num(total, nan=0.0)
             reward_terms[side] = logs
-        part_side = self.sides[0]  # every hand sees the same part
+        base_quat = matrix_to_quat(state.base_rot_w)
+        rel_rot = mat_mul(episode["target_base_rot"].transpose(-1, -2), state.base_rot_w)
         return dict(
             obs=obs,
             hand_reward=hand_reward,
             reward_terms=reward_terms,
             opening=state.angle - episode["init_angle"],
             base_displacement=(state.base_pos_w - episode["base_pos_init"]).norm(dim=-1),
+            lift_height=state.base_pos_w[:, 2] - episode["base_pos_init"][:, 2],
+            position_error=(episode["target_base_pos"] - state.base_pos_w).norm(dim=-1),
+            orientation_error=matrix_to_rotvec(rel_rot).norm(dim=-1),
             nan=~torch.isfinite(state.finite_check),
             angle=state.angle,
-            part_pos_w=state.obj[part_side].part_pos_w,
-            part_rot_w=state.obj[part_side].part_rot_w,
+            base_pos_w=state.base_pos_w,
+            base_rot_w=state.base_rot_w,
+            base_quat_w=base_quat,
+            part_pos_w={s: state.obj[s].part_pos_w for s in self.sides},
+            part_rot_w={s: state.obj[s].part_rot_w for s in self.sides},
+            wrist_pos_w={s: state.hands[s].wrist_pos_w for s in self.sides},
+            wrist_rot_w={s: state.hands[s].wrist_rot_w for s in self.sides},
         )
 
-    def hand_reward_terms(self, state: EnvState, side: str, goal, base_pos_init: torch.Tensor) -> dict[str, torch.Tensor]:
-        """The unweighted reward terms of one hand (paper eq. 2–8), each (N,)."""
-        hand, obj = state.hands[side], state.obj[side]
-        rot_err, kp_err_p = state.goal_errors[side]
-        pose_err = torch.cat((rot_err, goal.finger_q - hand.q[:, 6:]), -1)
-        mass = obj.mass_part if self.part_name == "top" else obj.mass_part + obj.mass_base
-        impulse_cap = self.impulse_cap_per_kg * mass
-        terms = dict(
-            keypoint_position=R.keypoint_position(kp_err_p, self.keypoint_scale),
-            pose_error=R.pose_error(pose_err),
-            contact_fraction=R.contact_fraction(goal.contacts, hand.contact_impulse),
-            contact_impulse=R.contact_impulse(goal.contacts, hand.contact_impulse, impulse_cap),
-            wrist_velocity=R.wrist_velocity(hand.wrist_linvel_w, hand.wrist_angvel_w),
-            object_velocity=R.object_velocity(state.angle_vel, state.base_linvel_w, state.base_angvel_w),
-            angle_error=R.angle_error(goal.angle, state.angle),
+    def term_inputs(self, state: EnvState, side: str, goal, goals: dict, episode: dict, rot_err: torch.Tensor,
+                    kp_err_p: torch.Tensor) -> dict[str, torch.Tensor]:
+        """The named inputs the registered reward terms read (``src.mdp.registry``), for one hand."""
+        hand = state.hands[side]
+        # The impulse cap is λ·m_o of the mass the hand acts on: the parts whose contacts count
+        # (the lid it opens, the base it holds, or the whole object it grasps).
+        parts = goals["contact_parts"]
+        acted_mass = parts[:, 0] * episode["mass_top"] + parts[:, 1] * episode["mass_bottom"]
+        return dict(
+            keypoint_error_p=kp_err_p,
+            keypoint_scale=self.keypoint_scale,
+            pose_error=torch.cat((rot_err, goal.finger_q - hand.q[:, 6:]), -1),
+            target_contacts=goal.contacts,
+            contact_impulse=hand.contact_impulse,
+            impulse_cap=self.impulse_cap_per_kg * acted_mass,
+            wrist_linvel_w=hand.wrist_linvel_w,
+            wrist_angvel_w=hand.wrist_angvel_w,
+            angle_vel=state.angle_vel,
+            base_linvel_w=state.base_linvel_w,
+            base_angvel_w=state.base_angvel_w,
+            target_angle=goal.angle,
+            angle=state.angle,
+            base_pos_goal_w=episode["base_pos_goal"],
+            base_pos_w=state.base_pos_w,
         )
-        if not self.fix_base:
-            terms["base_displacement"] = R.base_displacement(base_pos_init, state.base_pos_w)
-        return terms
 
 
 class ActionMath:
-    """Residual actions -> absolute PD targets per hand (SPEC §6), from the last step's readout.
+    """Residual actions -> absolute PD targets per hand (SPEC §6), from the last step's outputs.
 
-    Hands a reference does not use (``goals[side]["active"]`` false) hold ``hold_q[side]``.
+    Hands a reference does not use (``goals[side]["active"]`` false) hold ``hold_q[side]``. Envs in
+    the motion-synthesis stage take their wrist targets from :func:`synthesis_wrist_targets` (the
+    policy keeps the fingers); ``synthesis_rates`` = (position, rotation) fraction per step, None
+    for a task without that stage (its step then skips the synthesis math).
+
+    The synthesis module has its own, stiffer wrist gains. They are applied through the same drives
+    by scaling the wrist's target error by ``synthesis_gain_ratio`` (6,) = K_synthesis / K: a drive
+    of stiffness K pulling toward q + r·(t − q) is a drive of stiffness r·K pulling toward t. So the
+    switch is per env and at run time on both backends without touching PhysX drive properties;
+    the damping stays the policy stage's.
     """
 
-    def __init__(self, sides: Sequence[str], kin: dict[str, HandKinematics], scales: ActionScales, residual_base: str):
+    def __init__(self, sides: Sequence[str], kin: dict[str, HandKinematics], scales: ActionScales, residual_base: str,
+                 synthesis_rates: tuple[float, float] | None = None, synthesis_gain_ratio: torch.Tensor | None = None):
         self.sides = tuple(sides)
         self.kin = kin
         self.scales = scales
         self.residual_base = residual_base
+        self.synthesis_rates = synthesis_rates
+        self.synthesis_gain_ratio = synthesis_gain_ratio
 
-    def __call__(self, actions: dict[str, torch.Tensor], q: dict[str, torch.Tensor], part_pos_w: torch.Tensor,
-                 part_rot_w: torch.Tensor, episode: dict) -> dict[str, torch.Tensor]:
+    def __call__(self, actions: dict[str, torch.Tensor], q: dict[str, torch.Tensor], step: dict,
+                 episode: dict) -> dict[str, torch.Tensor]:
         targets = {}
+        if self.synthesis_rates is not None:
+            synthesis = episode["stage"] == STAGE_SYNTHESIS
+            k = episode["synthesis_steps"].float()
+            frac_pos = (self.synthesis_rates[0] * k).clamp(max=1.0)
+            frac_rot = (self.synthesis_rates[1] * k).clamp(max=1.0)
         for side in self.sides:
             goal, root_pos, root_rot = episode["goals"][side], episode["root_pos"][side], episode["root_rot"][side]
+            part_pos_w, part_rot_w = step["part_pos_w"][side], step["part_rot_w"][side]
             wrist_target = wrist_target_root(goal["wrist_pos_p"], part_pos_w, part_rot_w, root_pos, root_rot)
             if self.residual_base == "current":
                 base = q[side]
@@ -118,5 +162,13 @@ class ActionMath:
                 base = torch.cat((q[side][:, :3], matrix_to_euler_xyz(rot_root), goal["finger_q"]), -1)
             kin = self.kin[side]
             t = residual_to_targets(actions[side], base, wrist_target, kin.lower, kin.upper, self.scales)
+            if self.synthesis_rates is not None:
+                wrist = synthesis_wrist_targets(step["wrist_pos_w"][side], step["wrist_rot_w"][side],
+                                                step["base_pos_w"], step["base_rot_w"], episode["target_base_pos"],
+                                                episode["target_base_rot"], root_pos, root_rot, q[side], frac_pos, frac_rot)
+                if self.synthesis_gain_ratio is not None:
+                    wrist = q[side][:, :6] + self.synthesis_gain_ratio * (wrist - q[side][:, :6])
+                wrist = torch.maximum(torch.minimum(wrist, kin.upper[:6]), kin.lower[:6])
+                t = torch.cat((torch.where(synthesis[:, None], wrist, t[:, :6]), t[:, 6:]), -1)
             targets[side] = torch.where(goal["active"][:, None], t, episode["hold_q"][side])
         return targets

@@ -6,14 +6,16 @@ from dataclasses import dataclass
 
 import torch
 
-from src.mdp.rotations import mat_vec, vec_mat
+from src.mdp.rotations import mat_mul, mat_vec, matrix_to_euler_xyz, matrix_to_rotvec, rotvec_to_matrix, vec_mat
 
 
 @dataclass(frozen=True)
 class ActionScales:
-    wrist_translation: float = 0.001  # m per unit action, around the reference wrist position
-    wrist_rotation: float = 0.01  # rad per unit action, around the current wrist angles
-    fingers: float = 0.015  # rad per unit action, around the current finger angles
+    """Residual scales per unit action (values in ``conf/hand/*.yaml``, ``hand.action_scales``)."""
+
+    wrist_translation: float  # m, around the reference wrist position
+    wrist_rotation: float  # rad, around the current wrist angles
+    fingers: float  # rad, around the current finger angles
 
 
 def wrist_target_root(wrist_pos_p: torch.Tensor, part_pos_w: torch.Tensor, part_rot_w: torch.Tensor,
@@ -44,3 +46,28 @@ def residual_to_targets(action: torch.Tensor, q: torch.Tensor, wrist_target: tor
         dim=-1,
     )
     return torch.maximum(torch.minimum(target, upper), lower)
+
+
+def synthesis_wrist_targets(wrist_pos_w: torch.Tensor, wrist_rot_w: torch.Tensor, base_pos_w: torch.Tensor,
+                            base_rot_w: torch.Tensor, target_base_pos_w: torch.Tensor, target_base_rot_w: torch.Tensor,
+                            root_pos_w: torch.Tensor, root_rot_w: torch.Tensor, wrist_q: torch.Tensor,
+                            fraction_pos: torch.Tensor, fraction_rot: torch.Tensor) -> torch.Tensor:
+    """Motion synthesis (SPEC §10): wrist PD targets (N, 6) that carry a held object toward its target pose.
+
+    The hand is moved as if rigidly attached to the object: the transform that takes the base from
+    its current pose (``base_*``, (N, 3) / (N, 3, 3)) to ``fraction`` of the way to its target is
+    applied to the wrist pose (``wrist_*``, world). ``fraction_pos`` / ``fraction_rot`` (N,) ramp up
+    over the synthesis stage (D-Grasp: min(1, 0.001·k) and min(1, 0.0005·k) after k steps), so each
+    step asks for a share of the *remaining* error. Returns prismatic targets (root frame) and
+    intrinsic x-y-z angles, unwrapped to the branch nearest ``wrist_q`` (N, 6), the current joints.
+    """
+    err_rot = mat_mul(target_base_rot_w, base_rot_w.transpose(-1, -2))
+    step_rot = rotvec_to_matrix(fraction_rot[:, None] * matrix_to_rotvec(err_rot))
+    wrist_pos_new = (base_pos_w + fraction_pos[:, None] * (target_base_pos_w - base_pos_w)
+                     + mat_vec(step_rot, wrist_pos_w - base_pos_w))
+    wrist_rot_new = mat_mul(step_rot, wrist_rot_w)
+    pos_root = vec_mat(wrist_pos_new - root_pos_w, root_rot_w)
+    euler = matrix_to_euler_xyz(mat_mul(root_rot_w.transpose(-1, -2), wrist_rot_new))
+    two_pi = 2 * torch.pi
+    euler = euler + two_pi * torch.round((wrist_q[:, 3:6] - euler) / two_pi)
+    return torch.cat((pos_root, euler), -1)

@@ -142,6 +142,21 @@ def matrix_to_rotvec(m: torch.Tensor) -> torch.Tensor:
     return log_map
 
 
+def rotvec_to_matrix(v: torch.Tensor) -> torch.Tensor:
+    """(..., 3) axis * angle -> (..., 3, 3), Rodrigues' formula (series near 0)."""
+    angle = v.norm(dim=-1, keepdim=True)
+    small = angle < 1e-6
+    a2 = angle.square()
+    # sin(a)/a and (1 - cos a)/a² without dividing by a vanishing angle.
+    s = torch.where(small, 1 - a2 / 6, torch.sin(angle) / angle.clamp_min(1e-12))
+    c = torch.where(small, 0.5 - a2 / 24, (1 - torch.cos(angle)) / a2.clamp_min(1e-24))
+    x, y, z = v.unbind(-1)
+    zero = torch.zeros_like(x)
+    k = torch.stack((zero, -z, y, z, zero, -x, -y, x, zero), -1).reshape(v.shape[:-1] + (3, 3))
+    eye = torch.eye(3, dtype=v.dtype, device=v.device).expand(k.shape)
+    return eye + s[..., None] * k + c[..., None] * mat_mul(k, k)
+
+
 def _matrix_to_rotvec_quat(m: torch.Tensor) -> torch.Tensor:
     q = matrix_to_quat(m)
     sin_half = q[..., 1:].norm(dim=-1, keepdim=True)

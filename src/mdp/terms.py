@@ -1,4 +1,4 @@
-"""Weights → weighted sum of reward terms, with a log entry per term."""
+"""Weights → weighted sum of the registered reward terms, with a log entry per term."""
 
 from __future__ import annotations
 
@@ -6,28 +6,35 @@ from collections.abc import Mapping
 
 import torch
 
+from src.mdp import rewards  # noqa: F401  (registers the terms)
+from src.mdp.registry import REWARD_TERMS
+
 #: The terms :class:`RewardTerms` knows. Config keys outside this set are rejected by name.
-TERM_NAMES = (
-    "keypoint_position",
-    "pose_error",
-    "contact_fraction",
-    "contact_impulse",
-    "wrist_velocity",
-    "object_velocity",
-    "angle_error",
-    "base_displacement",
-)
+TERM_NAMES = tuple(REWARD_TERMS)
 
 
 class RewardTerms:
-    """r = Σₖ wₖ · termₖ, each weighted term clipped to [−clip, clip] (the official code clips at ±10)."""
+    """r = Σₖ wₖ · termₖ, each weighted term clipped to [−clip, clip] (the official code clips at ±10).
 
-    def __init__(self, weights: Mapping[str, float], clip: float | None = 10.0):
+    ``weights`` maps term names (``src.mdp.registry.REWARD_TERMS``) to weights: the terms a task uses.
+    """
+
+    def __init__(self, weights: Mapping[str, float], clip: float | None = 10.0, where: str = "reward.weights"):
         unknown = sorted(set(weights) - set(TERM_NAMES))
         if unknown:
-            raise ValueError(f"reward.weights has unknown terms {unknown}; known terms: {list(TERM_NAMES)}")
+            raise ValueError(f"{where} has unknown terms {unknown}; known terms: {list(TERM_NAMES)}")
         self.weights = {k: float(v) for k, v in weights.items()}
         self.clip = clip
+
+    def values(self, inputs: Mapping[str, torch.Tensor], free_base: bool) -> dict[str, torch.Tensor]:
+        """The unweighted value (N,) of every weighted term, from the step math's named inputs."""
+        out = {}
+        for name, weight in self.weights.items():
+            term = REWARD_TERMS[name]
+            if weight == 0.0 or (term.needs_free_base and not free_base):
+                continue
+            out[name] = term(inputs)
+        return out
 
     def __call__(self, values: Mapping[str, torch.Tensor], mask: torch.Tensor | None = None) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """values: term name -> (N,) signed value; mask (N,) zeroes hands a reference does not use.
