@@ -88,3 +88,25 @@ def test_evaluation_takes_env_and_policy_settings_from_the_training_run(tmp_path
     assert merged.hand.residual_base == "reference" and merged.agent.num_steps_per_env == 100
     assert list(merged.task.hands) == ["right"] and list(merged.objects.names) == ["box"]
     assert list(merged.eval.target_angles) == [0.5]  # evaluation settings stay the command line's
+
+
+@pytest.mark.parametrize("task", options("task"))
+def test_every_reward_term_a_task_names_resolves_to_a_registered_function(task):
+    from src.mdp.registry import REWARD_TERMS
+    from src.mdp.terms import RewardTerms
+
+    cfg = compose_cfg([f"task={task}"])
+    kwargs = env_kwargs(cfg, ["right"], fix_base=False)
+    assert set(kwargs["reward_weights"]) == set(cfg.task.reward_terms) <= set(REWARD_TERMS)
+    RewardTerms(kwargs["reward_weights"])  # constructs: every name is known
+
+
+def test_a_task_naming_an_unknown_term_is_an_error_naming_it():
+    cfg = compose_cfg(["task=grasp", "task.reward_terms=[keypoint_position,grip_strength]"])
+    with pytest.raises(ValueError, match="grip_strength"):
+        env_kwargs(cfg, ["right"], fix_base=True)
+    cfg = compose_cfg(["task=grasp", "+reward.weights.grip_strength=1.0", "task.reward_terms=[grip_strength]"])
+    with pytest.raises(ValueError, match="grip_strength"):
+        from src.mdp.terms import RewardTerms
+
+        RewardTerms(env_kwargs(cfg, ["right"], fix_base=True)["reward_weights"])

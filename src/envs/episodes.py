@@ -46,6 +46,8 @@ class EpisodeTensors:
             self.target_base_rot = torch.eye(3).repeat(n, 1, 1)
             self.stage = torch.zeros(n, dtype=torch.long)
             self.stage_steps = torch.zeros(n, dtype=torch.long)  # control steps since the stage began
+            self.control = torch.zeros(n, dtype=torch.long)  # CONTROL_* of src.envs.step_math
+            self.scripted_q = {s: torch.zeros(n, 51) for s in sides}  # targets of scripted stages
         self.mass_top = self.mass_bottom = None  # per env, set by the env with its objects
 
     def assign_reference(self, env_idx: torch.Tensor, bank: ReferenceBank, ref: torch.Tensor,
@@ -80,14 +82,11 @@ class EpisodeTensors:
         if target_base_rot is not None:
             self.target_base_rot[env_idx] = target_base_rot
 
-    def set_stage(self, env_idx: torch.Tensor, stage: int, base_goal: str | None = None) -> None:
-        """Enter ``stage`` in envs ``env_idx``; ``base_goal`` "init" | "target" hands the base goal over."""
+    def set_stage(self, env_idx: torch.Tensor, stage: int, control: int) -> None:
+        """Enter ``stage`` (driven by ``control``) in envs ``env_idx``; its clock starts at 0."""
         self.stage[env_idx] = stage
         self.stage_steps[env_idx] = 0
-        if base_goal == "target":
-            self.base_pos_goal[env_idx] = self.target_base_pos[env_idx]
-        elif base_goal == "init":
-            self.base_pos_goal[env_idx] = self.base_pos_init[env_idx]
+        self.control[env_idx] = control
 
     def as_dict(self) -> dict:
         """What the step math and action math read (the same tensors, not copies)."""
@@ -95,7 +94,8 @@ class EpisodeTensors:
                     init_angle=self.init_angle, base_pos_init=self.base_pos_init, base_rot_init=self.base_rot_init,
                     base_pos_goal=self.base_pos_goal, target_base_pos=self.target_base_pos,
                     target_base_rot=self.target_base_rot, stage=self.stage, stage_steps=self.stage_steps,
-                    mass_top=self.mass_top, mass_bottom=self.mass_bottom, hold_q=self.hold_q)
+                    control=self.control, mass_top=self.mass_top, mass_bottom=self.mass_bottom, hold_q=self.hold_q,
+                    scripted_q=self.scripted_q)
 
 
 def target_base_pose(base_pos_w: torch.Tensor, base_rot_w: torch.Tensor, offset: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -7,7 +7,8 @@ from mani_skill.utils.registration import register_env
 
 from src.envs.defaults import episode_length
 from src.envs.hand_object import HandObjectEnv
-from src.envs.step_math import STAGE_GRASP, STAGE_SYNTHESIS
+from src.envs.stages import Stage
+from src.envs.step_math import CONTROL_POLICY, CONTROL_SYNTHESIS, STAGE_SYNTHESIS
 
 
 @register_env("ArtiGrasp-Grasp-v1", max_episode_steps=episode_length("grasp"))
@@ -25,12 +26,13 @@ class GraspEnv(HandObjectEnv):
     task_name = "grasp"
     episode_metrics = ("success", "max_lift", "lift_height", "position_error", "orientation_error", "base_displacement")
 
-    def _advance_stages(self) -> None:
-        if self.synthesis_steps <= 0:
-            return
-        ep = self.episode
-        start = (ep.stage == STAGE_GRASP) & (ep.stage_steps >= self.grasp_steps)
-        ep.set_stage(start, STAGE_SYNTHESIS, base_goal="target")
+    def _stage_plan(self) -> tuple[Stage, ...]:
+        grasp = Stage("grasp", CONTROL_POLICY, self.grasp_steps)
+        return (grasp, Stage("synthesis", CONTROL_SYNTHESIS, self.synthesis_steps)) if self.synthesis_steps > 0 else (grasp,)
+
+    def _on_enter_stage(self, env_idx: torch.Tensor, stage: int) -> None:
+        if stage == STAGE_SYNTHESIS:
+            self.episode.base_pos_goal[env_idx] = self.episode.target_base_pos[env_idx]
 
     def _success(self, step: dict) -> torch.Tensor:
         return step["lift_height"] > self.success_cfg["lift_height"]

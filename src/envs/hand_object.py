@@ -37,7 +37,8 @@ from src.envs.references import ReferenceBank, default_reference_dir
 from src.envs.scene import (CpuContactReader, GpuContactReader, build_table, closed_centre, filter_hand_collisions,
                             load_objects)
 from src.envs.state import CpuSimReader, EnvState, read_sim_batched
-from src.envs.step_math import ActionMath, StepMath, episode_state
+from src.envs.stages import Stage
+from src.envs.step_math import CONTROL_POLICY, ActionMath, StepMath, episode_state
 from src.mdp.control import ActionScales
 from src.mdp.kinematics import HandKinematics
 from src.mdp.rotations import mat_vec, matrix_to_quat, quat_to_matrix
@@ -97,6 +98,7 @@ class HandObjectEnv(BaseEnv):
         self.friction = float(options["friction"])
         self.solver_position_iterations = int(options["solver_position_iterations"])
         self.compile_step_math = bool(options["compile_step_math"])
+        self.stages = self._stage_plan()
         # Wall seconds per stage of a control step, summed over the env's life (the benchmark's
         # breakdown; "physics" is its raw-simulation time). CPU wall time: on GPU, kernels are
         # asynchronous, so a stage shows its launch cost unless something syncs inside it.
@@ -249,10 +251,14 @@ class HandObjectEnv(BaseEnv):
             ref = self._option(options, "reference_index", b)
             if ref is None:
                 ref = self.bank.sample(self.env_object_index[env_idx], generator=self.episode_generator)
-            ep.assign_reference(env_idx, self.bank, ref.long().to(self.device), self.kin)
+            ref = ref.long().to(self.device)
+            ep.assign_reference(env_idx, self.bank, ref, self.kin)
             angle = self._option(options, "target_angle", b)
-            lo, hi = self.target_angle_range
-            ep.set_targets(env_idx, target_angle=angle if angle is not None else lo + (hi - lo) * self._uniform(b))
+            if angle is None:
+                lo, hi = self.target_angle_range
+                # A grasp keeps the part closed; articulation targets are drawn from the task's range.
+                angle = torch.where(self.bank.is_grasp[ref], 0.0, lo + (hi - lo) * self._uniform(b))
+            ep.set_targets(env_idx, target_angle=angle)
             self._noise_scale = 0.0 if options.get("noise") is False else 1.0
             ep.init_angle[env_idx] = 0.0
             self.max_opening[env_idx] = 0.0
@@ -267,7 +273,7 @@ class HandObjectEnv(BaseEnv):
             ep.set_base_start(env_idx, base_pos, base_rot)
             target_pos, target_rot = self._target_base_pose(options, base_pos, base_rot)
             ep.set_targets(env_idx, target_base_pos=target_pos, target_base_rot=target_rot)
-            ep.set_stage(env_idx, 0)
+            ep.set_stage(env_idx, 0, self.stages[0].control)
             centre_w = base_pos + mat_vec(base_rot, self.object_centre_c[env_idx])
             for side in self.sides:
                 # At reset the part is closed (angle 0), so every part's frame is the base frame.
@@ -311,8 +317,34 @@ class HandObjectEnv(BaseEnv):
         robot.set_qvel(torch.zeros(b, 51))
         self._set_drive_targets(side, q)
 
+    def set_targets(self, env_idx: torch.Tensor | None = None, **targets: torch.Tensor) -> None:
+        """Change the targets of envs ``env_idx`` (all: None) mid-episode: ``target_angle`` (b,),
+        ``target_base_pos`` (b, 3), ``target_base_rot`` (b, 3, 3); the next observation sees them."""
+        idx = torch.arange(self.num_envs, device=self.device) if env_idx is None else torch.as_tensor(env_idx, device=self.device)
+        self.episode.set_targets(idx, **{k: torch.as_tensor(v, dtype=torch.float32, device=self.device)
+                                         for k, v in targets.items()})
+        self._step_out = None
+
+    # ------------------------------------------------------------------ stages
+    def _stage_plan(self) -> tuple[Stage, ...]:
+        """The task's stages in order (``src.envs.stages``); the last lasts to the end of the episode."""
+        return (Stage(self.task_name, CONTROL_POLICY, 0),)
+
+    def _on_enter_stage(self, env_idx: torch.Tensor, stage: int) -> None:
+        """Rewrite the goals of envs ``env_idx`` (b,) entering ``self.stages[stage]`` (task hook)."""
+
+    def _update_scripted_targets(self) -> None:
+        """Write ``episode.scripted_q`` for envs in scripted stages (task hook; called every step)."""
+
     def _advance_stages(self) -> None:
-        """Move envs between stages after a control step (``self.episode.stage``); a task with one stage has none."""
+        """After a control step: envs whose stage has run its steps enter the next one."""
+        ep = self.episode
+        for i in range(len(self.stages) - 1):
+            ending = torch.nonzero((ep.stage == i) & (ep.stage_steps >= self.stages[i].steps)).flatten()
+            if len(ending):
+                ep.set_stage(ending, i + 1, self.stages[i + 1].control)
+                self._on_enter_stage(ending, i + 1)
+        self._update_scripted_targets()
 
     # ------------------------------------------------------------------ actions
     def _set_drive_targets(self, side: str, targets: torch.Tensor) -> None:

@@ -12,8 +12,9 @@ dynamic task's stage machine rewrite — per hand its goals (``goals[side]``: ``
 ``wrist_pos_p``, ``wrist_rot_p``, ``keypoints_p``, ``contacts``, ``active``, ``part``,
 ``contact_parts``), its root pose (``root_pos``, ``root_rot``), and per env ``target_angle``,
 ``init_angle``, ``base_pos_init``, ``base_rot_init``, ``base_pos_goal`` (where the base should be
-now), ``target_base_pos``, ``target_base_rot``, ``stage``, ``synthesis_steps`` (steps spent in
-motion synthesis), ``mass_top``, ``mass_bottom``, ``hold_q``.
+now), ``target_base_pos``, ``target_base_rot``, ``stage``, ``stage_steps`` (steps spent in the
+current stage), ``control`` (who drives the hands now), ``mass_top``, ``mass_bottom``, ``hold_q``,
+``scripted_q``.
 """
 
 from __future__ import annotations
@@ -29,7 +30,9 @@ from src.mdp.kinematics import HandKinematics
 from src.mdp.rotations import mat_mul, matrix_to_euler_xyz, matrix_to_quat, matrix_to_rotvec
 from src.mdp.terms import RewardTerms
 
-#: ``episode["stage"]`` values. The grasp task goes GRASP -> SYNTHESIS; the dynamic task adds its own.
+#: ``episode["control"]`` values: who drives an env's hands in its current stage.
+CONTROL_POLICY, CONTROL_SYNTHESIS, CONTROL_SCRIPTED = 0, 1, 2
+#: ``episode["stage"]`` of the grasp task: GRASP, then SYNTHESIS (the dynamic task has its own plan).
 STAGE_GRASP, STAGE_SYNTHESIS = 0, 1
 
 
@@ -122,9 +125,11 @@ class StepMath:
 class ActionMath:
     """Residual actions -> absolute PD targets per hand (SPEC §6), from the last step's outputs.
 
-    Hands a reference does not use (``goals[side]["active"]`` false) hold ``hold_q[side]``. Envs in
-    the motion-synthesis stage take their wrist targets from :func:`synthesis_wrist_targets` (the
-    policy keeps the fingers); ``synthesis_rates`` = (position, rotation) fraction per step, None
+    Per env, ``episode["control"]`` says who drives: the policy's residuals (CONTROL_POLICY); the
+    motion synthesis module for the wrist, the policy for the fingers (CONTROL_SYNTHESIS, wrist
+    targets from :func:`synthesis_wrist_targets`); or a scripted motion (CONTROL_SCRIPTED: the
+    targets ``scripted_q[side]`` a stage machine wrote). Hands a reference does not use
+    (``goals[side]["active"]`` false) hold ``hold_q[side]`` unless scripted. ``synthesis_rates`` = (position, rotation) fraction per step, None
     for a task without that stage (its step then skips the synthesis math).
 
     The synthesis module has its own, stiffer wrist gains. They are applied through the same drives
@@ -146,9 +151,10 @@ class ActionMath:
     def __call__(self, actions: dict[str, torch.Tensor], q: dict[str, torch.Tensor], step: dict,
                  episode: dict) -> dict[str, torch.Tensor]:
         targets = {}
+        scripted = episode["control"] == CONTROL_SCRIPTED
         if self.synthesis_rates is not None:
-            synthesis = episode["stage"] == STAGE_SYNTHESIS
-            k = episode["synthesis_steps"].float()
+            synthesis = episode["control"] == CONTROL_SYNTHESIS
+            k = episode["stage_steps"].float()
             frac_pos = (self.synthesis_rates[0] * k).clamp(max=1.0)
             frac_rot = (self.synthesis_rates[1] * k).clamp(max=1.0)
         for side in self.sides:
@@ -170,5 +176,6 @@ class ActionMath:
                     wrist = q[side][:, :6] + self.synthesis_gain_ratio * (wrist - q[side][:, :6])
                 wrist = torch.maximum(torch.minimum(wrist, kin.upper[:6]), kin.lower[:6])
                 t = torch.cat((torch.where(synthesis[:, None], wrist, t[:, :6]), t[:, 6:]), -1)
-            targets[side] = torch.where(goal["active"][:, None], t, episode["hold_q"][side])
+            t = torch.where(scripted[:, None], episode["scripted_q"][side], t)
+            targets[side] = torch.where((goal["active"] | scripted)[:, None], t, episode["hold_q"][side])
         return targets

@@ -26,6 +26,7 @@ class HandGroupEnv:
         self.num_envs = self.env.num_envs
         self.device = self.env.device
         self.max_episode_length = int(max_episode_length)
+        self.episode_metrics = tuple(getattr(self.env, "episode_metrics", ("success",)))
         self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long, device=self.device)
         self._returns = {s: torch.zeros(self.num_envs, device=self.device) for s in self.sides}
         self.nan_resets = 0
@@ -58,10 +59,9 @@ class HandGroupEnv:
             done_idx = torch.nonzero(dones).flatten()
             for s in self.sides:
                 log[s]["episode/return"] = self._returns[s][done_idx].mean()
-                log[s]["episode/success"] = info["success"][done_idx].float().mean()
-                log[s]["episode/angle_error"] = info["angle_error"][done_idx].mean()
-                log[s]["episode/max_opening"] = info["max_opening"][done_idx].mean()
-                log[s]["episode/base_displacement"] = info["base_displacement"][done_idx].mean()
+                # The task says which of its info keys describe an episode (its success, angle or lift ...).
+                for key in self.episode_metrics:
+                    log[s][f"episode/{key}"] = info[key][done_idx].float().mean()
                 self._returns[s][done_idx] = 0.0
             if failed.any():
                 self.nan_resets += int(failed.sum())
