@@ -5,7 +5,7 @@ defaults:
   - task: articulate        # articulate (grasp, dynamic: later)
   - curriculum: phase1      # phase1 | phase2 | full | none
   - method: artigrasp       # artigrasp | dgrasp
-  - ablation: none          # none | no_curriculum | no_cooperation | no_art_features
+  - ablation: null          # Table V rows: none (the full method) | no_curriculum | no_cooperation | no_art_features
   - hand: open              # open (shipped)
   - objects: procedural     # procedural (shipped)
   - sim: cpu                # cpu | gpu

@@ -110,3 +110,35 @@ def test_a_task_naming_an_unknown_term_is_an_error_naming_it():
         from src.mdp.terms import RewardTerms
 
         RewardTerms(env_kwargs(cfg, ["right"], fix_base=True)["reward_weights"])
+
+
+def _diff(a, b, prefix=""):
+    """Dotted keys whose values differ between two plain containers."""
+    keys = set(a) | set(b)
+    out = []
+    for k in sorted(keys):
+        va, vb = a.get(k), b.get(k)
+        if isinstance(va, dict) and isinstance(vb, dict):
+            out += _diff(va, vb, f"{prefix}{k}.")
+        elif va != vb:
+            out.append(f"{prefix}{k}")
+    return out
+
+
+def test_ablation_none_is_the_full_method_and_each_ablation_differs_beyond_its_name():
+    def job(ablation):
+        cfg = compose_cfg([f"ablation={ablation}"])
+        return OmegaConf.to_container(cfg, resolve=True)
+
+    full = job("none")
+    assert full["curriculum"]["name"] == "full" and full["ablation_name"] == "none"
+    assert [p["name"] for p in full["curriculum"]["phases"]] == ["phase1", "phase2"]
+    for ablation in ("no_curriculum", "no_cooperation", "no_art_features"):
+        changed = [k for k in _diff(full, job(ablation)) if k != "ablation_name"]
+        assert changed, f"ablation={ablation} composes to the full method"
+    assert job("no_art_features")["curriculum"]["name"] == "full"  # the full method, minus I_art
+
+
+def test_the_default_run_is_phase1_and_an_explicit_curriculum_wins_over_an_ablation_preset():
+    assert compose_cfg([]).curriculum.name == "phase1"
+    assert compose_cfg(["ablation=none", "curriculum=phase1"]).curriculum.name == "phase1"
