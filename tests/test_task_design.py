@@ -176,3 +176,36 @@ def test_the_grasp_stage_hands_over_to_synthesis_and_the_wrist_heads_for_the_tar
     assert stages[:4] == [STAGE_GRASP] * 4 and stages[5:] == [STAGE_SYNTHESIS] * 35
     torch.testing.assert_close(env.episode.base_pos_goal, info["target_base_pos"])  # reward's base goal handed over
     assert wrist_z[-1] > wrist_z[5] + 0.05  # the synthesis lifts the wrist toward the raised target
+
+
+def test_the_composed_dynamic_sequence_visits_its_stages_in_order_and_hands_goals_over(tmp_path):
+    from src.envs.defaults import task_defaults
+    from src.envs.dynamic import ARTICULATE, GRASP, LIFT, RELEASE, RELOCATE, SEQUENCE, TRANSIT
+
+    sequence = {**task_defaults("dynamic")["sequence"], "compose": True, "grasp_steps": 4, "lift_steps": 3,
+                "relocate_steps": 3, "release_steps": 3, "transit_steps": 4, "articulate_steps": 5}
+    env = make("Dynamic", reference_dir=str(grasp_reference_dir(tmp_path)), fix_base=False, sequence=sequence)
+    grasps, arts = env.bank.indices("grasp"), env.bank.indices("articulate")
+    offset = torch.tensor([[-0.08, -0.06, 0.0, 0.0, 0.0, 0.3]])
+    _, info = env.reset(seed=0, options={"reference_index": grasps[0], "articulation_reference_index": arts[0],
+                                         "target_angle": 0.55, "target_base_offset": offset, "noise": False})
+    ep = env.episode
+    assert int(ep.reference_index[0]) == grasps[0] and float(info["target_angle"]) == 0.0
+    final_target = info["target_base_pos"].clone()
+    seen, goals_at = [], {}
+    for _ in range(env.sequence_length):
+        _, _, _, _, info = env.step({"right": torch.zeros(1, 51)})
+        stage = int(info["stage"])
+        if not seen or seen[-1] != stage:
+            seen.append(stage)
+            goals_at[stage] = (int(ep.reference_index[0]), ep.target_base_pos[0].clone(), float(ep.target_angle[0]),
+                               int(ep.control[0]))
+    env.close()
+    assert seen == [GRASP, LIFT, RELOCATE, RELEASE, TRANSIT, ARTICULATE] and len(SEQUENCE) == 6
+    # lift: the base target is its start raised by lift_height; relocate: the episode's target.
+    assert goals_at[LIFT][1][2] == pytest.approx(float(final_target[0, 2]) + sequence["lift_height"], abs=1e-5)
+    torch.testing.assert_close(goals_at[RELOCATE][1], final_target[0])
+    # transit hands the goals over to the articulation reference and its target angle.
+    assert goals_at[RELEASE][0] == grasps[0] and goals_at[TRANSIT][0] == arts[0]
+    assert goals_at[TRANSIT][2] == pytest.approx(0.55) and goals_at[RELOCATE][2] == 0.0
+    assert [goals_at[s][3] for s in seen] == [0, 1, 1, 2, 2, 0]  # policy, synthesis, script, policy

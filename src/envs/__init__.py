@@ -1,3 +1,3 @@
 """ManiSkill tasks; importing this package registers their env ids with gymnasium."""
 
-from src.envs import articulate, grasp  # noqa: F401
+from src.envs import articulate, dynamic, grasp  # noqa: F401

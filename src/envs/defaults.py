@@ -78,6 +78,7 @@ def env_kwargs(cfg: DictConfig, hands: Sequence[str], fix_base: bool) -> dict:
         grasp_steps=grasp_steps,
         synthesis_steps=episode_length - grasp_steps,
         synthesis_rates=(float(task.synthesis.position_rate), float(task.synthesis.rotation_rate)),
+        sequence=OmegaConf.to_container(task.sequence) if task.get("sequence") is not None else None,
         friction=float(cfg.objects.friction),
         solver_position_iterations=int(cfg.sim.solver_position_iterations),
         compile_step_math=bool(cfg.sim.get("compile", False)),

@@ -38,7 +38,7 @@ from src.envs.scene import (CpuContactReader, GpuContactReader, build_table, clo
                             load_objects)
 from src.envs.state import CpuSimReader, EnvState, read_sim_batched
 from src.envs.stages import Stage
-from src.envs.step_math import CONTROL_POLICY, ActionMath, StepMath, episode_state
+from src.envs.step_math import CONTROL_POLICY, CONTROL_SYNTHESIS, ActionMath, StepMath, episode_state
 from src.mdp.control import ActionScales
 from src.mdp.kinematics import HandKinematics
 from src.mdp.rotations import mat_vec, matrix_to_quat, quat_to_matrix
@@ -95,6 +95,7 @@ class HandObjectEnv(BaseEnv):
         self.grasp_steps = int(options["grasp_steps"])
         self.synthesis_steps = int(options["synthesis_steps"])
         self.synthesis_rates = tuple(options["synthesis_rates"])
+        self.sequence_cfg = dict(options["sequence"] or {})
         self.friction = float(options["friction"])
         self.solver_position_iterations = int(options["solver_position_iterations"])
         self.compile_step_math = bool(options["compile_step_math"])
@@ -198,7 +199,8 @@ class HandObjectEnv(BaseEnv):
         ratio = torch.tensor([self.synthesis_gains["wrist_translation_p"] / gains.wrist_translation_p] * 3
                              + [self.synthesis_gains["wrist_rotation_p"] / gains.wrist_rotation_p] * 3, device=dev)
         self.action_math = ActionMath(self.sides, self.kin, self.action_scales, self.residual_base,
-                                      self.synthesis_rates if self.synthesis_steps > 0 else None, ratio)
+                                      self.synthesis_rates if any(st.control == CONTROL_SYNTHESIS for st in self.stages)
+                                      else None, ratio)
         self._step_fn = self.step_math
         if self.compile_step_math:
             # On CPU the kernels are cheap and the Python wrapper around them is not (a hundred
@@ -411,8 +413,11 @@ class HandObjectEnv(BaseEnv):
         return episode_state(self._readout, self.kin, self.episode.as_dict())
 
     def evaluate(self) -> dict:
-        self._advance_stages()  # after the step counters moved: the stage of the next action
-        self._step_out = None  # evaluate() is where ManiSkill starts a step's reads: always fresh
+        # evaluate() is where ManiSkill starts a step's reads: always fresh. Stages advance first
+        # (their hooks may read the state and rewrite goals), so what follows sees the new goals.
+        self._step_out = None
+        self._advance_stages()
+        self._step_out = None
         out = self._step_outputs()
         ep = self.episode
         self.max_opening = torch.maximum(self.max_opening, out["opening"])

@@ -80,9 +80,16 @@ class ReferenceBank:
             self.contacts[side] = _stack([h.contacts if h else [0.0] * 16 for h in hands])
             self.part[side] = torch.tensor([PART_TOP if r.hand_part(side) == "top" else PART_BASE for r in refs])
             self.contact_parts[side] = _stack([contact_parts_of(r, side) for r in refs])
-        # References are grouped by object: object oi owns [first[oi], first[oi] + count[oi]).
-        self.count = torch.bincount(self.owner, minlength=len(self.object_names))
-        self.first = torch.cumsum(self.count, 0) - self.count
+        # Per kind (None: any), a padded (objects, most) table of each object's reference indices.
+        self._tables = {kind: self._index_table(kind) for kind in (None, *self.kinds)}
+
+    def _index_table(self, kind: str | None) -> tuple[torch.Tensor, torch.Tensor]:
+        per_object = [self.indices(kind, name) for name in self.object_names]
+        count = torch.tensor([len(ix) for ix in per_object])
+        table = torch.zeros(len(per_object), max(1, int(count.max())), dtype=torch.long)
+        for oi, ix in enumerate(per_object):
+            table[oi, :len(ix)] = torch.tensor(ix, dtype=torch.long)
+        return table, count
 
     def object_index(self, name: str) -> int:
         return self.object_names.index(name)
@@ -92,12 +99,17 @@ class ReferenceBank:
         return [i for i, r in enumerate(self.references)
                 if (kind is None or r.kind == kind) and (object_name is None or r.object == object_name)]
 
-    def sample(self, object_index: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
-        """A uniformly drawn reference of each env's object: object_index (b,) -> (b,) on the CPU."""
+    def sample(self, object_index: torch.Tensor, generator: torch.Generator | None = None,
+               kind: str | None = None) -> torch.Tensor:
+        """A uniformly drawn reference (of ``kind``; None: any) of each env's object: (b,) -> (b,) on the CPU."""
+        table, count = self._tables[kind]
         object_index = object_index.cpu()
+        count = count[object_index]
+        if bool((count == 0).any()):
+            missing = sorted({self.object_names[i] for i in object_index[count == 0].tolist()})
+            raise ValueError(f"no {kind!r} reference for objects {missing} in {[str(f) for f in self.files]}")
         u = torch.rand(len(object_index), generator=generator)
-        count = self.count[object_index]
-        return self.first[object_index] + (u * count).long().clamp_max(count - 1)
+        return table[object_index, (u * count).long().clamp_max(count - 1)]
 
     def to(self, device) -> "ReferenceBank":
         for table in (self.finger_q, self.wrist_pos_p, self.wrist_rot_p, self.contacts, self.active, self.part,

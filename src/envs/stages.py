@@ -23,11 +23,14 @@ class Stage:
 
 
 def interpolate_pose(start_pos_w: torch.Tensor, start_rot_w: torch.Tensor, goal_pos_w: torch.Tensor,
-                     goal_rot_w: torch.Tensor, fraction: torch.Tensor, lift: float = 0.0) -> tuple[torch.Tensor, torch.Tensor]:
+                     goal_rot_w: torch.Tensor, fraction: torch.Tensor,
+                     lift: torch.Tensor | float = 0.0) -> tuple[torch.Tensor, torch.Tensor]:
     """A pose ``fraction`` (b,) of the way from start to goal ((b, 3), (b, 3, 3) each): straight in
-    position plus ``lift`` · sin(π·fraction) in z (to pass over the object), geodesic in rotation."""
-    f = fraction.clamp(0.0, 1.0)[:, None]
-    pos = start_pos_w + f * (goal_pos_w - start_pos_w)
-    pos = pos + torch.stack((torch.zeros_like(f[:, 0]), torch.zeros_like(f[:, 0]), lift * torch.sin(torch.pi * f[:, 0])), -1)
-    step = rotvec_to_matrix(f * matrix_to_rotvec(mat_mul(goal_rot_w, start_rot_w.transpose(-1, -2))))
+    position plus ``lift`` (scalar or (b,)) · sin(π·fraction) in z, to pass over the object;
+    geodesic in rotation."""
+    f = fraction.clamp(0.0, 1.0)
+    pos = start_pos_w + f[:, None] * (goal_pos_w - start_pos_w)
+    bump = torch.as_tensor(lift, dtype=pos.dtype, device=pos.device) * torch.sin(torch.pi * f)
+    pos = pos + torch.stack((torch.zeros_like(f), torch.zeros_like(f), bump), -1)
+    step = rotvec_to_matrix(f[:, None] * matrix_to_rotvec(mat_mul(goal_rot_w, start_rot_w.transpose(-1, -2))))
     return pos, mat_mul(step, start_rot_w)

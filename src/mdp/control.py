@@ -66,8 +66,16 @@ def synthesis_wrist_targets(wrist_pos_w: torch.Tensor, wrist_rot_w: torch.Tensor
     wrist_pos_new = (base_pos_w + fraction_pos[:, None] * (target_base_pos_w - base_pos_w)
                      + mat_vec(step_rot, wrist_pos_w - base_pos_w))
     wrist_rot_new = mat_mul(step_rot, wrist_rot_w)
-    pos_root = vec_mat(wrist_pos_new - root_pos_w, root_rot_w)
-    euler = matrix_to_euler_xyz(mat_mul(root_rot_w.transpose(-1, -2), wrist_rot_new))
+    return wrist_pose_to_joints(wrist_pos_new, wrist_rot_new, root_pos_w, root_rot_w, wrist_q)
+
+
+def wrist_pose_to_joints(wrist_pos_w: torch.Tensor, wrist_rot_w: torch.Tensor, root_pos_w: torch.Tensor,
+                         root_rot_w: torch.Tensor, wrist_q: torch.Tensor) -> torch.Tensor:
+    """A world wrist pose (N, 3) / (N, 3, 3) as the 6 wrist joints of a hand rooted at ``root_*``:
+    prismatic x, y, z in the root frame, then intrinsic x-y-z angles unwrapped to the branch
+    nearest the current joints ``wrist_q`` (N, ≥6) -> (N, 6)."""
+    pos_root = vec_mat(wrist_pos_w - root_pos_w, root_rot_w)
+    euler = matrix_to_euler_xyz(mat_mul(root_rot_w.transpose(-1, -2), wrist_rot_w))
     two_pi = 2 * torch.pi
     euler = euler + two_pi * torch.round((wrist_q[:, 3:6] - euler) / two_pi)
     return torch.cat((pos_root, euler), -1)
