@@ -100,6 +100,8 @@ class HandObjectEnv(BaseEnv):
         self.solver_position_iterations = int(options["solver_position_iterations"])
         self.compile_step_math = bool(options["compile_step_math"])
         self.stages = self._stage_plan()
+        if len(self.sides) > 1:  # how often a shared env's episode is bi-manual (phase 2)
+            self.episode_metrics = (*type(self).episode_metrics, "both_hands")
         # Wall seconds per stage of a control step, summed over the env's life (the benchmark's
         # breakdown; "physics" is its raw-simulation time). CPU wall time: on GPU, kernels are
         # asynchronous, so a stage shows its launch cost unless something syncs inside it.
@@ -441,6 +443,8 @@ class HandObjectEnv(BaseEnv):
             position_error=out["position_error"],
             orientation_error=out["orientation_error"],
             stage=ep.stage.clone(),
+            both_hands=torch.stack([ep.goals[s]["active"] for s in self.sides]).all(0) if len(self.sides) > 1
+            else torch.zeros(self.num_envs, dtype=torch.bool, device=self.device),
             hand_qpos={s: self._readout.q[s] for s in self.sides},
         )
 
