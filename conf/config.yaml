@@ -27,6 +27,10 @@ train:
   torch_threads: 1          # torch intra-op threads (null: torch's default)
   actor_output_gain: 0.01   # scale of the actor's last layer at init (null: rsl-rl's default init)
 
+faults:                     # per-env checks for an exploded simulation: the env fails (info["fail"]),
+  joint_limit_margin: 0.5   # the trainer resets it alone and counts it (faults/resets in the logs):
+  workspace_radius: 1.5     # a joint this far (rad or m) past its limit, or the object this far (m) from its start
+
 eval:
   after_train: false        # run the task's evaluation protocol on the final policies
   target_angles: [0.5, 0.75, 1.0, 1.25, 1.5]

@@ -6,6 +6,7 @@ reference_kinds: [articulate] # which references of objects.reference_dir the ep
 episode_length: 300           # control steps (100 Hz)
 # Reward terms of this task (src/mdp/rewards.py), weighted by reward.weights; base_displacement
 # only counts while the base is free.
+terminate_on_success: false  # gym.make's `terminated`: fail only (true: success too); training ignores success
 reward_terms: [keypoint_position, pose_error, contact_fraction, contact_impulse, wrist_velocity,
                object_velocity, angle_error, base_displacement]
 target_angle_range: [0.5, 1.5]  # rad, ω̄ ~ U(lo, hi) per episode

@@ -8,6 +8,7 @@ env_id: ArtiGrasp-Dynamic-v1
 hands: [right, left]
 reference_kinds: [grasp, articulate]
 episode_length: 300           # training episodes; the composed sequence lasts sum(sequence.*_steps)
+terminate_on_success: false  # gym.make's `terminated`: fail only (true: success too); training ignores success
 reward_terms: [keypoint_position, pose_error, contact_fraction, contact_impulse, wrist_velocity,
                object_velocity, angle_error, base_displacement]
 target_angle_range: [0.5, 1.5]  # articulation references in training; grasp references keep 0

@@ -9,6 +9,7 @@ hands: [right, left]
 reference_kinds: [grasp]
 episode_length: 300           # control steps (100 Hz): grasp_steps + synthesis steps
 grasp_steps: 300
+terminate_on_success: false  # gym.make's `terminated`: fail only (true: success too); training ignores success
 reward_terms: [keypoint_position, pose_error, contact_fraction, contact_impulse, wrist_velocity,
                object_velocity, angle_error, base_displacement]
 target_angle_range: [0.0, 0.0]  # keep the part closed

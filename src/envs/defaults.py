@@ -79,6 +79,9 @@ def env_kwargs(cfg: DictConfig, hands: Sequence[str], fix_base: bool) -> dict:
         synthesis_steps=episode_length - grasp_steps,
         synthesis_rates=(float(task.synthesis.position_rate), float(task.synthesis.rotation_rate)),
         sequence=OmegaConf.to_container(task.sequence) if task.get("sequence") is not None else None,
+        terminate_on_success=bool(task.get("terminate_on_success", False)),
+        fault_checks=dict(joint_limit_margin=float(cfg.faults.joint_limit_margin),
+                          workspace_radius=float(cfg.faults.workspace_radius)),
         friction=float(cfg.objects.friction),
         solver_position_iterations=int(cfg.sim.solver_position_iterations),
         compile_step_math=bool(cfg.sim.get("compile", False)),
@@ -94,7 +97,9 @@ def _shipped_config(task: str) -> DictConfig:
     parts = {"task": path, "hand": CONF_DIR / "hand" / "open.yaml", "reward": CONF_DIR / "reward" / "paper.yaml",
              "sim": CONF_DIR / "sim" / "cpu.yaml", "objects": CONF_DIR / "objects" / "procedural.yaml",
              "method": CONF_DIR / "method" / "artigrasp.yaml"}
-    return OmegaConf.create({key: OmegaConf.load(p) for key, p in parts.items()})
+    cfg = OmegaConf.create({key: OmegaConf.load(p) for key, p in parts.items()})
+    cfg.faults = OmegaConf.load(CONF_DIR / "config.yaml").faults
+    return cfg
 
 
 def task_defaults(task: str, hands: Sequence[str] = ("right",)) -> dict:

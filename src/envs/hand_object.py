@@ -31,6 +31,7 @@ from src.assets.hand import (TIP_KEYPOINT_INDICES, canonical_to_sapien_index, ch
                              open_hand_geometry, sapien_to_canonical_index)
 from src.assets.registry import object_asset
 from src.envs.agents import OPEN_HAND_URDF, HandGains, make_hand_agent
+from src.envs.contract import GymContract
 from src.envs.defaults import task_defaults
 from src.envs.episodes import EpisodeTensors, approach_pose, pose_from_vector, target_base_pose
 from src.envs.references import ReferenceBank, default_reference_dir
@@ -49,9 +50,9 @@ STAGES = ("read", "step_math", "action_math", "drive_targets", "physics")
 INIT_KEYS = ("pregrasp_offset", "finger_scale", "noise_xy", "noise_z", "noise_joint", "inactive_offset")
 
 
-class HandObjectEnv(BaseEnv):
+class HandObjectEnv(GymContract, BaseEnv):
     SUPPORTED_OBS_MODES = ("state_dict", "state", "none")
-    SUPPORTED_REWARD_MODES = ("dense", "normalized_dense", "none")
+    SUPPORTED_REWARD_MODES = ("dense", "normalized_dense", "sparse", "none")
     task_name = "articulate"  # conf/task/<task_name>.yaml holds the defaults
     #: info keys the trainer averages over finished episodes (``episode/<key>`` in the logs).
     episode_metrics: tuple[str, ...] = ("success", "base_displacement")
@@ -99,6 +100,8 @@ class HandObjectEnv(BaseEnv):
         self.friction = float(options["friction"])
         self.solver_position_iterations = int(options["solver_position_iterations"])
         self.compile_step_math = bool(options["compile_step_math"])
+        self.terminate_on_success = bool(options["terminate_on_success"])
+        self.fault_checks = dict(options["fault_checks"])
         self.stages = self._stage_plan()
         if len(self.sides) > 1:  # how often a shared env's episode is bi-manual (phase 2)
             self.episode_metrics = (*type(self).episode_metrics, "both_hands")
@@ -120,6 +123,7 @@ class HandObjectEnv(BaseEnv):
         kwargs.setdefault("reward_mode", "dense")
         kwargs.setdefault("render_backend", "none")
         super().__init__(*args, robot_uids=agent_classes, **kwargs)
+        self._configure_action_space()  # residuals, keyed by side (src.envs.contract)
 
     # ------------------------------------------------------------------ configuration
     @property
@@ -196,7 +200,7 @@ class HandObjectEnv(BaseEnv):
         self._cpu_reader = None if self.gpu_sim_enabled else CpuSimReader(self)
         self._contacts_valid = torch.zeros(n, dtype=torch.bool, device=dev)
         self.step_math = StepMath(self.sides, self.kin, self.reward_terms, self.fix_base, self.articulation_features,
-                                  self.impulse_cap_per_kg, self.keypoint_scale)
+                                  self.impulse_cap_per_kg, self.keypoint_scale, **self.fault_checks)
         gains = self.gains
         ratio = torch.tensor([self.synthesis_gains["wrist_translation_p"] / gains.wrist_translation_p] * 3
                              + [self.synthesis_gains["wrist_rotation_p"] / gains.wrist_rotation_p] * 3, device=dev)
@@ -426,7 +430,8 @@ class HandObjectEnv(BaseEnv):
         self.max_lift = torch.maximum(self.max_lift, out["lift_height"])
         return dict(
             success=self._success(out),
-            fail=out["nan"],
+            fail=out["nan"] | out["exploded"],
+            exploded=out["exploded"],
             angle=out["angle"],
             target_angle=ep.target_angle.clone(),
             angle_error=(ep.target_angle - out["angle"]).abs(),
@@ -453,10 +458,16 @@ class HandObjectEnv(BaseEnv):
         raise NotImplementedError
 
     def _get_obs_agent(self):
-        return {}
+        # Named parts of obs_mode="state_dict" (ManiSkill flattens them for "state"): each hand's
+        # joints in canonical MANO order, then (extra) each hand's features Φ and the episode's targets.
+        self._step_outputs()
+        return {s: {"qpos": self._readout.q[s], "qvel": self._readout.qd[s]} for s in self.sides}
 
     def _get_obs_extra(self, info: dict):
-        return dict(self._step_outputs()["obs"])
+        ep = self.episode
+        targets = {"target_angle": ep.target_angle[:, None], "target_base_pos": ep.target_base_pos,
+                   "target_base_quat": matrix_to_quat(ep.target_base_rot), "stage": ep.stage[:, None].float()}
+        return {**self._step_outputs()["obs"], "targets": targets}
 
     def compute_dense_reward(self, obs, action, info: dict):
         out = self._step_outputs()

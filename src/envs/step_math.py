@@ -49,7 +49,8 @@ class StepMath:
 
     def __init__(self, sides: Sequence[str], kin: dict[str, HandKinematics], reward_terms: RewardTerms,
                  fix_base: bool, articulation_features: bool, impulse_cap_per_kg: float,
-                 keypoint_scale: torch.Tensor):
+                 keypoint_scale: torch.Tensor, joint_limit_margin: float = float("inf"),
+                 workspace_radius: float = float("inf")):
         self.sides = tuple(sides)
         self.kin = kin
         self.reward_terms = reward_terms
@@ -57,6 +58,10 @@ class StepMath:
         self.articulation_features = articulation_features
         self.impulse_cap_per_kg = impulse_cap_per_kg
         self.keypoint_scale = keypoint_scale
+        # An exploded simulation: joints past their limits by this much (PhysX keeps a sane solve
+        # within them), or the object flung this far from its start (config ``faults``).
+        self.joint_limit_margin = joint_limit_margin
+        self.workspace_radius = workspace_radius
 
     def __call__(self, readout: SimReadout, episode: dict) -> dict:
         state = episode_state(readout, self.kin, episode)
@@ -74,13 +79,20 @@ class StepMath:
             hand_reward[side] = torch.nan_to_num(total, nan=0.0)
             reward_terms[side] = logs
         base_quat = matrix_to_quat(state.base_rot_w)
+        base_displacement = (state.base_pos_w - episode["base_pos_init"]).norm(dim=-1)
+        exploded = base_displacement > self.workspace_radius
+        for side in self.sides:
+            q, kin = state.hands[side].q, self.kin[side]
+            beyond = (q < kin.lower - self.joint_limit_margin) | (q > kin.upper + self.joint_limit_margin)
+            exploded = exploded | beyond.any(-1)
         rel_rot = mat_mul(episode["target_base_rot"].transpose(-1, -2), state.base_rot_w)
         return dict(
             obs=obs,
             hand_reward=hand_reward,
             reward_terms=reward_terms,
             opening=state.angle - episode["init_angle"],
-            base_displacement=(state.base_pos_w - episode["base_pos_init"]).norm(dim=-1),
+            base_displacement=base_displacement,
+            exploded=exploded,
             lift_height=state.base_pos_w[:, 2] - episode["base_pos_init"][:, 2],
             position_error=(episode["target_base_pos"] - state.base_pos_w).norm(dim=-1),
             orientation_error=matrix_to_rotvec(rel_rot).norm(dim=-1),

@@ -99,7 +99,9 @@ class MultiHandRunner:
             self.total_steps += steps
             self.iteration += 1
             stats = {"time/collect_s": t1 - t0, "time/learn_s": t2 - t1, "perf/env_steps_per_s": steps / max(t1 - t0, 1e-9),
-                     "total_steps": self.total_steps}
+                     "total_steps": self.total_steps,
+                     # Envs reset so far because their simulation failed (NaN or exploded); training goes on.
+                     "faults/resets": float(sum(g.fault_resets for g in self.groups))}
             for s in self.sides:
                 for k, values in logs[s].items():
                     stats[f"{s}/{k}"] = float(torch.stack([torch.as_tensor(v, dtype=torch.float32) for v in values]).mean())

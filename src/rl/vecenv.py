@@ -29,7 +29,7 @@ class HandGroupEnv:
         self.episode_metrics = tuple(getattr(self.env, "episode_metrics", ("success",)))
         self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long, device=self.device)
         self._returns = {s: torch.zeros(self.num_envs, device=self.device) for s in self.sides}
-        self.nan_resets = 0
+        self.fault_resets = 0  # envs reset because their simulation failed (NaN or exploded)
         obs, _ = self.env.reset(seed=getattr(self.env, "_seed", None))
         self._obs = self._to_td(obs)
 
@@ -64,7 +64,7 @@ class HandGroupEnv:
                     log[s][f"episode/{key}"] = info[key][done_idx].float().mean()
                 self._returns[s][done_idx] = 0.0
             if failed.any():
-                self.nan_resets += int(failed.sum())
+                self.fault_resets += int(failed.sum())
             obs = self._reset(done_idx, obs)
         for s in self.sides:
             extras[s]["log"] = log[s]
