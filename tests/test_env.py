@@ -57,7 +57,7 @@ def test_reset_and_step_are_deterministic_with_a_seed():
 def test_two_hands_flat_action_and_both_observed():
     env = make(hands=("right", "left"))
     obs, _ = env.reset(seed=0)
-    assert set(obs["extra"]) == {"right", "left"}
+    assert set(obs["extra"]) == {"right", "left", "targets"}
     obs, r, *_ , info = env.step(torch.zeros(1, 102))
     assert set(info["hand_reward"]) == {"right", "left"}
     env.close()

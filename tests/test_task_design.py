@@ -46,7 +46,7 @@ def test_grasp_env_resets_and_steps_with_one_and_two_hands(tmp_path, hands):
     assert all(env.bank.references[i].kind == "grasp" for i in range(len(env.bank.references)))
     for _ in range(3):
         obs, reward, _, _, info = env.step({s: torch.zeros(1, 51) for s in hands})
-    assert set(obs["extra"]) == set(hands) and obs["extra"][hands[0]].shape == (1, 276)
+    assert set(obs["extra"]) == {*hands, "targets"} and obs["extra"][hands[0]].shape == (1, 276)
     assert torch.isfinite(reward).all() and info["stage"].item() == STAGE_GRASP
     assert float(info["target_angle"]) == 0.0  # a grasp keeps the part closed
     # Grasp references act on the base: every hand's goals live in the base frame.
