@@ -154,8 +154,12 @@ class HandObjectEnv(GymContract, BaseEnv):
 
     def _load_scene(self, options: dict):
         self.table = build_table(self.scene)
+        chosen = options.get("object")  # reset(options={"object": name, "reconfigure": True}) picks it
+        if chosen is not None and chosen not in self.object_names:
+            raise ValueError(f"reset option object={chosen!r} is not one of this env's objects {self.object_names}")
         k = self._scene_builds * self.num_envs
-        self.env_object_names = [self.object_names[(k + i) % len(self.object_names)] for i in range(self.num_envs)]
+        self.env_object_names = ([chosen] * self.num_envs if chosen is not None else
+                                 [self.object_names[(k + i) % len(self.object_names)] for i in range(self.num_envs)])
         self._scene_builds += 1
         self.obj = load_objects(self.scene, [self.assets[n] for n in self.env_object_names], self.fix_base)
         for joint in self.obj.get_active_joints():
