@@ -30,11 +30,11 @@ import platform
 import time
 from pathlib import Path
 
-import hydra
 import torch
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
+from src.cli import hydra_app
 from src.envs.factory import configure_torch, make_batched_env
 from src.rl.multi_agent import MultiHandRunner
 from src.rl.vecenv import HandGroupEnv
@@ -185,7 +185,7 @@ def append_csv(path: Path, rows: list[dict]) -> None:
         w.writerows(old_rows + rows)
 
 
-@hydra.main(config_path="../conf", config_name="bench", version_base="1.3")
+@hydra_app("bench", "bench")
 def main(cfg: DictConfig) -> dict | list[dict]:
     out = Path(HydraConfig.get().runtime.output_dir)
     configure_torch(cfg)

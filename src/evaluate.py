@@ -11,11 +11,11 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import hydra
 import torch
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf, open_dict
 
+from src.cli import hydra_app
 from src.envs.factory import configure_torch, make_env
 from src.eval.metrics import articulation_metrics, empty_metrics
 from src.eval.protocols import articulation_trials, run_trials
@@ -108,7 +108,7 @@ def with_run_config(cfg: DictConfig, checkpoint: Path) -> DictConfig:
     return cfg
 
 
-@hydra.main(config_path="../conf", config_name="evaluate", version_base="1.3")
+@hydra_app("evaluate", "evaluate")
 def main(cfg: DictConfig) -> dict:
     if not cfg.get("checkpoint"):
         raise ValueError("pass checkpoint=<training run dir, phase dir or checkpoint dir>")

@@ -16,10 +16,10 @@ import warnings
 from collections.abc import Callable
 from pathlib import Path
 
-import hydra
 from omegaconf import DictConfig, OmegaConf
 
 from src.assets.registry import ARCTIC_OBJECTS, PROCEDURAL_OBJECTS, REPO_ROOT
+from src.cli import hydra_app
 
 PAPER_OBJECTS = PROCEDURAL_OBJECTS
 
@@ -227,7 +227,7 @@ def run(cfg: DictConfig) -> None:
         prepare_data(cfg)
 
 
-@hydra.main(config_path="../conf", config_name="prepare", version_base="1.3")
+@hydra_app("prepare", "prepare")
 def main(cfg: DictConfig) -> None:
     run(cfg)
 

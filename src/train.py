@@ -15,13 +15,14 @@ import subprocess
 import time
 from pathlib import Path
 
-import hydra
 import torch
 from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
+from src.cli import hydra_app
 from src.envs.factory import configure_torch, make_batched_env
+from src.progress import cpu_scale_hint
 from src.rl import distributed
 from src.rl.checkpoints import atomic_write_text, latest_checkpoint, list_checkpoints, load_hand_state, save_checkpoint
 from src.rl.curriculum import HANDOFF_LOAD_CFG, Phase, init_source, phases_from_config
@@ -103,6 +104,7 @@ def run_phase(cfg: DictConfig, phases: list[Phase], index: int, run_dir: Path, d
     if dist.is_main:  # logs, checkpoints and exports: rank 0 only
         logger = RunLogger(run_dir, str(cfg.logger.name), prefix=phase.name, total=target,
                            log_interval=int(cfg.train.log_interval),
+                           start_iteration=runner.iteration, hint=cpu_scale_hint(cfg),  # CSV trimmed to the resume point
                            wandb_cfg=OmegaConf.to_container(cfg.logger) if cfg.logger.name == "wandb" else None)
     save_every = max(1, int(cfg.train.save_interval))
     meta = {"phase": phase.name, "task": str(cfg.task.name)}
@@ -139,7 +141,7 @@ def run_phase(cfg: DictConfig, phases: list[Phase], index: int, run_dir: Path, d
     return final
 
 
-@hydra.main(config_path="../conf", config_name="config", version_base="1.3")
+@hydra_app("config", "train")
 def main(cfg: DictConfig) -> dict | None:
     dist = distributed.info_from_env()
     if dist.enabled and HydraConfig.get().mode == RunMode.MULTIRUN:

@@ -59,6 +59,10 @@ def latest_checkpoint(run_dir: Path) -> Path | None:
     return found[-1][1] if found else None
 
 
+class CheckpointError(FileNotFoundError):
+    """A missing, incomplete or unreadable checkpoint; the message names the file and the fix."""
+
+
 def resolve_checkpoint(path: str | os.PathLike) -> Path:
     """A checkpoint dir, or a run dir (its latest checkpoint). Errors name what was looked for."""
     path = Path(path)
@@ -66,16 +70,50 @@ def resolve_checkpoint(path: str | os.PathLike) -> Path:
         return path
     latest = latest_checkpoint(path)
     if latest is None:
-        raise FileNotFoundError(
-            f"no complete checkpoint at {path}: expected a run dir with {CHECKPOINT_DIR}/model_<iteration>/DONE "
-            "or a checkpoint dir holding <hand>.pt and DONE"
+        what = "does not exist" if not path.exists() else "holds no complete checkpoint"
+        raise CheckpointError(
+            f"{path} {what}: expected a run dir with {CHECKPOINT_DIR}/model_<iteration>/DONE "
+            "or a checkpoint dir holding <hand>.pt and DONE (a training run writes them)"
         )
     return latest
+
+
+#: Keys every per-hand file has (rsl-rl's PPO.save() plus ours).
+REQUIRED_KEYS = ("actor_state_dict", "critic_state_dict", "optimizer_state_dict", "iter")
 
 
 def load_hand_state(checkpoint_dir: Path, side: str, map_location: str | torch.device = "cpu") -> dict:
     path = Path(checkpoint_dir) / f"{side}.pt"
     if not path.is_file():
         available = sorted(p.stem for p in Path(checkpoint_dir).glob("*.pt"))
-        raise FileNotFoundError(f"checkpoint {checkpoint_dir} has no policy for the {side} hand (has: {available})")
-    return torch.load(path, map_location=map_location, weights_only=False)
+        raise CheckpointError(f"checkpoint {checkpoint_dir} has no policy for the {side} hand (has: {available}); "
+                              "evaluate or resume with the hands it was trained with (task.hands)")
+    try:
+        state = torch.load(path, map_location=map_location, weights_only=False)
+    except Exception as e:  # a truncated or foreign file raises one of many types
+        raise CheckpointError(f"{path}: cannot be read as a checkpoint ({type(e).__name__}: {e}); "
+                              "delete its model_<iteration> folder to fall back to the one before") from None
+    missing = [k for k in REQUIRED_KEYS if not isinstance(state, dict) or k not in state]
+    if missing:
+        raise CheckpointError(f"{path}: not an rsl-rl policy checkpoint (missing {missing}); "
+                              "pass a checkpoint written by python -m src.train")
+    return state
+
+
+def checkpoint_hands(checkpoint_dir: Path) -> list[str]:
+    """The hands a complete checkpoint holds (its DONE record; the .pt files where that has none)."""
+    from src.fileio import read_json
+
+    done = read_json(Path(checkpoint_dir) / "DONE", CheckpointError,
+                     "delete that folder (an interrupted save) or pass another checkpoint")
+    hands = done.get("hands") if isinstance(done, dict) else None
+    return list(hands) if hands else sorted(p.stem for p in Path(checkpoint_dir).glob("*.pt"))
+
+
+def check_checkpoint(path: str | os.PathLike) -> Path:
+    """Resolve ``path`` and read every hand's file once, so a bad checkpoint fails before any env
+    is built; returns the checkpoint dir."""
+    ckpt = resolve_checkpoint(path)
+    for side in checkpoint_hands(ckpt):
+        load_hand_state(ckpt, side)
+    return ckpt

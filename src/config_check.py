@@ -1,0 +1,273 @@
+"""Checks of a composed config before anything is built: sizes, known names, files, combinations.
+
+``check_config(cfg, app)`` raises :class:`ConfigError` whose one-line message names the config key
+(or file) and the fix; ``app`` is the entry point (train, evaluate, bench, prepare) since each reads
+other keys. Files are read the way the run will read them, so a malformed URDF, reference or
+checkpoint fails here rather than minutes later inside an env or a worker process.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+from omegaconf import DictConfig, ListConfig, OmegaConf
+
+HAND_SIDES = ("right", "left")
+SIM_BACKENDS = ("physx_cpu", "cpu", "physx_cuda", "cuda", "gpu")
+CUDA_BACKENDS = ("physx_cuda", "cuda", "gpu")
+LOGGERS = ("none", "tensorboard", "wandb")
+START_METHODS = ("forkserver", "spawn")
+RESIDUAL_BASES = ("current", "reference")
+
+
+class ConfigError(ValueError):
+    """A config value that cannot work; the message names the key and the fix."""
+
+
+def _value(cfg: DictConfig, key: str):
+    return OmegaConf.select(cfg, key, default=None)
+
+
+def _count(cfg: DictConfig, key: str, minimum: int = 1, what: str = "") -> int | None:
+    """An integer ``key`` ≥ ``minimum`` (None where the config has no such key)."""
+    value = _value(cfg, key)
+    if value is None:
+        return None
+    ok = isinstance(value, int) and not isinstance(value, bool)
+    if isinstance(value, float) and value.is_integer():
+        value, ok = int(value), True
+    if not ok or value < minimum:
+        raise ConfigError(f"{key}={value} must be an integer >= {minimum}" + (f" ({what})" if what else "")
+                          + f"; e.g. {key}={max(minimum, 1)}")
+    return value
+
+
+def _positive(cfg: DictConfig, key: str, what: str = "") -> None:
+    value = _value(cfg, key)
+    if value is None:
+        return
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
+        raise ConfigError(f"{key}={value} must be a number > 0" + (f" ({what})" if what else ""))
+
+
+def _choice(cfg: DictConfig, key: str, choices, fix: str = "") -> None:
+    value = _value(cfg, key)
+    if value is not None and str(value) not in choices:
+        raise ConfigError(f"{key}={value} is unknown; choose one of {', '.join(choices)}" + (f" ({fix})" if fix else ""))
+
+
+# --- pieces --------------------------------------------------------------------------------------
+def check_sim(cfg: DictConfig) -> None:
+    backend = str(_value(cfg, "sim.backend"))
+    base, _, device_id = backend.partition(":")
+    if base not in SIM_BACKENDS or (device_id and (base not in CUDA_BACKENDS or not device_id.isdigit())):
+        raise ConfigError(f"sim.backend={backend} is unknown; choose physx_cpu (sim=cpu) or physx_cuda (sim=gpu)")
+    _count(cfg, "sim.num_envs", what="parallel sub-scenes; on CPU one worker process each")
+    _count(cfg, "sim.solver_position_iterations")
+    _choice(cfg, "sim.start_method", START_METHODS)
+    device = str(_value(cfg, "sim.device") or "cpu")
+    if device != "cpu" and not device.startswith("cuda"):
+        raise ConfigError(f"sim.device={device} is unknown; choose cpu or cuda (cuda:<index>)")
+    if base in CUDA_BACKENDS or device.startswith("cuda"):
+        import torch
+
+        if not torch.cuda.is_available():
+            key = f"sim.backend={backend}" if base in CUDA_BACKENDS else f"sim.device={device}"
+            raise ConfigError(f"{key} needs a CUDA GPU, and torch finds none on this machine; use sim=cpu "
+                              "(experiment=learn_box is the CPU-scale run)")
+
+
+def check_hands(cfg: DictConfig, key: str = "task.hands") -> list[str]:
+    hands = _value(cfg, key)
+    if not isinstance(hands, (list, ListConfig)) or not hands:
+        raise ConfigError(f"{key}={hands} must be a non-empty list of hand sides, e.g. {key}=[right] or [right,left]")
+    hands = [str(h) for h in hands]
+    bad = [h for h in hands if h not in HAND_SIDES]
+    if bad:
+        raise ConfigError(f"{key}={hands} has unknown sides {bad}; choose from right, left (e.g. {key}=[right])")
+    if len(set(hands)) != len(hands):
+        raise ConfigError(f"{key}={hands} names a side twice; each hand appears once")
+    return hands
+
+
+def check_urdf(path: Path, key: str, side: str, fix: str) -> None:
+    """The hand URDF exists, parses, and has the 51 joints the env drives."""
+    from src.assets.hand import joint_names
+
+    if not path.is_file():
+        raise ConfigError(f"{key}: {path} does not exist; {fix}")
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as e:
+        raise ConfigError(f"{key}: {path} is not valid URDF XML ({e}); {fix}") from None
+    moving = {j.get("name") for j in root.iter("joint") if j.get("type") not in ("fixed", None)}
+    expected = set(joint_names(side))
+    if moving != expected:
+        missing, extra = sorted(expected - moving), sorted(moving - expected)
+        raise ConfigError(f"{key}: {path} does not have the {len(expected)} joints of the {side} hand "
+                          f"(missing {missing[:3]}{'...' if len(missing) > 3 else ''}, unexpected "
+                          f"{extra[:3]}{'...' if len(extra) > 3 else ''}); {fix}")
+
+
+def check_hand(cfg: DictConfig, hands: list[str]) -> None:
+    from src.assets.hand import check_hand_length
+    from src.envs.agents import OPEN_HAND_URDF
+
+    _choice(cfg, "hand.residual_base", RESIDUAL_BASES)
+    try:
+        check_hand_length(_value(cfg, "hand.hand_length"))
+    except ValueError as e:
+        raise ConfigError(f"hand.hand_length: {e}") from None
+    urdf, geometry = _value(cfg, "hand.urdf"), _value(cfg, "hand.geometry")
+    mano = str(_value(cfg, "hand.name")) == "mano"
+    fix = ("build the MANO hand with `python -m src.prepare hand=mano mano.root=<dir with MANO_*.pkl>`" if mano
+           else "point hand.urdf at a hand URDF (hand=open ships one)")
+    for side in hands:
+        if urdf:
+            check_urdf(Path(str(urdf).format(side=side)), "hand.urdf", side, fix)
+        else:
+            check_urdf(Path(OPEN_HAND_URDF[side]), "hand (open)", side, "regenerate it with `python -m src.assets.hand`")
+        if geometry:
+            path = Path(str(geometry).format(side=side))
+            if not path.is_file():
+                raise ConfigError(f"hand.geometry: {path} does not exist; {fix}")
+
+
+def check_objects(cfg: DictConfig, names: list[str] | None = None, hands: list[str] | None = None) -> None:
+    """Object assets (URDF + meta.json) and their reference files."""
+    from src.assets.registry import SOURCES, object_asset
+    from src.envs.references import default_reference_dir
+    from src.references.schema import load_references
+
+    source = str(_value(cfg, "objects.source"))
+    if source not in SOURCES:
+        raise ConfigError(f"objects.source={source} is unknown; choose one of {', '.join(SOURCES)} (objects=<source>)")
+    names = [str(n) for n in (names if names is not None else _value(cfg, "objects.names") or [])]
+    if not names:
+        raise ConfigError("objects.names is empty; name at least one object, e.g. objects.names=[box]")
+    bad = [n for n in names if n not in SOURCES[source]]
+    if bad:
+        raise ConfigError(f"objects.names has unknown objects {bad}; known {source} objects: {', '.join(SOURCES[source])}")
+    ref_dir = Path(str(_value(cfg, "objects.reference_dir") or default_reference_dir(source)))
+    for name in dict.fromkeys(names):
+        try:
+            asset = object_asset(name, source)
+            ET.parse(asset.urdf_path)
+            load_references(ref_dir / f"{name}.json")
+        except ET.ParseError as e:
+            raise ConfigError(f"objects.names: {asset.urdf_path} is not valid URDF XML ({e}); "
+                              + ("regenerate it with `python -m src.assets.objects`" if source == "procedural"
+                                 else "re-import it with `python -m src.prepare arctic.root=<dir>`")) from None
+        except (OSError, ValueError) as e:
+            raise ConfigError(f"objects ({source}, {name}): {e}") from None
+
+
+def check_curriculum(cfg: DictConfig) -> None:
+    from src.rl.checkpoints import check_checkpoint
+    from src.rl.curriculum import init_source, phases_from_config
+
+    with contextlib.redirect_stdout(io.StringIO()):  # its notes are printed once, by the run
+        phases = phases_from_config(cfg)
+    if phases[0].init_from_previous:
+        check_checkpoint(init_source(cfg, phases, 0, run_dir=Path(".")))
+
+
+def check_training_sizes(cfg: DictConfig) -> None:
+    _count(cfg, "task.episode_length", what="control steps per episode")
+    steps = _count(cfg, "agent.num_steps_per_env", what="steps per env per PPO iteration")
+    _count(cfg, "agent.algorithm.num_learning_epochs")
+    batches = _count(cfg, "agent.algorithm.num_mini_batches")
+    _positive(cfg, "agent.algorithm.learning_rate")
+    gamma = _value(cfg, "agent.algorithm.gamma")
+    if gamma is not None and not (isinstance(gamma, (int, float)) and 0 < gamma <= 1):
+        raise ConfigError(f"agent.algorithm.gamma={gamma} must be in (0, 1]")
+    num_envs = _count(cfg, "sim.num_envs") or 1
+    if steps and batches and batches > steps * num_envs:
+        raise ConfigError(f"agent.algorithm.num_mini_batches={batches} is more than the {steps * num_envs} transitions "
+                          f"per update (agent.num_steps_per_env x sim.num_envs); lower it or raise those")
+
+
+# --- per entry point -----------------------------------------------------------------------------
+def check_train(cfg: DictConfig) -> None:
+    check_sim(cfg)
+    _count(cfg, "train.iterations", what="PPO iterations per phase")
+    _count(cfg, "train.save_interval", what="iterations between checkpoints")
+    _count(cfg, "train.log_interval", what="iterations between console lines")
+    check_training_sizes(cfg)
+    _choice(cfg, "logger.name", LOGGERS, "logger=<name>")
+    hands = check_hands(cfg)
+    check_hand(cfg, hands)
+    check_objects(cfg, hands=hands)
+    check_curriculum(cfg)
+    if _value(cfg, "eval.after_train"):
+        check_eval_settings(cfg)
+
+
+def check_eval_settings(cfg: DictConfig) -> None:
+    angles = _value(cfg, "eval.target_angles")
+    if not isinstance(angles, (list, ListConfig)) or not angles:
+        raise ConfigError(f"eval.target_angles={angles} must be a non-empty list of angles in rad, e.g. [0.5,1.0]")
+    if not all(isinstance(a, (int, float)) and not isinstance(a, bool) for a in angles):
+        raise ConfigError(f"eval.target_angles={list(angles)} must hold numbers (rad)")
+    if _value(cfg, "eval.max_references") is not None:
+        _count(cfg, "eval.max_references")
+
+
+def check_evaluate(cfg: DictConfig) -> None:
+    from src.rl.checkpoints import check_checkpoint
+
+    if not _value(cfg, "checkpoint"):
+        raise ConfigError("checkpoint is not set: pass checkpoint=<training run dir, phase dir or checkpoint dir>")
+    try:
+        check_checkpoint(Path(str(cfg.checkpoint)).expanduser())
+    except (OSError, ValueError) as e:
+        raise ConfigError(f"checkpoint={cfg.checkpoint}: {e}") from None
+    check_sim(cfg)
+    check_eval_settings(cfg)
+    # task/hand/objects come from the training run's config (eval.use_run_config): checked there.
+    if not _value(cfg, "eval.use_run_config"):
+        hands = check_hands(cfg)
+        check_hand(cfg, hands)
+        check_objects(cfg, hands=hands)
+
+
+def check_bench(cfg: DictConfig) -> None:
+    from src.bench import MEASURES
+
+    check_sim(cfg)
+    check_training_sizes(cfg)
+    for key in ("bench.steps", "bench.repeats", "bench.rollout_steps", "bench.train_iterations"):
+        _count(cfg, key)
+    measures = [str(m) for m in (_value(cfg, "bench.measure") or [])]
+    unknown = [m for m in measures if m not in MEASURES]
+    if unknown:
+        raise ConfigError(f"bench.measure has unknown entries {unknown}; choose from {list(MEASURES)}")
+    for k in _value(cfg, "bench.scaling") or []:
+        if isinstance(k, bool) or not isinstance(k, int) or k < 1:
+            raise ConfigError(f"bench.scaling={list(cfg.bench.scaling)} must list integers >= 1 (sim.num_envs values)")
+    hands = check_hands(cfg, "bench.hands") if _value(cfg, "bench.hands") else check_hands(cfg)
+    check_hand(cfg, hands)
+    check_objects(cfg, names=[str(cfg.bench.object)], hands=hands)
+
+
+def check_prepare(cfg: DictConfig) -> None:
+    # Inputs (arctic.root, mano.root, their files) are read and checked by src.prepare before it
+    # builds anything; here the numbers.
+    _positive(cfg, "mano.total_mass", "kg per hand")
+    fraction = _value(cfg, "arctic.split.train_fraction")
+    if fraction is not None and not (isinstance(fraction, (int, float)) and 0 < fraction <= 1):
+        raise ConfigError(f"arctic.split.train_fraction={fraction} must be in (0, 1]")
+    _positive(cfg, "arctic.extraction.fps")
+    _count(cfg, "arctic.extraction.min_frames")
+    _positive(cfg, "arctic.extraction.surface_spacing", "m")
+
+
+CHECKS = {"train": check_train, "evaluate": check_evaluate, "bench": check_bench, "prepare": check_prepare}
+
+
+def check_config(cfg: DictConfig, app: str) -> None:
+    """Raise :class:`ConfigError` (one line: key and fix) for the first problem found."""
+    CHECKS[app](cfg)
