@@ -20,6 +20,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from src.assets.registry import ARCTIC_OBJECTS, PROCEDURAL_OBJECTS, REPO_ROOT
 from src.cli import hydra_app
+from src.progress import Progress
 
 PAPER_OBJECTS = PROCEDURAL_OBJECTS
 
@@ -154,6 +155,7 @@ def prepare_data(cfg: DictConfig) -> None:
             t = time.time()
             write_mano_hands(mano_root, stage.path("mano"), float(cfg.mano.total_mass), log=_log)
             _log(f"[mano] done in {time.time() - t:.1f} s -> {out / 'mano'}")
+        progress = Progress(len(objects), label="[arctic]")
         for i, n in enumerate(objects, 1):
             t = time.time()
             urdf = import_object(n, arctic_root, stage.path("arctic/objects", unit=False), cache_dir=cache,
@@ -162,7 +164,10 @@ def prepare_data(cfg: DictConfig) -> None:
                                  coacd=OmegaConf.to_container(cfg.arctic.coacd),
                                  rest_quats=OmegaConf.to_container(cfg.arctic.rest_quats))
             stage.units.append(f"arctic/objects/{n}")
-            _log(f"[arctic] ({i}/{len(objects)}) {n}: {time.time() - t:.1f} s -> {out / 'arctic/objects' / n / urdf.name}")
+            progress.update(i)
+            progress.write(f"[arctic] ({i}/{len(objects)}) {n}: {time.time() - t:.1f} s -> "
+                           f"{out / 'arctic/objects' / n / urdf.name} | {progress.summary()}")
+        progress.close()
         if want_refs:
             _extract(stage, objects, sequences, models, settings, arctic_root, cfg, ref_set)
 
@@ -182,6 +187,7 @@ def _extract(stage, objects, sequences, models, settings, arctic_root, cfg, ref_
     from src.references.splits import split_references
 
     total = {"train": 0, "test": 0}
+    progress = Progress(len(sequences), label="[references]")  # sequences of all objects
     for n in objects:
         seqs = [s for s in sequences if s.object == n]
         if not seqs:
@@ -193,8 +199,9 @@ def _extract(stage, objects, sequences, models, settings, arctic_root, cfg, ref_
             t = time.time()
             found = extract_sequence(seq, surfaces, models, settings)
             refs += found
-            _log(f"[references] {n} ({k}/{len(seqs)}) {seq.subject}/{seq.name}: {len(found)} "
-                 f"({time.time() - t:.1f} s)")
+            progress.update(progress.done + 1)
+            progress.write(f"[references] {n} ({k}/{len(seqs)}) {seq.subject}/{seq.name}: {len(found)} "
+                           f"({time.time() - t:.1f} s) | {progress.summary()}")
         train, test = split_references(refs, float(cfg.arctic.split.train_fraction), int(cfg.arctic.split.seed))
         for name, part in (("train", train), ("test", test)):
             rel = f"arctic/{ref_set}/{name}/{n}.json"
@@ -204,6 +211,7 @@ def _extract(stage, objects, sequences, models, settings, arctic_root, cfg, ref_
                 stage.removals.append(rel)  # a stale file from an earlier run would mislead
             total[name] += len(part)
         _log(f"[references] {n}: {len(train)} train / {len(test)} test")
+    progress.close()
     _log(f"[references] total {total['train']} train / {total['test']} test")
 
 

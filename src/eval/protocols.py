@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable, Sequence
 
 import torch
 from tensordict import TensorDict
+
+from src.progress import Progress
 
 PolicyFn = Callable[[str, TensorDict], torch.Tensor]
 
@@ -51,11 +52,13 @@ def run_articulation_trial(env, trial: dict, policy: PolicyFn, episode_length: i
 def run_trials(env, trials: list[dict], policy: PolicyFn, episode_length: int, seed: int = 0,
                progress: bool = True) -> list[dict]:
     results = []
-    t0 = time.time()
+    bar = Progress(len(trials), label="[eval]", bar=None if progress else False)
     for i, trial in enumerate(trials):
         results.append(run_articulation_trial(env, trial, policy, episode_length, seed + i))
         if progress:
             r = results[-1]
-            print(f"[eval] {i + 1}/{len(trials)} {r['reference']} target {r['target_angle']:.2f} -> angle "
-                  f"{r['final_angle']:.2f} {'success' if r['success'] else 'fail'} ({time.time() - t0:.0f}s)", flush=True)
+            bar.update(i + 1)
+            bar.write(f"[eval] {i + 1}/{len(trials)} {r['reference']} target {r['target_angle']:.2f} -> angle "
+                      f"{r['final_angle']:.2f} {'success' if r['success'] else 'fail'} | {bar.summary()}")
+    bar.close()
     return results

@@ -64,11 +64,16 @@ class CheckpointError(FileNotFoundError):
 
 
 def resolve_checkpoint(path: str | os.PathLike) -> Path:
-    """A checkpoint dir, or a run dir (its latest checkpoint). Errors name what was looked for."""
+    """A checkpoint dir, a phase dir (its latest checkpoint) or a training run dir (its last phase's
+    latest). Errors name what was looked for."""
     path = Path(path)
     if (path / "DONE").is_file():
         return path
     latest = latest_checkpoint(path)
+    if latest is None and path.is_dir():
+        # A training run dir holds one folder per curriculum phase (phase1/, phase2/): the last one.
+        phases = sorted(d for d in path.iterdir() if (d / CHECKPOINT_DIR).is_dir() and latest_checkpoint(d))
+        latest = latest_checkpoint(phases[-1]) if phases else None
     if latest is None:
         what = "does not exist" if not path.exists() else "holds no complete checkpoint"
         raise CheckpointError(
