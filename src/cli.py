@@ -238,10 +238,13 @@ def hydra_app(config_name: str, app: str) -> Callable[[Callable], Callable[..., 
                 args = get_args_parser().parse_args(sys.argv[1:])
                 runs = not (args.help or args.hydra_help or args.cfg or args.info or args.shell_completion
                             or args.experimental_rerun)
-                if runs:
+                if runs or args.cfg or args.info:
                     try:
-                        preflight(args.config_name or config_name, app, list(args.overrides), bool(args.multirun))
-                        _Sweep.checked_up_front = not args.multirun
+                        if runs:
+                            preflight(args.config_name or config_name, app, list(args.overrides), bool(args.multirun))
+                            _Sweep.checked_up_front = not args.multirun
+                        else:  # --cfg / --info: Hydra composes; the names are checked first
+                            check_group_options(parse_overrides(list(args.overrides)))
                     except Exception as exc:
                         if full_error():
                             raise

@@ -77,8 +77,8 @@ def resolve_checkpoint(path: str | os.PathLike) -> Path:
     if latest is None:
         what = "does not exist" if not path.exists() else "holds no complete checkpoint"
         raise CheckpointError(
-            f"{path} {what}: expected a run dir with {CHECKPOINT_DIR}/model_<iteration>/DONE "
-            "or a checkpoint dir holding <hand>.pt and DONE (a training run writes them)"
+            f"{path} {what}: expected a training run dir (phase1/, phase2/), a phase dir with "
+            f"{CHECKPOINT_DIR}/model_<iteration>/DONE, or a checkpoint dir holding <hand>.pt and DONE"
         )
     return latest
 
