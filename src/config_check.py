@@ -40,8 +40,7 @@ def _count(cfg: DictConfig, key: str, minimum: int = 1, what: str = "") -> int |
     if isinstance(value, float) and value.is_integer():
         value, ok = int(value), True
     if not ok or value < minimum:
-        raise ConfigError(f"{key}={value} must be an integer >= {minimum}" + (f" ({what})" if what else "")
-                          + f"; e.g. {key}={max(minimum, 1)}")
+        raise ConfigError(f"{key}={value} must be an integer >= {minimum}" + (f" ({what})" if what else ""))
     return value
 
 
@@ -151,18 +150,23 @@ def check_objects(cfg: DictConfig, names: list[str] | None = None, hands: list[s
     bad = [n for n in names if n not in SOURCES[source]]
     if bad:
         raise ConfigError(f"objects.names has unknown objects {bad}; known {source} objects: {', '.join(SOURCES[source])}")
-    ref_dir = Path(str(_value(cfg, "objects.reference_dir") or default_reference_dir(source)))
+    given_dir = _value(cfg, "objects.reference_dir")
+    ref_dir = Path(str(given_dir or default_reference_dir(source)))
+    ref_key = f"objects.reference_dir={given_dir}" if given_dir else f"references of {source} objects"
     for name in dict.fromkeys(names):
         try:
             asset = object_asset(name, source)
             ET.parse(asset.urdf_path)
-            load_references(ref_dir / f"{name}.json")
         except ET.ParseError as e:
-            raise ConfigError(f"objects.names: {asset.urdf_path} is not valid URDF XML ({e}); "
+            raise ConfigError(f"objects.names ({source} {name}): {asset.urdf_path} is not valid URDF XML ({e}); "
                               + ("regenerate it with `python -m src.assets.objects`" if source == "procedural"
                                  else "re-import it with `python -m src.prepare arctic.root=<dir>`")) from None
         except (OSError, ValueError) as e:
-            raise ConfigError(f"objects ({source}, {name}): {e}") from None
+            raise ConfigError(f"objects.names ({source} {name}): {e}") from None
+        try:
+            load_references(ref_dir / f"{name}.json")
+        except (OSError, ValueError) as e:
+            raise ConfigError(f"{ref_key}: {e}") from None
 
 
 def check_curriculum(cfg: DictConfig) -> None:
