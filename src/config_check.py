@@ -138,7 +138,7 @@ def check_hand(cfg: DictConfig, hands: list[str]) -> None:
 def check_objects(cfg: DictConfig, names: list[str] | None = None, hands: list[str] | None = None) -> None:
     """Object assets (URDF + meta.json) and their reference files."""
     from src.assets.registry import SOURCES, object_asset
-    from src.envs.references import default_reference_dir
+    from src.envs.references import default_reference_dir, reference_file
     from src.references.schema import load_references
 
     source = str(_value(cfg, "objects.source"))
@@ -153,6 +153,7 @@ def check_objects(cfg: DictConfig, names: list[str] | None = None, hands: list[s
     given_dir = _value(cfg, "objects.reference_dir")
     ref_dir = Path(str(given_dir or default_reference_dir(source)))
     ref_key = f"objects.reference_dir={given_dir}" if given_dir else f"references of {source} objects"
+    split = str(_value(cfg, "objects.reference_split") or "train")
     for name in dict.fromkeys(names):
         try:
             asset = object_asset(name, source)
@@ -164,7 +165,7 @@ def check_objects(cfg: DictConfig, names: list[str] | None = None, hands: list[s
         except (OSError, ValueError) as e:
             raise ConfigError(f"objects.names ({source} {name}): {e}") from None
         try:
-            load_references(ref_dir / f"{name}.json")
+            load_references(reference_file(ref_dir, split, name))
         except (OSError, ValueError) as e:
             raise ConfigError(f"{ref_key}: {e}") from None
 

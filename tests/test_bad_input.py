@@ -90,7 +90,7 @@ TRAIN = ["experiment=smoke"]
 # (app, argv built from tmp, expected fragment of the one line)
 ROWS = {
     # unknown names
-    "unknown task": ("train", lambda t: ["task=foo"], "task=foo is unknown; choose one of articulate"),
+    "unknown task": ("train", lambda t: ["task=foo"], "task=foo is unknown; choose one of articulate, dynamic, grasp"),
     "unknown objects group": ("train", lambda t: ["objects=shapenet"], "objects=shapenet is unknown; choose one of arctic, procedural"),
     "unknown object": ("train", lambda t: ["objects.names=[box,teapot]"], "objects.names has unknown objects ['teapot']"),
     "unknown hand": ("train", lambda t: ["hand=shadow"], "hand=shadow is unknown; choose one of mano, open"),
@@ -118,7 +118,7 @@ ROWS = {
     "hand URDF without the joints": ("train", lambda t: [*TRAIN, f"hand.urdf={jointless_urdf(t)}"],
                                      "does not have the 51 joints of the right hand"),
     "missing reference file": ("train", lambda t: [*TRAIN, f"objects.reference_dir={refs_dir(t, None)}"],
-                               "reference file {t}/refs/box.json does not exist"),
+                               "reference file {t}/refs/train/box.json does not exist"),
     "malformed reference file": ("train", lambda t: [*TRAIN, f"objects.reference_dir={refs_dir(t, '{oops')}"],
                                  "{t}/refs/box.json: not valid JSON"),
     "reference file of another format": ("train", lambda t: [*TRAIN, f"objects.reference_dir={refs_dir(t, '[1, 2]')}"],
@@ -209,7 +209,8 @@ def test_good_configs_pass_the_checks():
     from src.cli import compose
     from src.config_check import check_config
 
-    for overrides in ([], ["experiment=smoke"], ["experiment=learn_box"], ["experiment=quickstart"], ["sim.num_envs=2"]):
+    for overrides in ([], ["experiment=smoke"], ["experiment=learn_box"], ["experiment=quickstart"], ["sim.num_envs=2"],
+                      ["task=grasp"], ["task=dynamic"], ["curriculum=full"], ["ablation=none"]):
         check_config(compose("config", overrides), "train")
     check_config(compose("bench", []), "bench")
     check_config(compose("prepare", []), "prepare")
@@ -218,7 +219,7 @@ def test_good_configs_pass_the_checks():
 # --- as a user types them ------------------------------------------------------------------------
 # ~9 s each here (imports): one in the fast suite, the others with the slow tests.
 SUBPROCESS_ROWS = [
-    (["src.train", "task=foo"], "task=foo is unknown; choose one of articulate"),
+    (["src.train", "task=foo"], "task=foo is unknown; choose one of articulate, dynamic, grasp"),
     pytest.param(["src.train", "experiment=smoke", "sim.num_envs=-3"], "sim.num_envs=-3 must be an integer >= 1",
                  marks=pytest.mark.slow),
     pytest.param(["src.evaluate", "checkpoint=/nonexistent/run"],
