@@ -172,11 +172,12 @@ def preflight(config_name: str, app: str, overrides: list[str], multirun: bool):
 
 
 # --- the job ------------------------------------------------------------------------------------
-class _Sweep:
-    """Failures of the current multirun: (job number, overrides, error file)."""
+class _Command:
+    """State of the command being run: whether its config was checked before Hydra started (a
+    single run), and the failed jobs of a multirun (job number, overrides, error file)."""
 
-    failed: list[tuple[int, str, Path]] = []
     checked_up_front = False
+    failed: list[tuple[int, str, Path]] = []
 
 
 def _run_job(task: Callable, cfg, app: str):
@@ -191,7 +192,7 @@ def _run_job(task: Callable, cfg, app: str):
     job_dir = Path(hc.runtime.output_dir)
     keeps_files = multirun or hc.output_subdir is not None  # prepare runs in "." and writes nothing there
     try:
-        if multirun or not _Sweep.checked_up_front:
+        if multirun or not _Command.checked_up_front:
             check_config(cfg, app)
         result = task(cfg)
     except Exception as exc:
@@ -202,7 +203,7 @@ def _run_job(task: Callable, cfg, app: str):
             if full_error():
                 traceback.print_exception(exc)
             report(exc, prefix=f"[multirun] job #{hc.job.num} ({overrides}) failed")
-            _Sweep.failed.append((int(hc.job.num), overrides, job_dir / ERROR_FILE))
+            _Command.failed.append((int(hc.job.num), overrides, job_dir / ERROR_FILE))
             return None
         if full_error():
             raise
@@ -233,7 +234,7 @@ def hydra_app(config_name: str, app: str) -> Callable[[Callable], Callable[..., 
             saved = sys.argv
             if argv is not None:
                 sys.argv = [saved[0] if saved else app, *argv]
-            _Sweep.failed, _Sweep.checked_up_front = [], False
+            _Command.failed, _Command.checked_up_front = [], False
             try:
                 args = get_args_parser().parse_args(sys.argv[1:])
                 runs = not (args.help or args.hydra_help or args.cfg or args.info or args.shell_completion
@@ -242,7 +243,7 @@ def hydra_app(config_name: str, app: str) -> Callable[[Callable], Callable[..., 
                     try:
                         if runs:
                             preflight(args.config_name or config_name, app, list(args.overrides), bool(args.multirun))
-                            _Sweep.checked_up_front = not args.multirun
+                            _Command.checked_up_front = not args.multirun
                         else:  # --cfg / --info: Hydra composes; the names are checked first
                             check_group_options(parse_overrides(list(args.overrides)))
                     except Exception as exc:
@@ -253,9 +254,9 @@ def hydra_app(config_name: str, app: str) -> Callable[[Callable], Callable[..., 
                 hydra_main()
             finally:
                 sys.argv = saved
-            if _Sweep.failed:
-                jobs = "; ".join(f"#{n} ({o}) -> {path}" for n, o, path in _Sweep.failed)
-                print(f"[multirun] {len(_Sweep.failed)} job(s) failed: {jobs}", file=sys.stderr, flush=True)
+            if _Command.failed:
+                jobs = "; ".join(f"#{n} ({o}) -> {path}" for n, o, path in _Command.failed)
+                print(f"[multirun] {len(_Command.failed)} job(s) failed: {jobs}", file=sys.stderr, flush=True)
                 sys.exit(1)
 
         main.__doc__ = task.__doc__
