@@ -54,6 +54,11 @@ def csv_text(header: list[str], rows: list[dict]) -> str:
     return buf.getvalue()
 
 
+#: Episode metrics shown on the console line when the task logs them: (info key, label, unit).
+CONSOLE_METRICS = (("max_opening", "open", "rad"), ("angle_error", "aerr", ""), ("max_lift", "lift", "m"),
+                   ("both_hands", "both", ""))
+
+
 class RunLogger:
     """``log(iteration, stats)`` with stats a flat dict of floats ("right/episode/success", ...).
 
@@ -143,9 +148,11 @@ class RunLogger:
         for s in sides:
             line = f"{s}: r {stats.get(f'{s}/reward', float('nan')):+.3f}"
             if f"{s}/episode/success" in stats:
-                line += (f" succ {stats[f'{s}/episode/success']:.2f}"
-                         f" open {stats.get(f'{s}/episode/max_opening', float('nan')):.2f}rad"
-                         f" aerr {stats.get(f'{s}/episode/angle_error', float('nan')):.2f}")
+                line += f" succ {stats[f'{s}/episode/success']:.2f}"
+                # Whichever of the task's episode metrics it logs (src/envs/*.py episode_metrics).
+                for key, label, unit in CONSOLE_METRICS:
+                    if f"{s}/episode/{key}" in stats:
+                        line += f" {label} {stats[f'{s}/episode/{key}']:.2f}{unit}"
             line += f" std {stats.get(f'{s}/policy/std', float('nan')):.2f}"
             parts.append(line)
         if self.total:
