@@ -107,9 +107,11 @@ def test_limits_ordered_and_mirrored():
         geometry = open_hand_geometry(side)
         np.testing.assert_allclose(geometry.joint_lower, [limits[n][0] for n in joint_names(side)])
         np.testing.assert_allclose(geometry.joint_upper, [limits[n][1] for n in joint_names(side)])
-    assert right["right_index1_z"] == (-0.3, 1.6)
-    assert right["right_pinky1_y"] == (-0.6, 0.4)
-    assert right["right_thumb1_x"] == (-0.6, 1.6)
+    # The anatomical table (src.assets.finger_limits) plus its 10-degree tolerance.
+    assert right["right_index1_z"] == pytest.approx(np.radians((-55.0, 100.0)), abs=1e-8)
+    assert right["right_index2_z"] == pytest.approx(np.radians((-10.0, 110.0)), abs=1e-8)
+    assert right["right_pinky1_y"] == pytest.approx(np.radians((-40.0, 30.0)), abs=1e-8)
+    assert right["right_thumb1_x"] == pytest.approx(np.radians((-30.0, 95.0)), abs=1e-8)
     for name_r, (lo, hi) in right.items():
         name_l = "left" + name_r[len("right"):]
         expected = (lo, hi) if name_r.endswith("x") or "_wrist_t" in name_r else (-hi, -lo)
@@ -142,12 +144,39 @@ def test_committed_urdf_is_reproducible(side):
 
 def test_write_open_hands_and_cli(tmp_path):
     paths = write_open_hands(tmp_path / "a")
-    assert [p.name for p in paths] == ["open_right.urdf", "open_left.urdf"]
+    assert [p.name for p in paths] == ["open_right.urdf", "open_left.urdf", "open_right", "open_left"]
     hand.main(["--out", str(tmp_path / "b")])
-    for side in SIDES:
-        text = URDF[side].read_text()
-        assert (tmp_path / "a" / f"open_{side}.urdf").read_text() == text
-        assert (tmp_path / "b" / f"open_{side}.urdf").read_text() == text
+    committed = sorted(p.relative_to(URDF["right"].parent) for p in URDF["right"].parent.rglob("*") if p.is_file())
+    for out in (tmp_path / "a", tmp_path / "b"):
+        written = sorted(p.relative_to(out) for p in out.rglob("*") if p.is_file())
+        assert written == committed
+        for rel in committed:  # the visual meshes are byte-reproducible too
+            assert (out / rel).read_bytes() == (URDF["right"].parent / rel).read_bytes(), rel
+
+
+@pytest.mark.parametrize("side", SIDES)
+def test_every_collision_shape_has_a_skin_coloured_visual_twin(side):
+    import trimesh
+
+    root = URDF[side].parent
+    for link in _tree(side).iter("link"):
+        collisions, visuals = link.findall("collision"), {v.get("name"): v for v in link.findall("visual")}
+        assert len(visuals) == len(collisions), link.get("name")
+        for col in collisions:
+            vis = visuals[col.get("name")]
+            assert vis.find("origin").attrib == col.find("origin").attrib
+            mesh_file = root / vis.find("geometry/mesh").get("filename")
+            text = mesh_file.read_text()
+            assert "mtllib materials.mtl\nusemtl skin" in text
+            assert "newmtl skin" in (mesh_file.parent / "materials.mtl").read_text()
+            v = trimesh.load(mesh_file, force="mesh").vertices
+            shape = col.find("geometry")[0]
+            if shape.tag == "box":
+                np.testing.assert_allclose(np.ptp(v, axis=0), [float(x) for x in shape.get("size").split()], atol=1e-6)
+            else:  # a capsule along its local z, centred
+                r, length = float(shape.get("radius")), float(shape.get("length"))
+                assert np.linalg.norm(v[:, :2], axis=1).max() == pytest.approx(r, abs=2e-6)
+                assert (v[:, 2].min(), v[:, 2].max()) == pytest.approx((-length / 2 - r, length / 2 + r), abs=2e-6)
 
 
 # --- bad input ------------------------------------------------------------------
@@ -173,7 +202,10 @@ def articulations():
         scene = sapien.Scene([sapien.physx.PhysxCpuSystem()])
         loader = scene.create_urdf_loader()
         loader.fix_root_link = True
-        arts[side] = loader.load(str(URDF[side]))
+        builder = loader.load_file_as_articulation_builder(str(URDF[side]))
+        for link in builder.link_builders:  # a physics-only scene has no render system for the visuals
+            link.visual_records.clear()
+        arts[side] = builder.build()
         scenes.append(scene)  # the articulation lives only as long as its scene
     yield arts
     scenes.clear()

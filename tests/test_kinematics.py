@@ -158,7 +158,10 @@ def articulations():
         scene = sapien.Scene([px])
         loader = scene.create_urdf_loader()
         loader.fix_root_link = True
-        arts[s] = loader.load(str(URDF[s]))
+        builder = loader.load_file_as_articulation_builder(str(URDF[s]))
+        for link in builder.link_builders:  # a physics-only scene has no render system for the visuals
+            link.visual_records.clear()
+        arts[s] = builder.build()
         scenes.append(scene)  # the articulation lives only as long as its scene
     yield arts
     scenes.clear()

@@ -92,6 +92,14 @@
       <mass value="0.262"/>
       <inertia ixx="0.000122899833" ixy="0" ixz="0" iyy="0.000275293007" iyz="0" izz="0.000184226173"/>
     </inertial>
+    <visual name="right_palm_box">
+      <origin xyz="-0.0475 0 0.002" rpy="0 0 0"/>
+      <geometry><mesh filename="open_right/right_palm_box.obj"/></geometry>
+    </visual>
+    <visual name="right_palm_capsule1">
+      <origin xyz="-0.02 -0.004 0.002" rpy="0 0 0"/>
+      <geometry><mesh filename="open_right/right_palm_capsule1.obj"/></geometry>
+    </visual>
     <collision name="right_palm_box">
       <origin xyz="-0.0475 0 0.002" rpy="0 0 0"/>
       <geometry><box size="0.0878 0.027 0.07"/></geometry>
@@ -106,7 +114,7 @@
     <child link="right_index1_x_link"/>
     <origin xyz="-0.088 -0.003 0.025" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.3" upper="0.3" effort="1000" velocity="100"/>
+    <limit lower="-0.523598776" upper="0.523598776" effort="1000" velocity="100"/>
   </joint>
   <link name="right_index1_x_link">
     <inertial>
@@ -120,7 +128,7 @@
     <child link="right_index1_y_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-0.5" upper="0.5" effort="1000" velocity="100"/>
+    <limit lower="-0.523598776" upper="0.523598776" effort="1000" velocity="100"/>
   </joint>
   <link name="right_index1_y_link">
     <inertial>
@@ -134,7 +142,7 @@
     <child link="right_index1"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-0.3" upper="1.6" effort="1000" velocity="100"/>
+    <limit lower="-0.959931089" upper="1.74532925" effort="1000" velocity="100"/>
   </joint>
   <link name="right_index1">
     <inertial>
@@ -142,6 +150,10 @@
       <mass value="0.00951687103"/>
       <inertia ixx="3.85433277e-07" ixy="0" ixz="0" iyy="1.44771308e-06" iyz="0" izz="1.44771308e-06"/>
     </inertial>
+    <visual name="right_index1_capsule0">
+      <origin xyz="-0.01989 0 0" rpy="0 1.57079633 0"/>
+      <geometry><mesh filename="open_right/right_index1_capsule0.obj"/></geometry>
+    </visual>
     <collision name="right_index1_capsule0">
       <origin xyz="-0.01989 0 0" rpy="0 1.57079633 0"/>
       <geometry><capsule radius="0.009" length="0.02178"/></geometry>
@@ -152,7 +164,7 @@
     <child link="right_index2_x_link"/>
     <origin xyz="-0.03978 0 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.15" upper="0.15" effort="1000" velocity="100"/>
+    <limit lower="-0.523598776" upper="0.523598776" effort="1000" velocity="100"/>
   </joint>
   <link name="right_index2_x_link">
     <inertial>
@@ -166,7 +178,7 @@
     <child link="right_index2_y_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-0.15" upper="0.15" effort="1000" velocity="100"/>
+    <limit lower="-0.523598776" upper="0.523598776" effort="1000" velocity="100"/>
   </joint>
   <link name="right_index2_y_link">
     <inertial>
@@ -180,7 +192,7 @@
     <child link="right_index2"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-0.1" upper="1.8" effort="1000" velocity="100"/>
+    <limit lower="-0.174532925" upper="1.91986218" effort="1000" velocity="100"/>
   </joint>
   <link name="right_index2">
     <inertial>
@@ -188,6 +200,10 @@
       <mass value="0.00340033588"/>
       <inertia ixx="9.56344467e-08" ixy="0" ixz="0" iyy="1.89742823e-07" iyz="0" izz="1.89742823e-07"/>
     </inertial>
+    <visual name="right_index2_capsule0">
+      <origin xyz="-0.01119 0 0" rpy="0 1.57079633 0"/>
+      <geometry><mesh filename="open_right/right_index2_capsule0.obj"/></geometry>
+    </visual>
     <collision name="right_index2_capsule0">
       <origin xyz="-0.01119 0 0" rpy="0 1.57079633 0"/>
       <geometry><capsule radius="0.0075" length="0.00738"/></geometry>
@@ -198,7 +214,7 @@
     <child link="right_index3_x_link"/>
     <origin xyz="-0.02238 0 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.15" upper="0.15" effort="1000" velocity="100"/>
+    <limit lower="-0.523598776" upper="0.523598776" effort="1000" velocity="100"/>
   </joint>
   <link name="right_index3_x_link">
     <inertial>
@@ -212,7 +228,7 @@
     <child link="right_index3_y_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-0.15" upper="0.15" effort="1000" velocity="100"/>
+    <limit lower="-0.523598776" upper="0.523598776" effort="1000" velocity="100"/>
   </joint>
   <link name="right_index3_y_link">
     <inertial>
@@ -226,7 +242,7 @@
     <child link="right_index3"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-0.1" upper="1.5" effort="1000" velocity="100"/>
+    <limit lower="-0.34906585" upper="1.74532925" effort="1000" velocity="100"/>
   </joint>
   <link name="right_index3">
     <inertial>
@@ -234,6 +250,10 @@
       <mass value="0.00286817745"/>
       <inertia ixx="8.06674908e-08" ixy="0" ixz="0" iyy="1.32716689e-07" iyz="0" izz="1.32716689e-07"/>
     </inertial>
+    <visual name="right_index3_capsule0">
+      <origin xyz="-0.00983 0 0" rpy="0 1.57079633 0"/>
+      <geometry><mesh filename="open_right/right_index3_capsule0.obj"/></geometry>
+    </visual>
     <collision name="right_index3_capsule0">
       <origin xyz="-0.00983 0 0" rpy="0 1.57079633 0"/>
       <geometry><capsule radius="0.0075" length="0.00466"/></geometry>
@@ -256,7 +276,7 @@
     <child link="right_middle1_x_link"/>
     <origin xyz="-0.095 0 0.004" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.3" upper="0.3" effort="1000" velocity="100"/>
+    <limit lower="-0.523598776" upper="0.523598776" effort="1000" velocity="100"/>
   </joint>
   <link name="right_middle1_x_link">
     <inertial>
@@ -270,7 +290,7 @@
     <child link="right_middle1_y_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-0.5" upper="0.5" effort="1000" velocity="100"/>
+    <limit lower="-0.523598776" upper="0.523598776" effort="1000" velocity="100"/>
   </joint>
   <link name="right_middle1_y_link">
     <inertial>
@@ -284,7 +304,7 @@
     <child link="right_middle1"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-0.3" upper="1.6" effort="1000" velocity="100"/>
+    <limit lower="-0.959931089" upper="1.74532925" effort="1000" velocity="100"/>
   </joint>
   <link name="right_middle1">
     <inertial>
@@ -292,6 +312,10 @@
       <mass value="0.0108832661"/>
       <inertia ixx="4.40772276e-07" ixy="0" ixz="0" iyy="2.02686038e-06" iyz="0" izz="2.02686038e-06"/>
     </inertial>
+    <visual name="right_middle1_capsule0">
+      <origin xyz="-0.022315 0 0" rpy="0 1.57079633 0"/>
+      <geometry><mesh filename="open_right/right_middle1_capsule0.obj"/></geometry>
+    </visual>
     <collision name="right_middle1_capsule0">
       <origin xyz="-0.022315 0 0" rpy="0 1.57079633 0"/>
       <geometry><capsule radius="0.009" length="0.02663"/></geometry>
@@ -302,7 +326,7 @@
     <child link="right_middle2_x_link"/>
     <origin xyz="-0.04463 0 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.15" upper="0.15" effort="1000" velocity="100"/>
+    <limit lower="-0.523598776" upper="0.523598776" effort="1000" velocity="100"/>
   </joint>
   <link name="right_middle2_x_link">
     <inertial>
@@ -316,7 +340,7 @@
     <child link="right_middle2_y_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-0.15" upper="0.15" effort="1000" velocity="100"/>
+    <limit lower="-0.523598776" upper="0.523598776" effort="1000" velocity="100"/>
   </joint>
   <link name="right_middle2_y_link">
     <inertial>
@@ -330,7 +354,7 @@
     <child link="right_middle2"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-0.1" upper="1.8" effort="1000" velocity="100"/>
+    <limit lower="-0.174532925" upper="1.91986218" effort="1000" velocity="100"/>
   </joint>
   <link name="right_middle2">
     <inertial>
@@ -338,6 +362,10 @@
       <mass value="0.00417313949"/>
       <inertia ixx="1.17369548e-07" ixy="0" ixz="0" iyy="2.99777093e-07" iyz="0" izz="2.99777093e-07"/>
     </inertial>
+    <visual name="right_middle2_capsule0">
+      <origin xyz="-0.013165 0 0" rpy="0 1.57079633 0"/>
+      <geometry><mesh filename="open_right/right_middle2_capsule0.obj"/></geometry>
+    </visual>
     <collision name="right_middle2_capsule0">
       <origin xyz="-0.013165 0 0" rpy="0 1.57079633 0"/>
       <geometry><capsule radius="0.0075" length="0.01133"/></geometry>
@@ -348,7 +376,7 @@
     <child link="right_middle3_x_link"/>
     <origin xyz="-0.02633 0 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.15" upper="0.15" effort="1000" velocity="100"/>
+    <limit lower="-0.523598776" upper="0.523598776" effort="1000" velocity="100"/>
   </joint>
   <link name="right_middle3_x_link">
     <inertial>
@@ -362,7 +390,7 @@
     <child link="right_middle3_y_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-0.15" upper="0.15" effort="1000" velocity="100"/>
+    <limit lower="-0.523598776" upper="0.523598776" effort="1000" velocity="100"/>
   </joint>
   <link name="right_middle3_y_link">
     <inertial>
@@ -376,7 +404,7 @@
     <child link="right_middle3"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-0.1" upper="1.5" effort="1000" velocity="100"/>
+    <limit lower="-0.34906585" upper="1.74532925" effort="1000" velocity="100"/>
   </joint>
   <link name="right_middle3">
     <inertial>
@@ -384,6 +412,10 @@
       <mass value="0.00319882001"/>
       <inertia ixx="8.99668127e-08" ixy="0" ixz="0" iyy="1.66491251e-07" iyz="0" izz="1.66491251e-07"/>
     </inertial>
+    <visual name="right_middle3_capsule0">
+      <origin xyz="-0.010675 0 0" rpy="0 1.57079633 0"/>
+      <geometry><mesh filename="open_right/right_middle3_capsule0.obj"/></geometry>
+    </visual>
     <collision name="right_middle3_capsule0">
       <origin xyz="-0.010675 0 0" rpy="0 1.57079633 0"/>
       <geometry><capsule radius="0.0075" length="0.00635"/></geometry>
@@ -406,7 +438,7 @@
     <child link="right_pinky1_x_link"/>
     <origin xyz="-0.075 -0.006 -0.035" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.3" upper="0.3" effort="1000" velocity="100"/>
+    <limit lower="-0.523598776" upper="0.523598776" effort="1000" velocity="100"/>
   </joint>
   <link name="right_pinky1_x_link">
     <inertial>
@@ -420,7 +452,7 @@
     <child link="right_pinky1_y_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-0.6" upper="0.4" effort="1000" velocity="100"/>
+    <limit lower="-0.698131701" upper="0.523598776" effort="1000" velocity="100"/>
   </joint>
   <link name="right_pinky1_y_link">
     <inertial>
@@ -434,7 +466,7 @@
     <child link="right_pinky1"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-0.3" upper="1.6" effort="1000" velocity="100"/>
+    <limit lower="-0.959931089" upper="1.74532925" effort="1000" velocity="100"/>
   </joint>
   <link name="right_pinky1">
     <inertial>
@@ -442,6 +474,10 @@
       <mass value="0.00748559098"/>
       <inertia ixx="3.03166435e-07" ixy="0" ixz="0" iyy="8.13312516e-07" iyz="0" izz="8.13312516e-07"/>
     </inertial>
+    <visual name="right_pinky1_capsule0">
+      <origin xyz="-0.016285 0 0" rpy="0 1.57079633 0"/>
+      <geometry><mesh filename="open_right/right_pinky1_capsule0.obj"/></geometry>
+    </visual>
     <collision name="right_pinky1_capsule0">
       <origin xyz="-0.016285 0 0" rpy="0 1.57079633 0"/>
       <geometry><capsule radius="0.009" length="0.01457"/></geometry>
@@ -452,7 +488,7 @@
     <child link="right_pinky2_x_link"/>
     <origin xyz="-0.03257 0 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.15" upper="0.15" effort="1000" velocity="100"/>
+    <limit lower="-0.523598776" upper="0.523598776" effort="1000" velocity="100"/>
   </joint>
   <link name="right_pinky2_x_link">
     <inertial>
@@ -466,7 +502,7 @@
     <child link="right_pinky2_y_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-0.15" upper="0.15" effort="1000" velocity="100"/>
+    <limit lower="-0.523598776" upper="0.523598776" effort="1000" velocity="100"/>
   </joint>
   <link name="right_pinky2_y_link">
     <inertial>
@@ -480,7 +516,7 @@
     <child link="right_pinky2"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-0.1" upper="1.8" effort="1000" velocity="100"/>
+    <limit lower="-0.174532925" upper="1.91986218" effort="1000" velocity="100"/>
   </joint>
   <link name="right_pinky2">
     <inertial>
@@ -488,6 +524,10 @@
       <mass value="0.0025649254"/>
       <inertia ixx="7.21385269e-08" ixy="0" ixz="0" iyy="1.06171261e-07" iyz="0" izz="1.06171261e-07"/>
     </inertial>
+    <visual name="right_pinky2_capsule0">
+      <origin xyz="-0.009055 0 0" rpy="0 1.57079633 0"/>
+      <geometry><mesh filename="open_right/right_pinky2_capsule0.obj"/></geometry>
+    </visual>
     <collision name="right_pinky2_capsule0">
       <origin xyz="-0.009055 0 0" rpy="0 1.57079633 0"/>
       <geometry><capsule radius="0.0075" length="0.00311"/></geometry>
@@ -498,7 +538,7 @@
     <child link="right_pinky3_x_link"/>
     <origin xyz="-0.01811 0 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.15" upper="0.15" effort="1000" velocity="100"/>
+    <limit lower="-0.523598776" upper="0.523598776" effort="1000" velocity="100"/>
   </joint>
   <link name="right_pinky3_x_link">
     <inertial>
@@ -512,7 +552,7 @@
     <child link="right_pinky3_y_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-0.15" upper="0.15" effort="1000" velocity="100"/>
+    <limit lower="-0.523598776" upper="0.523598776" effort="1000" velocity="100"/>
   </joint>
   <link name="right_pinky3_y_link">
     <inertial>
@@ -526,7 +566,7 @@
     <child link="right_pinky3"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-0.1" upper="1.5" effort="1000" velocity="100"/>
+    <limit lower="-0.34906585" upper="1.74532925" effort="1000" velocity="100"/>
   </joint>
   <link name="right_pinky3">
     <inertial>
@@ -534,6 +574,10 @@
       <mass value="0.00225669668"/>
       <inertia ixx="4.76727174e-08" ixy="0" ixz="0" iyy="9.6745734e-08" iyz="0" izz="9.6745734e-08"/>
     </inertial>
+    <visual name="right_pinky3_capsule0">
+      <origin xyz="-0.009845 0 0" rpy="0 1.57079633 0"/>
+      <geometry><mesh filename="open_right/right_pinky3_capsule0.obj"/></geometry>
+    </visual>
     <collision name="right_pinky3_capsule0">
       <origin xyz="-0.009845 0 0" rpy="0 1.57079633 0"/>
       <geometry><capsule radius="0.0065" length="0.00669"/></geometry>
@@ -556,7 +600,7 @@
     <child link="right_ring1_x_link"/>
     <origin xyz="-0.088 -0.003 -0.016" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.3" upper="0.3" effort="1000" velocity="100"/>
+    <limit lower="-0.523598776" upper="0.523598776" effort="1000" velocity="100"/>
   </joint>
   <link name="right_ring1_x_link">
     <inertial>
@@ -570,7 +614,7 @@
     <child link="right_ring1_y_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-0.5" upper="0.5" effort="1000" velocity="100"/>
+    <limit lower="-0.523598776" upper="0.523598776" effort="1000" velocity="100"/>
   </joint>
   <link name="right_ring1_y_link">
     <inertial>
@@ -584,7 +628,7 @@
     <child link="right_ring1"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-0.3" upper="1.6" effort="1000" velocity="100"/>
+    <limit lower="-0.959931089" upper="1.74532925" effort="1000" velocity="100"/>
   </joint>
   <link name="right_ring1">
     <inertial>
@@ -592,6 +636,10 @@
       <mass value="0.00996482322"/>
       <inertia ixx="4.0357534e-07" ixy="0" ixz="0" iyy="1.6230014e-06" iyz="0" izz="1.6230014e-06"/>
     </inertial>
+    <visual name="right_ring1_capsule0">
+      <origin xyz="-0.020685 0 0" rpy="0 1.57079633 0"/>
+      <geometry><mesh filename="open_right/right_ring1_capsule0.obj"/></geometry>
+    </visual>
     <collision name="right_ring1_capsule0">
       <origin xyz="-0.020685 0 0" rpy="0 1.57079633 0"/>
       <geometry><capsule radius="0.009" length="0.02337"/></geometry>
@@ -602,7 +650,7 @@
     <child link="right_ring2_x_link"/>
     <origin xyz="-0.04137 0 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.15" upper="0.15" effort="1000" velocity="100"/>
+    <limit lower="-0.523598776" upper="0.523598776" effort="1000" velocity="100"/>
   </joint>
   <link name="right_ring2_x_link">
     <inertial>
@@ -616,7 +664,7 @@
     <child link="right_ring2_y_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-0.15" upper="0.15" effort="1000" velocity="100"/>
+    <limit lower="-0.523598776" upper="0.523598776" effort="1000" velocity="100"/>
   </joint>
   <link name="right_ring2_y_link">
     <inertial>
@@ -630,7 +678,7 @@
     <child link="right_ring2"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-0.1" upper="1.8" effort="1000" velocity="100"/>
+    <limit lower="-0.174532925" upper="1.91986218" effort="1000" velocity="100"/>
   </joint>
   <link name="right_ring2">
     <inertial>
@@ -638,6 +686,10 @@
       <mass value="0.00404009989"/>
       <inertia ixx="1.13627809e-07" ixy="0" ixz="0" iyy="2.78319956e-07" iyz="0" izz="2.78319956e-07"/>
     </inertial>
+    <visual name="right_ring2_capsule0">
+      <origin xyz="-0.012825 0 0" rpy="0 1.57079633 0"/>
+      <geometry><mesh filename="open_right/right_ring2_capsule0.obj"/></geometry>
+    </visual>
     <collision name="right_ring2_capsule0">
       <origin xyz="-0.012825 0 0" rpy="0 1.57079633 0"/>
       <geometry><capsule radius="0.0075" length="0.01065"/></geometry>
@@ -648,7 +700,7 @@
     <child link="right_ring3_x_link"/>
     <origin xyz="-0.02565 0 0" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.15" upper="0.15" effort="1000" velocity="100"/>
+    <limit lower="-0.523598776" upper="0.523598776" effort="1000" velocity="100"/>
   </joint>
   <link name="right_ring3_x_link">
     <inertial>
@@ -662,7 +714,7 @@
     <child link="right_ring3_y_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-0.15" upper="0.15" effort="1000" velocity="100"/>
+    <limit lower="-0.523598776" upper="0.523598776" effort="1000" velocity="100"/>
   </joint>
   <link name="right_ring3_y_link">
     <inertial>
@@ -676,7 +728,7 @@
     <child link="right_ring3"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-0.1" upper="1.5" effort="1000" velocity="100"/>
+    <limit lower="-0.34906585" upper="1.74532925" effort="1000" velocity="100"/>
   </joint>
   <link name="right_ring3">
     <inertial>
@@ -684,6 +736,10 @@
       <mass value="0.00317925536"/>
       <inertia ixx="8.94165569e-08" ixy="0" ixz="0" iyy="1.6434432e-07" iyz="0" izz="1.6434432e-07"/>
     </inertial>
+    <visual name="right_ring3_capsule0">
+      <origin xyz="-0.010625 0 0" rpy="0 1.57079633 0"/>
+      <geometry><mesh filename="open_right/right_ring3_capsule0.obj"/></geometry>
+    </visual>
     <collision name="right_ring3_capsule0">
       <origin xyz="-0.010625 0 0" rpy="0 1.57079633 0"/>
       <geometry><capsule radius="0.0075" length="0.00625"/></geometry>
@@ -706,7 +762,7 @@
     <child link="right_thumb1_x_link"/>
     <origin xyz="-0.027 -0.015 0.026" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.6" upper="1.6" effort="1000" velocity="100"/>
+    <limit lower="-0.523598776" upper="1.65806279" effort="1000" velocity="100"/>
   </joint>
   <link name="right_thumb1_x_link">
     <inertial>
@@ -720,7 +776,7 @@
     <child link="right_thumb1_y_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-0.8" upper="0.8" effort="1000" velocity="100"/>
+    <limit lower="-0.785398163" upper="0.785398163" effort="1000" velocity="100"/>
   </joint>
   <link name="right_thumb1_y_link">
     <inertial>
@@ -734,7 +790,7 @@
     <child link="right_thumb1"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-0.8" upper="1" effort="1000" velocity="100"/>
+    <limit lower="-0.785398163" upper="0.959931089" effort="1000" velocity="100"/>
   </joint>
   <link name="right_thumb1">
     <inertial>
@@ -742,6 +798,10 @@
       <mass value="0.00811570598"/>
       <inertia ixx="5.66212045e-07" ixy="-8.49318068e-08" ixz="1.79300481e-07" iyy="7.82171127e-07" iyz="6.20655511e-08" izz="6.80543324e-07"/>
     </inertial>
+    <visual name="right_thumb1_capsule0">
+      <origin xyz="-0.0116638978 -0.00403750308 0.00852361761" rpy="0 2.17516315 0.333244301"/>
+      <geometry><mesh filename="open_right/right_thumb1_capsule0.obj"/></geometry>
+    </visual>
     <collision name="right_thumb1_capsule0">
       <origin xyz="-0.0116638978 -0.00403750308 0.00852361761" rpy="0 2.17516315 0.333244301"/>
       <geometry><capsule radius="0.01" length="0.01"/></geometry>
@@ -752,7 +812,7 @@
     <child link="right_thumb2_x_link"/>
     <origin xyz="-0.0233277956 -0.00807500616 0.0170472352" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.4" upper="1.2" effort="1000" velocity="100"/>
+    <limit lower="-0.523598776" upper="1.04719755" effort="1000" velocity="100"/>
   </joint>
   <link name="right_thumb2_x_link">
     <inertial>
@@ -766,7 +826,7 @@
     <child link="right_thumb2_y_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-0.6" upper="0.6" effort="1000" velocity="100"/>
+    <limit lower="-0.610865238" upper="0.610865238" effort="1000" velocity="100"/>
   </joint>
   <link name="right_thumb2_y_link">
     <inertial>
@@ -780,7 +840,7 @@
     <child link="right_thumb2"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-0.6" upper="1" effort="1000" velocity="100"/>
+    <limit lower="-0.610865238" upper="0.959931089" effort="1000" velocity="100"/>
   </joint>
   <link name="right_thumb2">
     <inertial>
@@ -788,6 +848,10 @@
       <mass value="0.00866177706"/>
       <inertia ixx="6.31895157e-07" ixy="-1.05250396e-07" ixz="2.22195281e-07" iyy="8.99519028e-07" iyz="7.69137511e-08" izz="7.73578383e-07"/>
     </inertial>
+    <visual name="right_thumb2_capsule0">
+      <origin xyz="-0.0122743084 -0.00424879908 0.00896968694" rpy="0 2.17516315 0.333244301"/>
+      <geometry><mesh filename="open_right/right_thumb2_capsule0.obj"/></geometry>
+    </visual>
     <collision name="right_thumb2_capsule0">
       <origin xyz="-0.0122743084 -0.00424879908 0.00896968694" rpy="0 2.17516315 0.333244301"/>
       <geometry><capsule radius="0.01" length="0.01157"/></geometry>
@@ -798,7 +862,7 @@
     <child link="right_thumb3_x_link"/>
     <origin xyz="-0.0245486169 -0.00849759815 0.0179393739" rpy="0 0 0"/>
     <axis xyz="1 0 0"/>
-    <limit lower="-0.3" upper="1.5" effort="1000" velocity="100"/>
+    <limit lower="-0.523598776" upper="1.57079633" effort="1000" velocity="100"/>
   </joint>
   <link name="right_thumb3_x_link">
     <inertial>
@@ -812,7 +876,7 @@
     <child link="right_thumb3_y_link"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
-    <limit lower="-0.4" upper="0.4" effort="1000" velocity="100"/>
+    <limit lower="-0.523598776" upper="0.523598776" effort="1000" velocity="100"/>
   </joint>
   <link name="right_thumb3_y_link">
     <inertial>
@@ -826,7 +890,7 @@
     <child link="right_thumb3"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="0 0 1"/>
-    <limit lower="-0.4" upper="1" effort="1000" velocity="100"/>
+    <limit lower="-0.523598776" upper="0.959931089" effort="1000" velocity="100"/>
   </joint>
   <link name="right_thumb3">
     <inertial>
@@ -834,6 +898,10 @@
       <mass value="0.0071905155"/>
       <inertia ixx="4.65531326e-07" ixy="-5.61205856e-08" ixz="1.18476792e-07" iyy="6.08231105e-07" iyz="4.10111971e-08" izz="5.41078268e-07"/>
     </inertial>
+    <visual name="right_thumb3_capsule0">
+      <origin xyz="-0.0106296989 -0.00367951114 0.00776785685" rpy="0 2.17516315 0.333244301"/>
+      <geometry><mesh filename="open_right/right_thumb3_capsule0.obj"/></geometry>
+    </visual>
     <collision name="right_thumb3_capsule0">
       <origin xyz="-0.0106296989 -0.00367951114 0.00776785685" rpy="0 2.17516315 0.333244301"/>
       <geometry><capsule radius="0.01" length="0.00734"/></geometry>

@@ -11,10 +11,12 @@ Bone lengths: Buryanov & Kotiuk (2010), "Proportions of hand segments",
 Int. J. Morphol. 28(3). Everything scales linearly with ``hand_length``
 (wrist joint to middle fingertip); masses scale with its cube.
 
-The URDF has no <visual> elements on purpose: SAPIEN 3's URDF loader creates a
-render material for every visual, which fails on a machine without a
-rendering device, and the CPU test suite must load the hand. Renderers should
-set ``loader.collision_is_visual = True``. Neighbouring phalanges are not
+Every collision shape has a visual twin: a mesh of the same box or capsule, at the same
+origin, in ``open_<side>/`` beside the URDF, coloured skin by its ``materials.mtl``. Mesh visuals
+and not URDF primitives, because SAPIEN 3's URDF loader creates a render material for every
+primitive visual (and for every ``<material>``), which fails on a machine without a rendering
+device; a mesh's material is read only when a renderer loads it, so the CPU test suite still
+loads the hand. Neighbouring phalanges are not
 parent and child in the articulation (dummy links sit between them), so their
 capsules touch under flexion; environments should disable hand
 self-collision through collision groups.
@@ -33,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from src.fileio import atomic_write_text, read_json
+from src.assets.finger_limits import finger_limits_rad
 
 # Names and orders are shared with the MANO importer, so they live there.
 from src.assets.mano_convention import (  # noqa: F401  (re-exported API)
@@ -84,24 +87,9 @@ _WRIST_ROTATION_LIMIT = 3.14
 _EFFORT = {"prismatic": 100.0, "revolute": 1000.0}
 _VELOCITY = 100.0
 
-# Right-hand finger limits (rad) per joint k = 1..3, as ((x), (y), (z)).
-_LONG_FINGER_LIMITS = (
-    ((-0.3, 0.3), (-0.5, 0.5), (-0.3, 1.6)),
-    ((-0.15, 0.15), (-0.15, 0.15), (-0.1, 1.8)),
-    ((-0.15, 0.15), (-0.15, 0.15), (-0.1, 1.5)),
-)
-_FINGER_LIMITS = {
-    "index": _LONG_FINGER_LIMITS,
-    "middle": _LONG_FINGER_LIMITS,
-    "pinky": ((_LONG_FINGER_LIMITS[0][0], (-0.6, 0.4), _LONG_FINGER_LIMITS[0][2]),)
-    + _LONG_FINGER_LIMITS[1:],
-    "ring": _LONG_FINGER_LIMITS,
-    "thumb": (
-        ((-0.6, 1.6), (-0.8, 0.8), (-0.8, 1.0)),
-        ((-0.4, 1.2), (-0.6, 0.6), (-0.6, 1.0)),
-        ((-0.3, 1.5), (-0.4, 0.4), (-0.4, 1.0)),
-    ),
-}
+# Right-hand finger limits (rad) per joint k = 1..3, as ((x), (y), (z)): anatomical ranges of
+# motion with their sources in src.assets.finger_limits (the one table both hands use).
+_FINGER_LIMITS = finger_limits_rad()
 
 
 # --- validation ---------------------------------------------------------------
@@ -347,7 +335,21 @@ def _capsule_rpy(d: np.ndarray) -> tuple[float, float, float]:
     return 0.0, math.acos(max(-1.0, min(1.0, d[2]))), math.atan2(d[1], d[0])
 
 
-def _link_xml(link: _Link) -> list[str]:
+def _shapes(link: _Link) -> list[tuple[str, str, np.ndarray, tuple, str]]:
+    """(shape name, URDF geometry, origin xyz, origin rpy, kind) of each collision shape."""
+    out, k = [], 0
+    if link.box is not None:
+        center, size = link.box
+        out.append((f"{link.name}_box", f'<box size="{_vec(size)}"/>', center, (0.0, 0.0, 0.0), "box"))
+        k += 1
+    for cap in link.capsules:
+        geometry = f'<capsule radius="{_num(cap.radius)}" length="{_num(cap.cylinder)}"/>'
+        out.append((f"{link.name}_capsule{k}", geometry, cap.center, _capsule_rpy(cap.direction), "capsule"))
+        k += 1
+    return out
+
+
+def _link_xml(link: _Link, mesh_dir: str | None = None) -> list[str]:
     inertia = link.inertia
     out = [
         f'  <link name="{link.name}">',
@@ -359,26 +361,43 @@ def _link_xml(link: _Link) -> list[str]:
         f'iyz="{_num(inertia[1, 2])}" izz="{_num(inertia[2, 2])}"/>',
         "    </inertial>",
     ]
-    shapes = 0
-    if link.box is not None:
-        center, size = link.box
+    shapes = _shapes(link)
+    if mesh_dir is not None:
+        for name, _, xyz, rpy, _ in shapes:
+            out += [
+                f'    <visual name="{name}">',
+                f'      <origin xyz="{_vec(xyz)}" rpy="{_vec(rpy)}"/>',
+                f'      <geometry><mesh filename="{mesh_dir}/{name}.obj"/></geometry>',
+                "    </visual>",
+            ]
+    for name, geometry, xyz, rpy, _ in shapes:
         out += [
-            f'    <collision name="{link.name}_box">',
-            f'      <origin xyz="{_vec(center)}" rpy="0 0 0"/>',
-            f'      <geometry><box size="{_vec(size)}"/></geometry>',
+            f'    <collision name="{name}">',
+            f'      <origin xyz="{_vec(xyz)}" rpy="{_vec(rpy)}"/>',
+            f"      <geometry>{geometry}</geometry>",
             "    </collision>",
         ]
-        shapes += 1
-    for cap in link.capsules:
-        out += [
-            f'    <collision name="{link.name}_capsule{shapes}">',
-            f'      <origin xyz="{_vec(cap.center)}" rpy="{_vec(_capsule_rpy(cap.direction))}"/>',
-            f'      <geometry><capsule radius="{_num(cap.radius)}" '
-            f'length="{_num(cap.cylinder)}"/></geometry>',
-            "    </collision>",
-        ]
-        shapes += 1
     out.append("  </link>")
+    return out
+
+
+def _shape_mesh(link: _Link, kind: str, index: int):
+    """The visual twin of a collision shape, in the shape's own frame (capsules along z)."""
+    import trimesh
+
+    if kind == "box":
+        return trimesh.creation.box(extents=link.box[1])
+    cap = link.capsules[index - (link.box is not None)]
+    return trimesh.creation.capsule(height=cap.cylinder, radius=cap.radius, count=[12, 6])
+
+
+def open_hand_visual_meshes(side: str, hand_length: float = DEFAULT_HAND_LENGTH) -> dict:
+    """{file name in ``open_<side>/``: (trimesh, smooth normals)} for every collision shape."""
+    links, _ = _build(side, check_hand_length(hand_length))
+    out = {}
+    for link in links:
+        for k, (name, _, _, _, kind) in enumerate(_shapes(link)):
+            out[f"{name}.obj"] = (_shape_mesh(link, kind, k), kind == "capsule")
     return out
 
 
@@ -415,21 +434,38 @@ def build_open_hand_urdf(side: str, hand_length: float = DEFAULT_HAND_LENGTH) ->
     for link in links:
         if link.name in child_joint:
             lines += _joint_xml(child_joint[link.name])
-        lines += _link_xml(link)
+        lines += _link_xml(link, visual_dir(side))
     lines.append("</robot>")
     return "\n".join(lines) + "\n"
+
+
+def visual_dir(side: str) -> str:
+    """The visual meshes' folder, relative to the URDF."""
+    return f"open_{check_side(side)}"
 
 
 def write_open_hands(
     out_dir="assets/hands", hand_length: float = DEFAULT_HAND_LENGTH
 ) -> list[Path]:
+    """``open_<side>.urdf`` and its visual meshes ``open_<side>/``; returns the URDFs, then the folders."""
+    from src.assets.objects import write_mtl, write_obj
+
     texts = {side: build_open_hand_urdf(side, hand_length) for side in SIDES}  # validate first
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / f"open_{side}.urdf" for side in SIDES]
-    for side, path in zip(SIDES, paths):
+    folders = [out / visual_dir(side) for side in SIDES]
+    for side, path, folder in zip(SIDES, paths, folders):
+        folder.mkdir(exist_ok=True)
+        meshes = open_hand_visual_meshes(side, hand_length)
+        for stale in folder.glob("*.obj"):
+            if stale.name not in meshes:
+                stale.unlink()
+        for name, (mesh, smooth) in meshes.items():
+            write_obj(folder / name, mesh, flat_normals=not smooth, material="skin", smooth_normals=smooth)
+        write_mtl(folder, ("skin",))
         path.write_text(texts[side])
-    return paths
+    return paths + folders
 
 
 def main(argv: list[str] | None = None) -> None:
