@@ -86,13 +86,30 @@ def test_zero_pose_fk_is_the_regressed_joints(built, side):
 
 
 @pytest.mark.parametrize("side", SIDES)
+def test_every_hull_is_also_the_skin_coloured_visual(built, side):
+    out, _ = built
+    root = ET.parse(out / f"mano_{side}.urdf").getroot()
+    hull_links = [lk for lk in root.iter("link") if lk.find("collision") is not None]
+    assert len(hull_links) == 16
+    for link in hull_links:
+        (vis,), (col,) = link.findall("visual"), link.findall("collision")
+        mesh = vis.find("geometry/mesh").get("filename")
+        assert mesh == col.find("geometry/mesh").get("filename")
+        assert "usemtl skin" in (out / mesh).read_text()
+        assert "newmtl skin" in (out / mesh).parent.joinpath("materials.mtl").read_text()
+
+
+@pytest.mark.parametrize("side", SIDES)
 def test_sapien_links_sit_on_the_regressed_joints(built, side):
     sapien = pytest.importorskip("sapien")
     out, models = built
     scene = sapien.Scene([sapien.physx.PhysxCpuSystem()])
     loader = scene.create_urdf_loader()
     loader.fix_root_link = True
-    art = loader.load(str(out / f"mano_{side}.urdf"))
+    builder = loader.load_file_as_articulation_builder(str(out / f"mano_{side}.urdf"))
+    for link in builder.link_builders:  # a physics-only scene has no render system for the visuals
+        link.visual_records.clear()
+    art = builder.build()
     assert art.dof == NUM_DOF
     q = np.zeros(NUM_DOF)
     art.set_qpos(q[canonical_to_sapien_index(side)].astype(np.float32))

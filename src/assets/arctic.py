@@ -26,10 +26,10 @@ from scipy.spatial.transform import Rotation
 
 from src.fileio import read_json
 from src.assets.convex import decompose, is_convex
-from src.assets.objects import COACD_PARAMS, dump_json, grasp_edge, write_obj
+from src.assets.objects import COACD_PARAMS, dump_json, grasp_edge, write_mtl, write_obj
 from src.assets.registry import PROCEDURAL_OBJECTS
 
-GENERATOR_VERSION = 1
+GENERATOR_VERSION = 2  # 2: coloured visual meshes (materials.mtl); rest pose from the sequences
 PAPER_OBJECTS = PROCEDURAL_OBJECTS  # SPEC §3: the eight objects of the paper
 # (top, bottom) kg, ArtiGrasp's estimates (reference/artigrasp_dgrasp.md §8).
 MASSES = {
@@ -262,7 +262,8 @@ def import_object(name: str, arctic_root, out_dir, cache_dir=None, masses: dict 
     links, hull_counts = {}, {}
     for part in ("bottom", "top"):
         mesh = meshes[part]
-        write_obj(d / f"{part}.obj", mesh, flat_normals=False)
+        write_obj(d / f"{part}.obj", mesh, flat_normals=False, material="base" if part == "bottom" else "part",
+                  smooth_normals=True)
         hulls = decompose(watertight(mesh), cache_dir=cache_dir, **params) if not is_convex(mesh) else [mesh]
         files = []
         for k, hull in enumerate(hulls):
@@ -276,6 +277,7 @@ def import_object(name: str, arctic_root, out_dir, cache_dir=None, masses: dict 
             settings[part] = mass
         hull_counts[part] = len(hulls)
         links[part] = (float(mass), *_hull_inertial(hulls, float(mass)), files)
+    write_mtl(d, ("base", "part"))
     lo, hi = settings["limits"]
     urdf = d / f"{name}.urdf"
     urdf.write_text(

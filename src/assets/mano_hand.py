@@ -2,9 +2,9 @@
 
 Built at run time from the user's own ``MANO_RIGHT.pkl`` / ``MANO_LEFT.pkl`` (licence: never
 commit the output). Mean shape, flat hand: joints = J_regressor · v_template; each link's collision
-shape is the convex hull of the template vertices whose largest skinning weight belongs to its
-joint. Joint names, order, axes, limits and frames are the open hand's (``src.assets.hand``), so a
-MANO / ARCTIC pose drives either hand the same way; only the offsets between joint frames, the tip
+shape, and its skin-coloured visual, is the convex hull of the template vertices whose largest
+skinning weight belongs to its joint. Joint names, order, axes, limits and frames are the open
+hand's (``src.assets.hand``), so a MANO / ARCTIC pose drives either hand the same way; only the offsets between joint frames, the tip
 offsets and the link shapes and masses differ.
 
 This module also poses a MANO model (linear blend skinning without pose-corrective blend shapes),
@@ -30,7 +30,7 @@ from src.assets.hand import (
     contact_link_names,
     save_hand_geometry,
 )
-from src.assets.objects import write_obj
+from src.assets.objects import write_mtl, write_obj
 
 MANO_FILES = {"right": "MANO_RIGHT.pkl", "left": "MANO_LEFT.pkl"}
 NUM_VERTICES = 778
@@ -285,6 +285,9 @@ def _mesh_link_xml(name: str, mass: float, hull: trimesh.Trimesh, rel: str) -> l
         f'      <inertia ixx="{num(i[0, 0])}" ixy="{num(i[0, 1])}" ixz="{num(i[0, 2])}" '
         f'iyy="{num(i[1, 1])}" iyz="{num(i[1, 2])}" izz="{num(i[2, 2])}"/>',
         "    </inertial>",
+        # The hull is the visual as well (skin-coloured through its materials.mtl; see src.assets.hand).
+        f'    <visual name="{name}_hull">', '      <origin xyz="0 0 0" rpy="0 0 0"/>',
+        f'      <geometry><mesh filename="{rel}"/></geometry>', "    </visual>",
         f'    <collision name="{name}_hull">', '      <origin xyz="0 0 0" rpy="0 0 0"/>',
         f'      <geometry><mesh filename="{rel}"/></geometry>', "    </collision>", "  </link>",
     ]
@@ -300,7 +303,8 @@ def write_mano_hands(mano_root, out_dir, total_mass: float = DEFAULT_TOTAL_MASS,
         text, meshes = build_mano_urdf(model, f"mano_{side}", total_mass)
         (out / f"mano_{side}").mkdir(parents=True, exist_ok=True)
         for rel, mesh in meshes.items():
-            write_obj(out / rel, mesh, flat_normals=False)
+            write_obj(out / rel, mesh, flat_normals=True, material="skin")
+        write_mtl(out / f"mano_{side}", ("skin",))
         urdf = out / f"mano_{side}.urdf"
         urdf.write_text(text)
         geom = save_hand_geometry(mano_hand_geometry(model, total_mass), out / f"mano_{side}.geometry.json")

@@ -26,6 +26,7 @@ from src.assets.hand import (TIP_KEYPOINT_INDICES, canonical_to_sapien_index, ch
                              open_hand_geometry, sapien_to_canonical_index)
 from src.assets.registry import object_asset
 from src.envs.agents import OPEN_HAND_URDF, HandGains, make_hand_agent
+from src.envs.cameras import CameraMixin, render_backend_for
 from src.envs.references import ReferenceBank, default_reference_dir
 from src.envs.scene import (CpuContactReader, GpuContactReader, build_table, closed_centre, filter_hand_collisions,
                             load_objects)
@@ -52,7 +53,7 @@ DEFAULT_INIT = dict(
 STAGES = ("read", "step_math", "action_math", "drive_targets", "physics")
 
 
-class HandObjectEnv(BaseEnv):
+class HandObjectEnv(CameraMixin, BaseEnv):
     SUPPORTED_OBS_MODES = ("state_dict", "state", "none")
     SUPPORTED_REWARD_MODES = ("dense", "normalized_dense", "none")
     task_kind = "articulate"
@@ -130,7 +131,8 @@ class HandObjectEnv(BaseEnv):
             kwargs.setdefault("reconfiguration_freq", 1)
         kwargs.setdefault("obs_mode", "state_dict")
         kwargs.setdefault("reward_mode", "dense")
-        kwargs.setdefault("render_backend", "none")
+        # No render device unless a render mode asks for one: training needs no Vulkan.
+        kwargs.setdefault("render_backend", render_backend_for(kwargs.get("render_mode"), kwargs.get("sim_backend")))
         super().__init__(*args, robot_uids=agent_classes, **kwargs)
 
     # ------------------------------------------------------------------ configuration
