@@ -8,6 +8,7 @@ thing written along the way).
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import tempfile
@@ -131,7 +132,7 @@ def prepare_data(cfg: DictConfig) -> None:
     want_refs = arctic_root is not None and bool(cfg.arctic.references)
     ref_set = "references_image_based" if cfg.arctic.image_based else "references"
     # Everything that can be checked cheaply is checked before anything is built.
-    models, sequences = {}, []
+    models, sequences, seqs_dir = {}, [], None
     if mano_root is not None:
         models = {side: load_mano(p, side) for side, p in mano_paths(mano_root).items()}
     if arctic_root is not None:
@@ -142,8 +143,8 @@ def prepare_data(cfg: DictConfig) -> None:
             _log("[references] skipped: extraction needs the MANO model (hands_mean, joints, skinning); "
                  "pass mano.root=<dir with MANO_*.pkl>")
             want_refs = False
+        seqs_dir = Path(cfg.arctic.seqs_dir or Path(arctic_root) / "raw_seqs").expanduser()
         if want_refs:
-            seqs_dir = Path(cfg.arctic.seqs_dir or Path(arctic_root) / "raw_seqs").expanduser()
             sequences = [load_sequence(*f) for f in find_sequences(seqs_dir, objects)]
             _log(f"[references] {len(sequences)} sequences in {seqs_dir}")
     settings = ExtractionSettings(**OmegaConf.to_container(cfg.arctic.extraction), image_based=bool(cfg.arctic.image_based))
@@ -160,11 +161,16 @@ def prepare_data(cfg: DictConfig) -> None:
                                  masses=OmegaConf.to_container(cfg.arctic.masses),
                                  limits=OmegaConf.to_container(cfg.arctic.limits),
                                  coacd=OmegaConf.to_container(cfg.arctic.coacd),
-                                 rest_quats=OmegaConf.to_container(cfg.arctic.rest_quats))
+                                 rest_quats=OmegaConf.to_container(cfg.arctic.rest_quats),
+                                 seqs_dir=seqs_dir if seqs_dir is not None and seqs_dir.is_dir() else None)
             stage.units.append(f"arctic/objects/{n}")
-            _log(f"[arctic] ({i}/{len(objects)}) {n}: {time.time() - t:.1f} s -> {out / 'arctic/objects' / n / urdf.name}")
+            rest = json.loads((urdf.parent / "meta.json").read_text())["rest_pose"]["method"]
+            _log(f"[arctic] ({i}/{len(objects)}) {n}: {time.time() - t:.1f} s -> {out / 'arctic/objects' / n / urdf.name}"
+                 f" (rest pose: {rest})")
         if want_refs:
-            _extract(stage, objects, sequences, models, settings, arctic_root, cfg, ref_set)
+            _log_finger_clipping(sequences, models)
+            refs = _extract(stage, objects, sequences, models, settings, arctic_root, cfg, ref_set)
+            _log_reference_clipping(refs)
 
     _staged(out, build)
     _log(f"[prepare] wrote {out}")
@@ -182,6 +188,7 @@ def _extract(stage, objects, sequences, models, settings, arctic_root, cfg, ref_
     from src.references.splits import split_references
 
     total = {"train": 0, "test": 0}
+    written = []
     for n in objects:
         seqs = [s for s in sequences if s.object == n]
         if not seqs:
@@ -204,7 +211,33 @@ def _extract(stage, objects, sequences, models, settings, arctic_root, cfg, ref_
                 stage.removals.append(rel)  # a stale file from an earlier run would mislead
             total[name] += len(part)
         _log(f"[references] {n}: {len(train)} train / {len(test)} test")
+        written += refs
     _log(f"[references] total {total['train']} train / {total['test']} test")
+    return written
+
+
+def _log_finger_clipping(sequences, models) -> None:
+    """Per hand: frames of the user's sequences whose finger joints lie outside the hand's limits."""
+    import numpy as np
+
+    from src.assets.finger_limits import clipping_summary
+    from src.assets.hand import joint_names, open_hand_geometry
+    from src.assets.mano_convention import mano_pose_to_joint_angles
+
+    for side, model in models.items():
+        poses = [seq.hands[side]["pose"] for seq in sequences]
+        q = mano_pose_to_joint_angles(np.concatenate(poses), model.hands_mean) if poses else np.zeros((0, 45))
+        geom = open_hand_geometry(side)  # the MANO hand has the open hand's limits
+        summary = clipping_summary(side, q, geom.joint_lower[6:], geom.joint_upper[6:], joint_names(side)[6:])
+        _log(f"[limits] before clipping, all frames: {summary}")
+
+
+def _log_reference_clipping(refs) -> None:
+    hands = [(side, r.provenance.get("clipped_dof", {}).get(side, 0)) for r in refs for side in r.hands]
+    clipped = [n for _, n in hands if n]
+    mean = sum(clipped) / len(clipped) if clipped else 0.0
+    _log(f"[limits] after clipping, references: {len(clipped)} of {len(hands)} reference hands had finger DoF "
+         f"outside the limits (mean {mean:.1f} DoF each), clipped into them")
 
 
 def run(cfg: DictConfig) -> None:

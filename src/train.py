@@ -23,6 +23,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from src.envs.factory import configure_torch, make_batched_env
 from src.rl import distributed
+from src.run_config import freeze_environment_values
 from src.rl.checkpoints import atomic_write_text, latest_checkpoint, list_checkpoints, load_hand_state, save_checkpoint
 from src.rl.curriculum import HANDOFF_LOAD_CFG, Phase, init_source, phases_from_config
 from src.rl.distributed import SINGLE, DistInfo
@@ -162,6 +163,8 @@ def train(cfg: DictConfig, dist: DistInfo = SINGLE) -> dict:
     phases = phases_from_config(cfg)
     if dist.is_main:
         atomic_write_text(run_dir / "git.json", json.dumps(git_info()))
+        # The saved config keeps the data paths this run used, not ${oc.env:...} lookups.
+        freeze_environment_values(run_dir / ".hydra" / "config.yaml", cfg)
     final = None
     for i in range(len(phases)):
         final = run_phase(cfg, phases, i, run_dir, dist)

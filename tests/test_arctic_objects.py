@@ -123,3 +123,48 @@ def test_missing_or_malformed_template_names_the_file(tmp_path):
     with pytest.raises(arctic.ArcticInputError, match=r"parts\.json.*labels"):
         arctic.load_part_meshes(tmp_path, "laptop")
     assert not (tmp_path / "out").exists()
+
+
+def _write_object_sequence(root, subject, seq, rotvec, frames=30, moving=False):
+    o = np.zeros((frames, 7), np.float32)
+    o[:, 1:4] = rotvec
+    o[:, 4:7] = [10.0, -150.0, 1170.0]  # mm, on a 1 m table
+    if moving:  # picked up at once: no rest in its first frames
+        o[:, 6] += np.arange(frames) * 5.0
+    d = root / "raw_seqs" / subject
+    d.mkdir(parents=True, exist_ok=True)
+    np.save(d / f"{seq}.object.npy", o)
+
+
+def test_rest_pose_comes_from_how_the_sequences_stand_the_object(tmp_path):
+    # The base (250 x 200 x 340 mm) stands upright in every sequence: canonical z up, on its
+    # smallest face, where the largest-face rule would lay it on its 250 x 340 side (+y up).
+    write_arctic_object(tmp_path / "in", "box")
+    tilt = Rotation.from_euler("xy", [1.5, -1.0], degrees=True).as_rotvec()  # mocap is never exact
+    _write_object_sequence(tmp_path / "in", "s01", "box_use_01", [0.0, 0.0, 0.0])
+    _write_object_sequence(tmp_path / "in", "s02", "box_grab_01", tilt)
+    _write_object_sequence(tmp_path / "in", "s03", "box_use_02", [math.pi / 2, 0, 0], moving=True)  # not at rest
+    _write_object_sequence(tmp_path / "in", "s01", "laptop_use_01", [math.pi / 2, 0, 0])  # another object
+    arctic.import_object("box", tmp_path / "in", tmp_path / "seq", seqs_dir=tmp_path / "in" / "raw_seqs")
+    a = object_asset("box", "arctic", root=tmp_path / "seq")
+    validate_meta(a.meta)
+    # Snapped onto the hull face the sequences put down: flat on the table, canonical z up.
+    np.testing.assert_allclose(a.meta["up_canonical"], [0, 0, 1], atol=1e-9)
+    assert a.rest_z == pytest.approx(0.17)
+    assert a.meta["rest_pose"]["method"].startswith("sequences") and "2 of 2 sequences" in a.meta["rest_pose"]["method"]
+    # Without sequences, the largest flat face goes down as before; a configured orientation wins over both.
+    arctic.import_object("box", tmp_path / "in", tmp_path / "flat")
+    flat = object_asset("box", "arctic", root=tmp_path / "flat")
+    np.testing.assert_allclose(flat.meta["up_canonical"], [0, 1, 0], atol=1e-9)
+    arctic.import_object("box", tmp_path / "in", tmp_path / "conf", seqs_dir=tmp_path / "in" / "raw_seqs",
+                         rest_quats={"box": [0.5, 0.5, 0.5, 0.5]})
+    assert object_asset("box", "arctic", root=tmp_path / "conf").meta["rest_pose"]["method"] == "configured"
+
+
+def test_unreadable_object_sequence_names_the_file(tmp_path):
+    write_arctic_object(tmp_path / "in", "box")
+    d = tmp_path / "in" / "raw_seqs" / "s01"
+    d.mkdir(parents=True)
+    np.save(d / "box_use_01.object.npy", np.zeros((30, 6), np.float32))
+    with pytest.raises(ValueError, match=r"box_use_01\.object\.npy.*\(T, 7\)"):
+        arctic.import_object("box", tmp_path / "in", tmp_path / "out", seqs_dir=tmp_path / "in" / "raw_seqs")

@@ -171,8 +171,11 @@ def test_pickle_errors_name_the_file_and_key(tmp_path):
         load_mano(bad)
     with pytest.raises(ManoModelError, match="chumpy"):
         load_mano(write_chumpy_pkl(tmp_path / "MANO_LEFT.pkl"))
-    with pytest.raises(ManoModelError, match="MANO_LEFT.pkl"):
+    with pytest.raises(ManoModelError, match="MANO_LEFT.pkl") as err:
         mano_paths(tmp_path / "x")
+    x = tmp_path / "x"
+    searched = [x, x / "models", x / "mano_v1_2" / "models", x / "mano"]  # every folder searched is named
+    assert f"among {', '.join(map(str, searched))}; found only {x / 'MANO_RIGHT.pkl'}" in str(err.value)
     (tmp_path / "y").mkdir()
     (tmp_path / "y" / "MANO_RIGHT.pkl").write_bytes(b"not a pickle")
     with pytest.raises(ManoModelError, match="cannot be read"):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 import subprocess
 import sys
@@ -50,7 +52,10 @@ def _listing(d: Path) -> list[str]:
 def prepared(tmp_path_factory):
     root = tmp_path_factory.mktemp("prep")
     arctic, mano = _inputs(root)
-    run(_cfg(root / "out", arctic, mano))
+    log = io.StringIO()
+    with contextlib.redirect_stdout(log):
+        run(_cfg(root / "out", arctic, mano))
+    (root / "prepare.log").write_text(log.getvalue())
     return root, arctic, mano, root / "out"
 
 
@@ -81,7 +86,23 @@ def test_registry_and_configs_find_the_data(prepared, monkeypatch):
     kw = env_kwargs(compose_cfg(["hand=mano", "objects=arctic", "objects.names=[box]"]), ["right", "left"], True)
     assert kw["hand_urdfs"]["left"] == str(out / "mano/mano_left.urdf")
     assert kw["hand_geometry_files"]["right"] == str(out / "mano/mano_right.geometry.json")
-    assert kw["object_source"] == "arctic" and kw["reference_dir"] == str(out / "arctic/references/train")
+    # One convention: <objects.reference_dir>/<objects.reference_split>/<object>.json, as prepare writes it.
+    cfg = compose_cfg(["objects=arctic", "objects.names=[box]"])
+    assert kw["object_source"] == "arctic" and kw["reference_dir"] == str(out / "arctic/references")
+    assert cfg.objects.reference_split == "train"
+    for split in ("train", "test"):
+        assert (Path(cfg.objects.reference_dir) / split / "box.json").is_file()
+
+
+def test_prints_the_rest_pose_source_and_finger_clipping(prepared):
+    root, *_ = prepared
+    log = (root / "prepare.log").read_text()
+    # The synthetic sequences stand the box on its lid-away side: the sequences say so.
+    assert "box: " in log and "(rest pose: sequences: as it stands in the first frames of 2 of 2 sequences" in log
+    # Per hand, frames outside the finger limits before clipping (the synthetic poses: none), then the references.
+    for side in ("right", "left"):
+        assert f"[limits] before clipping, all frames: {side}: 200 frames, 0.00 of 45 finger DoF outside" in log
+    assert "[limits] after clipping, references: 0 of " in log
 
 
 def test_env_resets_and_steps_on_the_mano_hand_and_arctic_object(prepared, monkeypatch):
@@ -182,9 +203,13 @@ def test_shipped_defaults_rebuild(tmp_path, capsys):
     run(compose_cfg(["shipped.enabled=true", f"shipped.root={tmp_path}", "objects.names=[laptop]"], config_name="prepare"))
     laptop = sorted(os.listdir(tmp_path / "objects/procedural/laptop"))
     assert {"laptop.urdf", "meta.json", "top.obj", "bottom_hull_0.obj"} <= set(laptop)
-    assert _listing(tmp_path) == ["hands", "hands/open_left.urdf", "hands/open_right.urdf", "objects", "objects/procedural",
+    hands = _listing(REPO / "assets" / "hands")
+    assert _listing(tmp_path) == ["hands", *[f"hands/{f}" for f in hands], "objects", "objects/procedural",
                                   "objects/procedural/laptop", *[f"objects/procedural/laptop/{f}" for f in laptop],
                                   "references", "references/procedural", "references/procedural/laptop.json"]
+    for f in hands:
+        if (REPO / "assets" / "hands" / f).is_file():  # the visual meshes too, byte for byte
+            assert (tmp_path / "hands" / f).read_bytes() == (REPO / "assets" / "hands" / f).read_bytes(), f
     assert (tmp_path / "hands/open_right.urdf").read_text() == (REPO / "assets/hands/open_right.urdf").read_text()
     assert "[shipped]" in capsys.readouterr().out
 

@@ -2,5 +2,8 @@
 # (src/assets/arctic.py). The registry finds them in $ARTIGRASP_DATA/arctic/objects (default ~/.artigrasp).
 source: arctic
 names: [box, espressomachine, ketchup, laptop, microwave, mixer, notebook, waffleiron]
-reference_dir: ${oc.env:ARTIGRASP_DATA,${oc.env:HOME}/.artigrasp}/arctic/references/train
+# References: <reference_dir>/<reference_split>/<object>.json, as prepare writes them
+# ($ARTIGRASP_DATA/arctic/references/{train,test}/). A run's saved config keeps the resolved path.
+reference_dir: ${oc.env:ARTIGRASP_DATA,${oc.env:HOME}/.artigrasp}/arctic/references
+reference_split: train       # train | test (evaluation on held-out references: objects.reference_split=test)
 friction: 1.0

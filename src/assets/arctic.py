@@ -6,10 +6,8 @@ canonical frame: the part turns about (0, 0, -1) through the origin). Output:
 layout ``src.assets.registry.object_asset(name, "arctic")`` reads. ARCTIC's licence forbids
 redistribution: the output belongs in the user's data folder, never in the repository.
 
-Rest pose: the object stands on the largest flat face of the bottom mesh's convex hull (ties within
-5 % of the largest area go to the face farthest from the top part, so lids end up on top); the
-yaw then turns the top part's offset from the hinge toward +x, as the procedural lids are placed.
-The height puts the lowest point of either part (closed) on the table, z = 0.
+Rest pose (``src.assets.arctic_rest``): as the object stands in the first frames of the user's
+sequences when they are given, else on the largest flat face of the bottom mesh's convex hull.
 """
 
 from __future__ import annotations
@@ -22,9 +20,10 @@ from pathlib import Path
 
 import numpy as np
 import trimesh
-from scipy.spatial.transform import Rotation
 
 from src.fileio import read_json
+from src.assets.arctic_rest import (  # noqa: F401  (rest_rotation: re-exported API)
+    object_sequence_files, rest_pose, rest_rotation, sequence_down_direction)
 from src.assets.convex import decompose, is_convex
 from src.assets.objects import COACD_PARAMS, dump_json, grasp_edge, write_mtl, write_obj
 from src.assets.registry import PROCEDURAL_OBJECTS
@@ -43,7 +42,6 @@ DOORS = ("microwave",)
 # Used only for objects without a mass in MASSES (scissors): a light solid, warned about.
 FALLBACK_DENSITY = 300.0  # kg/m^3 of the hull volume
 MM = 0.001
-_FLAT_TIE = 0.05
 _LAYOUT = ("ARCTIC's meta/object_vtemplates/<obj>/ with top.obj and bottom.obj (mm; from meta.zip, "
            "arctic.is.tue.mpg.de)")
 
@@ -55,11 +53,12 @@ class ArcticInputError(ValueError):
 def resolve_root(arctic_root) -> Path:
     """The folder holding meta/ (and raw_seqs/); ARCTIC's own checkout layout is accepted too."""
     root = Path(arctic_root).expanduser()
-    for d in (root, root / "arctic_data" / "data", root / "data" / "arctic_data" / "data"):
+    dirs = [root, root / "arctic_data" / "data", root / "data" / "arctic_data" / "data"]
+    for d in dirs:
         if (d / "meta" / "object_vtemplates").is_dir():
             return d
-    raise ArcticInputError(f"arctic.root={root}: {root / 'meta' / 'object_vtemplates'} not found (also looked under "
-                           f"arctic_data/data and data/arctic_data/data); expected {_LAYOUT}")
+    raise ArcticInputError(f"arctic.root={root}: {root / 'meta' / 'object_vtemplates'} not found; searched "
+                           f"{', '.join(str(d / 'meta' / 'object_vtemplates') for d in dirs)}; expected {_LAYOUT}")
 
 
 def template_dir(arctic_root, name: str) -> Path:
@@ -155,48 +154,6 @@ def _hull_inertial(hulls: list[trimesh.Trimesh], mass: float):
     return com, inertia
 
 
-def rest_rotation(bottom: trimesh.Trimesh, top: trimesh.Trimesh) -> np.ndarray:
-    """Canonical -> world rotation that stands the object on its largest flat face (module doc)."""
-    hull = bottom.convex_hull
-    normals, areas = list(hull.facets_normal), list(hull.facets_area)
-    in_facet = np.zeros(len(hull.faces), bool)
-    for facet in hull.facets:
-        in_facet[facet] = True
-    normals += list(hull.face_normals[~in_facet])
-    areas += list(hull.area_faces[~in_facet])
-    normals, areas = np.asarray(normals), np.asarray(areas)
-    away = top.centroid - bottom.centroid
-    cand = np.flatnonzero(areas >= (1 - _FLAT_TIE) * areas.max())
-    n = normals[cand[np.argmin(normals[cand] @ away)]]
-    # The shortest rotation taking the face normal to -Z.
-    rot, _ = Rotation.align_vectors([[0.0, 0.0, -1.0]], [n])
-    r = rot.as_matrix()
-    # Yaw: the top part's offset from the hinge line (canonical z), horizontal, toward +x.
-    hinge = r @ np.array([0.0, 0.0, 1.0])
-    off = r @ top.centroid
-    off = off - (off @ hinge) * hinge
-    off[2] = 0.0
-    if np.linalg.norm(off) > 1e-6:
-        yaw = -math.atan2(off[1], off[0])
-        r = Rotation.from_euler("z", yaw).as_matrix() @ r
-    return np.round(r, 12) + 0.0
-
-
-def rest_pose(bottom: trimesh.Trimesh, top: trimesh.Trimesh, quat_wxyz=None) -> tuple[list[float], float, np.ndarray]:
-    """(q, z, R) at rest; ``quat_wxyz`` overrides the rotation (the height is still computed)."""
-    if quat_wxyz is not None:
-        w, x, y, z = (float(v) for v in quat_wxyz)
-        r = Rotation.from_quat([x, y, z, w]).as_matrix()
-    else:
-        r = rest_rotation(bottom, top)
-    x, y, z, w = Rotation.from_matrix(r).as_quat()
-    q = [float(v) for v in (w, x, y, z)]
-    if q[0] < 0:
-        q = [-v for v in q]
-    zmin = min(float((m.vertices @ r.T)[:, 2].min()) for m in (bottom, top))
-    return [round(v, 9) + 0.0 for v in q], round(-zmin, 9) + 0.0, r
-
-
 def _derive_grasp_edge(top: trimesh.Trimesh, bottom: trimesh.Trimesh) -> dict | None:
     # The procedural convention (part toward -x from the hinge, overhanging the base's front face)
     # only sometimes holds for ARCTIC meshes; elsewhere "the lip" has no meaning, so it is omitted.
@@ -247,12 +204,13 @@ def object_settings(name: str, masses: dict | None = None, limits: dict | None =
 
 
 def import_object(name: str, arctic_root, out_dir, cache_dir=None, masses: dict | None = None,
-                  limits: dict | None = None, coacd: dict | None = None, rest_quats: dict | None = None) -> Path:
+                  limits: dict | None = None, coacd: dict | None = None, rest_quats: dict | None = None,
+                  seqs_dir=None) -> Path:
     """Write ``<out_dir>/<name>/`` from the ARCTIC template; return the URDF path.
 
-    ``rest_quats`` ({name: (w, x, y, z)}) replaces the computed rest orientation where the flat-face
-    rule is ambiguous (e.g. a body whose top and bottom faces are equally large and equally far
-    from the part).
+    The rest orientation comes from ``rest_quats`` ({name: (w, x, y, z)}) if it names the object,
+    else from how the object stands in the first frames of its sequences in ``seqs_dir``
+    (``raw_seqs/<subject>/<name>_*.object.npy``), else from the largest-flat-face rule.
     """
     meshes = load_part_meshes(arctic_root, name)
     settings = object_settings(name, masses, limits)
@@ -288,20 +246,28 @@ def import_object(name: str, arctic_root, out_dir, cache_dir=None, masses: dict 
         '    <origin xyz="0 0 0" rpy="0 0 0"/>\n    <axis xyz="0 0 -1"/>\n'
         f'    <limit lower="{_g(lo)}" upper="{_g(hi)}" effort="100" velocity="20"/>\n'
         f'    <dynamics damping="{_g(settings["damping"])}" friction="0"/>\n  </joint>\n</robot>\n')
-    q, z, r = rest_pose(meshes["bottom"], meshes["top"], (rest_quats or {}).get(name))
+    configured = (rest_quats or {}).get(name)
+    files = object_sequence_files(seqs_dir, name) if seqs_dir is not None and configured is None else []
+    down, agree, at_rest = sequence_down_direction(files) if files else (None, 0, 0)
+    q, z, r = rest_pose(meshes["bottom"], meshes["top"], configured, down)
+    if configured is not None:
+        method = "configured"
+    elif down is not None:
+        method = f"sequences: as it stands in the first frames of {agree} of {at_rest} sequences starting at rest"
+    else:
+        method = "largest flat face of the bottom hull down"
     both = np.vstack([meshes["bottom"].bounds, meshes["top"].bounds])
     meta = {
         "name": name, "source": "arctic", "urdf": urdf.name,
         "masses": {"top": float(settings["top"]), "bottom": float(settings["bottom"])},
         "limits": [lo, hi], "damping": settings["damping"], "part_kind": settings["part_kind"],
-        "rest_pose": {"q": q, "z": z, "method": "configured" if (rest_quats or {}).get(name) is not None
-                      else "largest flat face of the bottom hull down"},
+        "rest_pose": {"q": q, "z": z, "method": method},
         "hinge": {"axis": [0.0, 0.0, -1.0], "origin": [0.0, 0.0, 0.0]},
         "up_canonical": [round(float(v), 9) + 0.0 for v in r.T @ np.array([0.0, 0.0, 1.0])],
         "extent_closed": _round_bounds([both.min(axis=0), both.max(axis=0)]),
         "top_aabb": _round_bounds(meshes["top"].bounds), "bottom_aabb": _round_bounds(meshes["bottom"].bounds),
         "hull_counts": hull_counts, "coacd": params, "generator_version": GENERATOR_VERSION,
-        "source_hash": _source_hash(template_dir(arctic_root, name), settings, params),
+        "source_hash": _source_hash(template_dir(arctic_root, name), {**settings, "rest_q": q}, params),
     }
     edge = _derive_grasp_edge(meshes["top"], meshes["bottom"])
     if edge is not None:

@@ -161,15 +161,22 @@ def load_mano(path, side: str | None = None) -> ManoModel:
                      w, arrays["hands_mean"], shapedirs)
 
 
-def mano_paths(root) -> dict[str, Path]:
+def mano_search_dirs(root) -> list[Path]:
+    """Where ``mano.root`` may hold the two pickles, in search order."""
     root = Path(root).expanduser()
     # mano_v1_2.zip unpacks to mano_v1_2/models/; ARCTIC's downloader puts the files in body_models/mano/.
-    for d in (root, root / "models", root / "mano_v1_2" / "models", root / "mano"):
+    return [root, root / "models", root / "mano_v1_2" / "models", root / "mano"]
+
+
+def mano_paths(root) -> dict[str, Path]:
+    dirs = mano_search_dirs(root)
+    for d in dirs:
         if all((d / f).is_file() for f in MANO_FILES.values()):
             return {s: d / f for s, f in MANO_FILES.items()}
-    missing = [f for f in MANO_FILES.values() if not (root / f).is_file()]
-    raise ManoModelError(f"mano.root={root}: {', '.join(str(root / f) for f in missing)} not found "
-                         f"(also looked in {root / 'models'}); expected {_LAYOUT}")
+    found = [str(d / f) for d in dirs for f in MANO_FILES.values() if (d / f).is_file()]
+    also = f"; found only {', '.join(found)}" if found else ""
+    raise ManoModelError(f"mano.root={dirs[0]}: no folder with both {' and '.join(MANO_FILES.values())} among "
+                         f"{', '.join(str(d) for d in dirs)}{also}; expected {_LAYOUT}")
 
 
 # --- posing ----------------------------------------------------------------------------------
