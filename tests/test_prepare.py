@@ -224,3 +224,22 @@ def test_cli(tmp_path):
     assert (out / "mano/mano_right.urdf").is_file()
     assert not (REPO / ".hydra").exists()
     np.testing.assert_equal(sorted(os.listdir(out)), ["mano"])
+
+
+def test_the_docs_commands_compose(tmp_path, monkeypatch):
+    """Every `python -m src.{prepare,train,evaluate}` line of docs/arctic_mano.md is a valid config."""
+    import re
+
+    monkeypatch.setenv("ARTIGRASP_DATA", str(tmp_path))
+    text = (REPO / "docs" / "arctic_mano.md").read_text()
+    blocks = re.findall(r"```bash\n(.*?)```", text, re.S)
+    lines = [ln.strip().replace("<run dir>", str(tmp_path / "run")).replace("$ARTIGRASP_DATA", str(tmp_path))
+             for b in blocks for ln in b.replace("\\\n", " ").splitlines()]
+    commands = [ln.split()[2:] for ln in lines if re.match(r"python -m src\.(prepare|train|evaluate)\b", ln)]
+    names = {"src.prepare": "prepare", "src.train": "config", "src.evaluate": "evaluate"}
+    assert sorted({c[0] for c in commands}) == sorted(names)
+    for module, *args in commands:
+        cfg = compose_cfg(args, config_name=names[module])
+        if module == "src.evaluate":
+            assert cfg.objects.reference_split == "test"
+            assert cfg.objects.reference_dir == f"{tmp_path}/arctic/references"
