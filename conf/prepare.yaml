@@ -20,12 +20,13 @@ shipped:
 
 arctic:
   root: null                 # ARCTIC's data folder, the one holding meta/ and raw_seqs/
-  seqs_dir: null             # null: <root>/raw_seqs; point it at image-based estimates in the same layout
+  seqs_dir: null             # null: <root>/raw_seqs (references and rest poses); or image-based estimates in the same layout
   image_based: false         # marks the references as image-based (provenance) and writes them apart
   references: true           # extract references (needs mano.root too)
   masses: {}                 # per-object overrides, e.g. {box: {top: 0.13, bottom: 1.0}}; default: ArtiGrasp's table
   limits: {}                 # per-object [lower, upper] rad; default [0, pi], espresso 1.5, ketchup 2.5
-  rest_quats: {}             # per-object rest orientation (w, x, y, z), canonical -> world; default: computed
+  rest_quats: {}             # per-object rest orientation (w, x, y, z), canonical -> world; default: as the
+                             # object stands in the sequences' first frames, else on its largest flat face
   coacd: {threshold: 0.05, max_hulls: 16, seed: 0}
   cache_dir: null            # CoACD hull cache; null: <out>/cache/coacd
   extraction:
