@@ -114,7 +114,7 @@ def test_env_resets_and_steps_on_the_mano_hand_and_arctic_object(prepared, monke
     *_, out = prepared
     monkeypatch.setenv("ARTIGRASP_DATA", str(out))
     env = gym.make("ArtiGrasp-Articulate-v1", hands=("right",), objects=("box",), object_source="arctic",
-                   reference_dir=str(out / "arctic/references/train"),
+                   reference_dir=str(out / "arctic/references"), reference_split="train",
                    hand_urdfs={"right": str(out / "mano/mano_right.urdf")},
                    hand_geometry_files={"right": str(out / "mano/mano_right.geometry.json")},
                    num_envs=1, sim_backend="physx_cpu").unwrapped
