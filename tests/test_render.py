@@ -102,11 +102,11 @@ def test_record_episode_writes_a_video(tmp_path):
     import imageio.v3 as iio
     from mani_skill.utils.wrappers.record import RecordEpisode
 
-    env = RecordEpisode(_make(render_mode="rgb_array"), str(tmp_path), save_trajectory=False, save_video=True,
-                        video_fps=10)
+    env = RecordEpisode(_make(render_mode="rgb_array", hands=("right", "left")), str(tmp_path), save_trajectory=False,
+                        save_video=True, video_fps=10)
     env.reset(seed=0)
     for _ in range(4):
-        env.step(torch.zeros(1, 51))
+        env.step(env.action_space.sample())
     env.close()
     videos = list(tmp_path.glob("*.mp4"))
     assert len(videos) == 1
