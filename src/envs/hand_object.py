@@ -31,6 +31,7 @@ from src.assets.hand import (TIP_KEYPOINT_INDICES, canonical_to_sapien_index, ch
                              open_hand_geometry, sapien_to_canonical_index)
 from src.assets.registry import object_asset
 from src.envs.agents import OPEN_HAND_URDF, HandGains, make_hand_agent
+from src.envs.cameras import CameraMixin, render_backend_for
 from src.envs.contract import GymContract
 from src.envs.defaults import task_defaults
 from src.envs.episodes import EpisodeTensors, approach_pose, pose_from_vector, target_base_pose
@@ -50,7 +51,7 @@ STAGES = ("read", "step_math", "action_math", "drive_targets", "physics")
 INIT_KEYS = ("pregrasp_offset", "finger_scale", "noise_xy", "noise_z", "noise_joint", "inactive_offset")
 
 
-class HandObjectEnv(GymContract, BaseEnv):
+class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
     SUPPORTED_OBS_MODES = ("state_dict", "state", "none")
     SUPPORTED_REWARD_MODES = ("dense", "normalized_dense", "sparse", "none")
     task_name = "articulate"  # conf/task/<task_name>.yaml holds the defaults
@@ -121,7 +122,8 @@ class HandObjectEnv(GymContract, BaseEnv):
             kwargs.setdefault("reconfiguration_freq", 1)
         kwargs.setdefault("obs_mode", "state_dict")
         kwargs.setdefault("reward_mode", "dense")
-        kwargs.setdefault("render_backend", "none")
+        # No render device unless a render mode asks for one: training needs no Vulkan.
+        kwargs.setdefault("render_backend", render_backend_for(kwargs.get("render_mode"), kwargs.get("sim_backend")))
         super().__init__(*args, robot_uids=agent_classes, **kwargs)
         self._configure_action_space()  # residuals, keyed by side (src.envs.contract)
 
