@@ -24,12 +24,14 @@ from src.assets.hand import NUM_DOF, check_side, joint_names
 REPO_ROOT = Path(__file__).resolve().parents[2]
 OPEN_HAND_URDF = {side: REPO_ROOT / "assets" / "hands" / f"open_{side}.urdf" for side in ("right", "left")}
 
-# Bits in PhysX collision group 2 (shapes sharing a bit there never collide). ManiSkill uses bit 29
-# for its own "disable self collisions"; we need finer control: a hand's phalanges overlap at the
-# joints (ignore self-contacts), but the two hands must still collide with each other, and the
-# hands pass through the table as in the official code.
+# Bits in PhysX collision group 2. SAPIEN (CPU and GPU) drops a shape pair when their group-2 words
+# share a bit and the low 16 bits of their group-3 words are equal (0 on every shape here). Each
+# hand carries only its own bit: its phalanges overlap at the joints, so it ignores itself, but the
+# two hands share no bit and touch each other. The table carries every hand's bit, so the hands
+# pass through it as in the official code while the object still rests on it. ManiSkill uses bit
+# 29 for its own "disable self collisions", so these stay below it.
 SELF_COLLISION_BIT = {"right": 1 << 24, "left": 1 << 23}
-TABLE_IGNORE_BIT = 1 << 22
+TABLE_IGNORE_BITS = SELF_COLLISION_BIT["right"] | SELF_COLLISION_BIT["left"]
 
 
 @dataclass(frozen=True)

@@ -10,13 +10,13 @@ import torch
 from mani_skill.utils.structs.articulation import Articulation
 
 from src.assets.registry import ObjectAsset
-from src.envs.agents import SELF_COLLISION_BIT, TABLE_IGNORE_BIT
+from src.envs.agents import SELF_COLLISION_BIT, TABLE_IGNORE_BITS
 
 TABLE_HALF_SIZE = (0.6, 0.6, 0.05)  # top surface at z = 0
 
 
 def build_table(scene) -> object:
-    """A static box whose top is the plane z = 0. Hands pass through it (collision group bit)."""
+    """A static box whose top is the plane z = 0. Hands pass through it: it carries every hand's bit."""
     builder = scene.create_actor_builder()
     builder.add_box_collision(half_size=TABLE_HALF_SIZE)
     if scene.can_render():  # creating a render material needs a rendering device
@@ -26,18 +26,19 @@ def build_table(scene) -> object:
     for obj in table._objs:
         for shape in obj.find_component_by_type(sapien.physx.PhysxRigidStaticComponent).get_collision_shapes():
             groups = shape.get_collision_groups()
-            groups[2] |= TABLE_IGNORE_BIT
+            groups[2] |= TABLE_IGNORE_BITS
             shape.set_collision_groups(groups)
     return table
 
 
 def filter_hand_collisions(articulation: Articulation, side: str) -> None:
-    """No self-contacts inside one hand, no hand–table contacts; hand–hand and hand–object stay on."""
+    """No self-contacts inside one hand and (with the table's bits) no hand–table contacts; hand–hand
+    and hand–object contacts stay on, because each hand carries only its own bit."""
     for link in articulation.get_links():
         for obj in link._objs:
             for shape in obj.get_collision_shapes():
                 groups = shape.get_collision_groups()
-                groups[2] |= SELF_COLLISION_BIT[side] | TABLE_IGNORE_BIT
+                groups[2] |= SELF_COLLISION_BIT[side]
                 shape.set_collision_groups(groups)
 
 
