@@ -10,7 +10,8 @@ Hydra (``gym.make(..., robot_uids=("artigrasp_open_hand_right",))``).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import hashlib
+from dataclasses import astuple, dataclass
 from functools import lru_cache
 from pathlib import Path
 
@@ -87,6 +88,12 @@ class HandAgent(BaseAgent):
         assert len(names) == NUM_DOF
 
 
+def agent_digest(urdf_path: str, gains: HandGains) -> str:
+    """8 hex digits naming a (URDF, gains) pair, the same in every process (``hash()`` is salted per process)."""
+    key = repr((str(urdf_path), astuple(gains))).encode()
+    return hashlib.sha256(key).hexdigest()[:8]
+
+
 @lru_cache(maxsize=None)
 def make_hand_agent(side: str, urdf_path: str, gains: HandGains = HandGains()) -> type[HandAgent]:
     """A HandAgent subclass for one side, URDF and gain set (cached: same arguments, same class)."""
@@ -96,7 +103,7 @@ def make_hand_agent(side: str, urdf_path: str, gains: HandGains = HandGains()) -
             f"hand URDF {urdf_path} does not exist; for the open hand run `python -m src.assets.hand`, "
             "for the MANO hand run `python -m src.prepare hand=mano mano.root=<dir with MANO_*.pkl>`"
         )
-    name = f"artigrasp_hand_{side}_{abs(hash((urdf_path, gains))) % 10**8}"
+    name = f"artigrasp_hand_{side}_{agent_digest(urdf_path, gains)}"
     return type(name, (HandAgent,), dict(uid=name, side=side, urdf_path=str(urdf_path), gains=gains))
 
 
