@@ -7,9 +7,10 @@ bench:
   object: box
   hands: [right]             # null: task.hands
   fix_base: true             # phase-1 setting
-  # env: our env vs raw PhysX of the same trajectory; inference: + the actors' forward pass;
-  # train: whole PPO iterations (rollout, returns, updates). Any subset, in this order.
-  measure: [env, inference, train]
+  # env: our env vs raw PhysX of the same trajectory; physx: PhysX substeps alone, hands holding
+  # still (in-process envs only); inference: + the actors' forward pass; train: whole PPO
+  # iterations (rollout, returns, updates). Any subset, in this order. The scene build is always timed.
+  measure: [env, physx, inference, train]
   steps: 300                 # control steps per repeat (env) and in total (inference)
   repeats: 3
   rollout_steps: 100         # train: steps per env per PPO iteration (agent.num_steps_per_env)

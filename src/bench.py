@@ -1,16 +1,23 @@
 """Throughput benchmark: ``python -m src.bench [task=... sim=... sim.num_envs=... bench.measure=[...]]``.
 
-Measures, in one run on the same scene (``bench.measure`` picks which):
+Measures, in one run on the same scene (``bench.measure`` picks which), after timing the scene
+build itself (``build_s``: ``gym.make`` with every sub-scene, ``first_reset_s``: the first reset):
 
 - ``env``: control steps per second through our env (residual actions → PD targets, contacts,
   features, reward terms) and raw SAPIEN/PhysX stepping of the same trajectory (the wall time of
   the physics substeps inside those env steps). ``overhead_ratio`` = raw / env (1.0 = our layers
   are free).
+- ``physx``: raw PhysX alone, in-process envs only: the substeps of ``bench.steps`` control steps
+  (and, on GPU, ManiSkill's fetch of the results) with the hands holding their reset targets, no
+  env layers at all, synchronised at the end (``physx_steps_per_s``).
 - ``inference``: env steps per second with actions from the configured actor (normaliser and MLP
   per hand, rsl-rl's inference policy) through the auto-resetting training wrapper.
 - ``train``: env steps per second of whole PPO iterations (rollout with sampling, returns,
   ``agent.algorithm`` epochs of updates), ``bench.train_iterations`` of ``bench.rollout_steps``;
   also the share of time in the update.
+
+On a GPU backend each row also has the device memory in use (``gpu_mem_used_mib``: all of the
+device's, PhysX's buffers included) and torch's peak (``gpu_mem_torch_peak_mib``).
 
 Prints JSON and appends it to ``bench.csv`` in the run dir (or ``bench.csv=<path>``), one row per
 run, so runs can be compared. ``bench.scaling=[1,2,4]`` repeats everything for each
@@ -39,7 +46,7 @@ from src.envs.factory import configure_torch, make_batched_env
 from src.rl.multi_agent import MultiHandRunner
 from src.rl.vecenv import HandGroupEnv
 
-MEASURES = ("env", "inference", "train")
+MEASURES = ("env", "physx", "inference", "train")
 
 
 def time_env_steps(env, steps: int, seed: int) -> tuple[float, dict[str, float]]:
@@ -86,6 +93,36 @@ def measure_env(env, steps: int, repeats: int, seed: int) -> dict:
     return row
 
 
+def measure_physx(env, steps: int, seed: int) -> dict:
+    """PhysX substeps (+ the GPU fetch ManiSkill does after them) per second, without our layers."""
+    scene = getattr(env, "scene", None)
+    if scene is None:  # CPU worker processes: measure_env's raw_steps_per_s is their raw figure
+        return {}
+    env.reset(seed=seed)
+    substeps, gpu = int(env._sim_steps_per_control), bool(env.gpu_sim_enabled)
+
+    def control_step():
+        for _ in range(substeps):
+            scene.step()
+        if gpu:
+            scene._gpu_fetch_all()
+
+    control_step()  # warm-up
+    sync(env)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        control_step()
+    sync(env)
+    return {"physx_steps_per_s": steps * env.num_envs / (time.perf_counter() - t0)}
+
+
+def gpu_memory() -> dict:
+    """Device memory now (all of it in use, PhysX's buffers included) and torch's peak, in MiB."""
+    free, total = torch.cuda.mem_get_info()
+    return {"gpu_mem_used_mib": round((total - free) / 2**20), "gpu_mem_total_mib": round(total / 2**20),
+            "gpu_mem_torch_peak_mib": round(torch.cuda.max_memory_allocated() / 2**20)}
+
+
 def measure_inference(runner: MultiHandRunner, steps: int) -> dict:
     group = runner.groups[0]
     policies = runner.inference_policies()
@@ -126,7 +163,14 @@ def run_benchmark(cfg: DictConfig, num_envs: int | None = None) -> dict:
     if num_envs is not None:
         overrides["num_envs"] = int(num_envs)
     seed, steps = int(cfg.seed), int(cfg.bench.steps)
+    if torch.cuda.is_available():
+        torch.cuda.reset_peak_memory_stats()
+    t0 = time.perf_counter()
     env = make_batched_env(cfg, hands, fix_base=bool(cfg.bench.fix_base), seed=seed, **overrides)
+    build_s = time.perf_counter() - t0
+    # Everything the row needs from the env is read while it is open: ManiSkill's close() drops
+    # the scene, after which even env.gpu_sim_enabled raises.
+    gpu_sim = bool(env.gpu_sim_enabled)
     result = {
         "task": str(cfg.task.name),
         "object": str(cfg.bench.object),
@@ -137,11 +181,17 @@ def run_benchmark(cfg: DictConfig, num_envs: int | None = None) -> dict:
         "num_envs": env.num_envs,
         "workers": int(getattr(env, "num_workers", 1)),
         "substeps_per_control_step": env._sim_steps_per_control,
+        "build_s": round(build_s, 3),
+        "device": torch.cuda.get_device_name() if gpu_sim else "cpu",
     }
     try:
+        t0 = time.perf_counter()
         env.reset(seed=seed)
+        result["first_reset_s"] = round(time.perf_counter() - t0, 3)
         if "env" in measures:
             result.update(measure_env(env, steps, int(cfg.bench.repeats), seed))
+        if "physx" in measures:
+            result.update(measure_physx(env, steps, seed))
         if "inference" in measures or "train" in measures:
             train_cfg = agent_train_cfg(cfg)  # a fresh container
             train_cfg["num_steps_per_env"] = int(cfg.bench.rollout_steps)
@@ -152,10 +202,11 @@ def run_benchmark(cfg: DictConfig, num_envs: int | None = None) -> dict:
                 result.update(measure_inference(runner, steps))
             if "train" in measures:
                 result.update(measure_train(runner, int(cfg.bench.train_iterations)))
+        if gpu_sim:
+            result.update(gpu_memory())
     finally:
         env.close()
     result.update({
-        "device": torch.cuda.get_device_name() if torch.cuda.is_available() and env.gpu_sim_enabled else "cpu",
         "torch_threads": torch.get_num_threads(),
         "cpu_count": os.cpu_count(),
         "machine": platform.machine(),
