@@ -26,6 +26,7 @@ from src.assets.hand import (TIP_KEYPOINT_INDICES, canonical_to_sapien_index, ch
                              open_hand_geometry, sapien_to_canonical_index)
 from src.assets.registry import object_asset
 from src.envs.agents import OPEN_HAND_URDF, HandGains, make_hand_agent
+from src.envs.gpu import apply_drive_targets, clear_sim_state
 from src.envs.references import ReferenceBank, default_reference_dir
 from src.envs.scene import (CpuContactReader, GpuContactReader, build_table, closed_centre, filter_hand_collisions,
                             load_objects)
@@ -235,6 +236,10 @@ class HandObjectEnv(BaseEnv):
         return load_hand_geometry(path)
 
     # ------------------------------------------------------------------ episodes
+    def _clear_sim_state(self):
+        # The per-sub-scene objects are cleared through their merged view (src.envs.gpu).
+        clear_sim_state(self.scene, [self.obj])
+
     def reset(self, seed=None, options=None):
         # Episode randomness (reference, target angle, initial-pose noise) comes from the env's own
         # generator, seeded here: the global torch RNG is the policy's, and was unseeded when the
@@ -355,8 +360,7 @@ class HandObjectEnv(BaseEnv):
             t1 = time.perf_counter()
             for side, t in targets.items():
                 self._set_drive_targets(side, t)
-            if self.gpu_sim_enabled:
-                self.scene._gpu_apply_all()
+            apply_drive_targets(self.scene)  # GPU: upload only the targets (src.envs.gpu)
             t2 = time.perf_counter()
             clock["action_math"] += t1 - t0
             clock["drive_targets"] += t2 - t1

@@ -46,16 +46,33 @@ def rest_pose(asset: ObjectAsset, xy: Sequence[float] = (0.0, 0.0)) -> sapien.Po
     return sapien.Pose(p=[float(xy[0]), float(xy[1]), asset.rest_z], q=list(asset.rest_quat_wxyz))
 
 
+def parse_object(scene, asset: ObjectAsset, fix_base: bool):
+    """The ManiSkill articulation builder of one object's URDF (bound to ``scene``)."""
+    loader = scene.create_urdf_loader()
+    loader.fix_root_link = fix_base
+    return loader.parse(str(asset.urdf_path))["articulation_builders"][0]
+
+
 def load_objects(scene, assets: Sequence[ObjectAsset], fix_base: bool) -> Articulation:
-    """One articulated object per sub-scene (assets[i] in env i), merged into one batched view."""
+    """One articulated object per sub-scene (assets[i] in env i), merged into one batched view.
+
+    Each distinct URDF is parsed once (1.2 ms each on a CPU core here: 5 s at 4096 envs) and its
+    builder builds the object in every sub-scene that holds it; ManiSkill's builder keeps nothing
+    of a build but its name, pose and scene indices, all set anew before each one. The objects are
+    built one sub-scene at a time, in env order, because the merged view's rows follow the order of
+    the articulations it merges: one build per asset over all its sub-scenes would put the rows of
+    mixed objects out of env order.
+    """
     num_envs = scene.num_envs
     if len(assets) != num_envs:
         raise ValueError(f"load_objects needs one asset per env ({num_envs}), got {len(assets)}")
+    builders = {}
     arts = []
     for i, asset in enumerate(assets):
-        loader = scene.create_urdf_loader()
-        loader.fix_root_link = fix_base
-        builder = loader.parse(str(asset.urdf_path))["articulation_builders"][0]
+        key = str(asset.urdf_path)
+        if key not in builders:
+            builders[key] = parse_object(scene, asset, fix_base)
+        builder = builders[key]
         builder.initial_pose = rest_pose(asset)
         builder.set_scene_idxs([i])
         arts.append(builder.build(name=f"object-{i}"))
@@ -63,7 +80,13 @@ def load_objects(scene, assets: Sequence[ObjectAsset], fix_base: bool) -> Articu
         return arts[0]
     # Every object has the same two links (bottom, top), so links can be merged too: the task
     # reads links_map["top"] / ["bottom"] across all sub-scenes.
-    return Articulation.merge(arts, name="object", merge_links=True)
+    merged = Articulation.merge(arts, name="object", merge_links=True)
+    # ManiSkill's state dict (get_state_dict, RecordEpisode, reset_to_env_states) would otherwise
+    # hold one (1, D) entry per sub-scene, thousands of keys; the merged view is one (N, D) entry.
+    for art in arts:
+        scene.remove_from_state_dict_registry(art)
+    scene.add_to_state_dict_registry(merged)
+    return merged
 
 
 class CpuContactReader:
