@@ -135,3 +135,17 @@ def test_forced_run_on_the_cpu_backend_writes_every_result_into_out(tmp_path):
     assert (out / "report.txt").read_text().splitlines()[1].startswith("1 | ")
     assert {p.name for p in out.iterdir()} >= {"gpu_check.log", "summary.txt", "install.log", "versions.log",
                                                "pytest.log", "bench_1.log", "bench.csv", "report.txt", "overflow.txt"}
+
+
+def test_the_commands_in_docs_gpu_compose():
+    """Every ``python -m src.train|src.bench`` line in docs/gpu.md is a valid Hydra command line."""
+    from tests.conftest import compose_cfg
+
+    text = (REPO / "docs" / "gpu.md").read_text()
+    blocks = re.findall(r"```bash\n(.*?)```", text, re.S)
+    commands = [ln.split("#")[0].split() for b in blocks for ln in b.splitlines() if ln.startswith("python -m src.")]
+    assert len(commands) >= 3
+    for words in commands:
+        entry, overrides = words[2], words[3:]
+        cfg = compose_cfg(overrides, config_name={"src.train": "config", "src.bench": "bench"}[entry])
+        assert str(cfg.sim.backend) == "physx_cuda"
