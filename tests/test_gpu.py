@@ -96,12 +96,13 @@ def test_each_env_row_holds_its_own_object():
     be pushed up to that object's own rest height.
     """
     names = list(PROCEDURAL_OBJECTS)
-    env = make("physx_cuda", N, objects=names, fix_base=False)
+    # Hands start 50 cm out and hold still there, clear of every object.
+    env = make("physx_cuda", N, objects=names, fix_base=False, init={"pregrasp_offset": 0.5})
     env.reset(seed=0)
     assert [o.name for o in env.obj._objs] == [f"scene-{i}_object-{i}" for i in range(N)]
     rest_z = torch.tensor([object_asset(n, "procedural").rest_z for n in env.env_object_names])
     for _ in range(50):
-        env.step(None)  # hands hold their start pose, away from the objects
+        env.step(None)  # no action: the hands hold their start pose
     z = env.obj.pose.p[:, 2].cpu()
     bad = [(i, env.env_object_names[i], float(z[i]), float(rest_z[i])) for i in range(N)
            if abs(z[i] - rest_z[i]) > SETTLE_Z_ATOL]
