@@ -5,7 +5,7 @@ defaults:
   - task: articulate        # articulate (grasp, dynamic: later)
   - curriculum: phase1      # phase1 | phase2 | full | none
   - method: artigrasp       # artigrasp | dgrasp
-  - ablation: none          # none | no_curriculum | no_cooperation | no_art_features
+  - ablation: null          # Table V rows: none (the full method) | no_curriculum | no_cooperation | no_art_features
   - hand: open              # open (shipped)
   - objects: procedural     # procedural (shipped)
   - sim: cpu                # cpu | gpu
@@ -26,6 +26,10 @@ train:
   export: true              # write TorchScript/ONNX policies at the end of each phase
   torch_threads: 1          # torch intra-op threads (null: torch's default)
   actor_output_gain: 0.01   # scale of the actor's last layer at init (null: rsl-rl's default init)
+
+faults:                     # per-env checks for an exploded simulation: the env fails (info["fail"]),
+  joint_limit_margin: 0.5   # the trainer resets it alone and counts it (faults/resets in the logs):
+  workspace_radius: 1.5     # a joint this far (rad or m) past its limit, or the object this far (m) from its start
 
 eval:
   after_train: false        # run the task's evaluation protocol on the final policies

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
-from src.envs.agents import OPEN_HAND_URDF, HandGains, make_hand_agent
+from src.envs.agents import OPEN_HAND_URDF, make_hand_agent, shipped_gains
 
 REPO = Path(__file__).resolve().parents[1]
 PRINT_UID = ("from src.envs.agents import OPEN_HAND_URDF, make_hand_agent; "
@@ -29,5 +30,6 @@ def test_uid_is_the_same_in_two_processes():
 def test_uid_changes_with_gains_and_side():
     urdf = str(OPEN_HAND_URDF["right"])
     base = make_hand_agent("right", urdf).uid
-    assert make_hand_agent("right", urdf, HandGains(finger_p=60.0)).uid != base
+    assert make_hand_agent("right", urdf, shipped_gains()).uid == base  # None means the shipped gains
+    assert make_hand_agent("right", urdf, replace(shipped_gains(), finger_p=shipped_gains().finger_p + 10)).uid != base
     assert make_hand_agent("left", str(OPEN_HAND_URDF["left"])).uid.startswith("artigrasp_hand_left_")
