@@ -72,7 +72,7 @@ def test_batched_envs_with_different_objects_step_and_stay_finite():
     assert env.num_envs > 16
     assert env.env_object_names == names * 3  # sub-scene i holds objects[i % len(objects)]
     expected_top = torch.tensor([object_asset(n, "procedural").mass_top for n in env.env_object_names])
-    torch.testing.assert_close(env.mass_top.cpu(), expected_top)
+    torch.testing.assert_close(env.episode.mass_top.cpu(), expected_top)
     gen = torch.Generator().manual_seed(0)
     for _ in range(30):
         action = {s: torch.randn(env.num_envs, 51, generator=gen).to(env.device) for s in env.sides}
@@ -117,7 +117,7 @@ def test_each_env_row_holds_its_own_contacts_and_hand():
     env.reset(seed=0, options=PINNED)
     lifted = torch.arange(N) % 3 == 1
     # The wrist translation residual is in the hand's root frame: 30 cm up in the world, in it.
-    up_root = env.root_rot["right"].transpose(-1, -2).cpu() @ torch.tensor([0.0, 0.0, 0.30])
+    up_root = env.episode.root_rot["right"].transpose(-1, -2).cpu() @ torch.tensor([0.0, 0.0, 0.30])
     action = torch.zeros(N, 51)
     action[lifted, 0:3] = up_root[lifted] / env.action_scales.wrist_translation
     action = action.to(env.device)
@@ -152,7 +152,7 @@ def test_step_after_partial_reset_matches_a_fresh_episode_and_leaves_the_rest_al
     kept = torch.tensor([i for i in range(N) if i not in (1, 5)])
     a.reset(options={"env_idx": chosen.to(a.device), **PINNED})
     q_reset = a.current_state.hands["right"].q.cpu()
-    torch.testing.assert_close(q_reset[chosen], a.hold_q["right"][chosen.to(a.device)].cpu(), atol=1e-4, rtol=0)
+    torch.testing.assert_close(q_reset[chosen], a.episode.hold_q["right"][chosen.to(a.device)].cpu(), atol=1e-4, rtol=0)
     assert a._elapsed_steps[chosen.to(a.device)].eq(0).all() and a._elapsed_steps[kept.to(a.device)].eq(20).all()
     for t in range(10):
         act = torch.randn(N, 51, generator=gen)
