@@ -149,3 +149,11 @@ def test_the_commands_in_docs_gpu_compose():
         entry, overrides = words[2], words[3:]
         cfg = compose_cfg(overrides, config_name={"src.train": "config", "src.bench": "bench"}[entry])
         assert str(cfg.sim.backend) == "physx_cuda"
+
+
+def test_docs_show_the_dry_run_as_it_prints():
+    """docs/gpu.md quotes `bash scripts/gpu_check.sh --dry-run` verbatim (default knobs, OUT unset)."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith("GPU_") and k != "OUT"}
+    proc = subprocess.run(["bash", str(SCRIPT), "--dry-run"], cwd=REPO, env=env, capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 0 and proc.stdout in (REPO / "docs" / "gpu.md").read_text()
