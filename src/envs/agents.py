@@ -10,7 +10,8 @@ Hydra (``gym.make(..., robot_uids=("artigrasp_open_hand_right",))``).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import hashlib
+from dataclasses import astuple, dataclass
 from functools import lru_cache
 from pathlib import Path
 
@@ -24,12 +25,14 @@ from src.assets.hand import NUM_DOF, check_side, joint_names
 REPO_ROOT = Path(__file__).resolve().parents[2]
 OPEN_HAND_URDF = {side: REPO_ROOT / "assets" / "hands" / f"open_{side}.urdf" for side in ("right", "left")}
 
-# Bits in PhysX collision group 2 (shapes sharing a bit there never collide). ManiSkill uses bit 29
-# for its own "disable self collisions"; we need finer control: a hand's phalanges overlap at the
-# joints (ignore self-contacts), but the two hands must still collide with each other, and the
-# hands pass through the table as in the official code.
+# Bits in PhysX collision group 2. SAPIEN (CPU and GPU) drops a shape pair when their group-2 words
+# share a bit and the low 16 bits of their group-3 words are equal (0 on every shape here). Each
+# hand carries only its own bit: its phalanges overlap at the joints, so it ignores itself, but the
+# two hands share no bit and touch each other. The table carries every hand's bit, so the hands
+# pass through it as in the official code while the object still rests on it. ManiSkill uses bit
+# 29 for its own "disable self collisions", so these stay below it.
 SELF_COLLISION_BIT = {"right": 1 << 24, "left": 1 << 23}
-TABLE_IGNORE_BIT = 1 << 22
+TABLE_IGNORE_BITS = SELF_COLLISION_BIT["right"] | SELF_COLLISION_BIT["left"]
 
 
 @dataclass(frozen=True)
@@ -96,6 +99,15 @@ class HandAgent(BaseAgent):
         assert len(names) == NUM_DOF
 
 
+def agent_digest(urdf_path: str, gains: HandGains | None) -> str:
+    """8 hex digits naming a (URDF, gains) pair, the same in every process (``hash()`` is salted per process).
+
+    ``gains=None`` means the shipped gains, so it names the same agent as passing them explicitly.
+    """
+    key = repr((str(urdf_path), astuple(gains or shipped_gains()))).encode()
+    return hashlib.sha256(key).hexdigest()[:8]
+
+
 @lru_cache(maxsize=None)
 def make_hand_agent(side: str, urdf_path: str, gains: HandGains | None = None) -> type[HandAgent]:
     """A HandAgent subclass for one side, URDF and gain set (cached: same arguments, same class)."""
@@ -105,7 +117,7 @@ def make_hand_agent(side: str, urdf_path: str, gains: HandGains | None = None) -
             f"hand URDF {urdf_path} does not exist; for the open hand run `python -m src.assets.hand`, "
             "for the MANO hand run `python -m src.prepare hand=mano mano.root=<dir with MANO_*.pkl>`"
         )
-    name = f"artigrasp_hand_{side}_{abs(hash((urdf_path, gains))) % 10**8}"
+    name = f"artigrasp_hand_{side}_{agent_digest(urdf_path, gains)}"
     return type(name, (HandAgent,), dict(uid=name, side=side, urdf_path=str(urdf_path), gains=gains))
 
 

@@ -35,6 +35,7 @@ from src.envs.cameras import CameraMixin, render_backend_for
 from src.envs.contract import GymContract
 from src.envs.defaults import task_defaults
 from src.envs.episodes import EpisodeTensors, approach_pose, pose_from_vector, target_base_pose
+from src.envs.gpu import apply_drive_targets, clear_sim_state
 from src.envs.references import ReferenceBank, default_reference_dir
 from src.envs.scene import (CpuContactReader, GpuContactReader, build_table, closed_centre, filter_hand_collisions,
                             load_objects)
@@ -232,6 +233,10 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         return load_hand_geometry(path)
 
     # ------------------------------------------------------------------ episodes
+    def _clear_sim_state(self):
+        # The per-sub-scene objects are cleared through their merged view (src.envs.gpu).
+        clear_sim_state(self.scene, [self.obj])
+
     def reset(self, seed=None, options=None):
         # Episode randomness (reference, target angle, initial-pose noise) comes from the env's own
         # generator, seeded here: the global torch RNG is the policy's, and was unseeded when the
@@ -388,8 +393,7 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
             t1 = time.perf_counter()
             for side, t in targets.items():
                 self._set_drive_targets(side, t)
-            if self.gpu_sim_enabled:
-                self.scene._gpu_apply_all()
+            apply_drive_targets(self.scene)  # GPU: upload only the targets (src.envs.gpu)
             t2 = time.perf_counter()
             clock["action_math"] += t1 - t0
             clock["drive_targets"] += t2 - t1

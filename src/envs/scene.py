@@ -10,13 +10,13 @@ import torch
 from mani_skill.utils.structs.articulation import Articulation
 
 from src.assets.registry import ObjectAsset
-from src.envs.agents import SELF_COLLISION_BIT, TABLE_IGNORE_BIT
+from src.envs.agents import SELF_COLLISION_BIT, TABLE_IGNORE_BITS
 
 TABLE_HALF_SIZE = (0.6, 0.6, 0.05)  # top surface at z = 0
 
 
 def build_table(scene) -> object:
-    """A static box whose top is the plane z = 0. Hands pass through it (collision group bit)."""
+    """A static box whose top is the plane z = 0. Hands pass through it: it carries every hand's bit."""
     builder = scene.create_actor_builder()
     builder.add_box_collision(half_size=TABLE_HALF_SIZE)
     if scene.can_render():  # creating a render material needs a rendering device
@@ -26,18 +26,19 @@ def build_table(scene) -> object:
     for obj in table._objs:
         for shape in obj.find_component_by_type(sapien.physx.PhysxRigidStaticComponent).get_collision_shapes():
             groups = shape.get_collision_groups()
-            groups[2] |= TABLE_IGNORE_BIT
+            groups[2] |= TABLE_IGNORE_BITS
             shape.set_collision_groups(groups)
     return table
 
 
 def filter_hand_collisions(articulation: Articulation, side: str) -> None:
-    """No self-contacts inside one hand, no hand–table contacts; hand–hand and hand–object stay on."""
+    """No self-contacts inside one hand and (with the table's bits) no hand–table contacts; hand–hand
+    and hand–object contacts stay on, because each hand carries only its own bit."""
     for link in articulation.get_links():
         for obj in link._objs:
             for shape in obj.get_collision_shapes():
                 groups = shape.get_collision_groups()
-                groups[2] |= SELF_COLLISION_BIT[side] | TABLE_IGNORE_BIT
+                groups[2] |= SELF_COLLISION_BIT[side]
                 shape.set_collision_groups(groups)
 
 
@@ -45,16 +46,33 @@ def rest_pose(asset: ObjectAsset, xy: Sequence[float] = (0.0, 0.0)) -> sapien.Po
     return sapien.Pose(p=[float(xy[0]), float(xy[1]), asset.rest_z], q=list(asset.rest_quat_wxyz))
 
 
+def parse_object(scene, asset: ObjectAsset, fix_base: bool):
+    """The ManiSkill articulation builder of one object's URDF (bound to ``scene``)."""
+    loader = scene.create_urdf_loader()
+    loader.fix_root_link = fix_base
+    return loader.parse(str(asset.urdf_path))["articulation_builders"][0]
+
+
 def load_objects(scene, assets: Sequence[ObjectAsset], fix_base: bool) -> Articulation:
-    """One articulated object per sub-scene (assets[i] in env i), merged into one batched view."""
+    """One articulated object per sub-scene (assets[i] in env i), merged into one batched view.
+
+    Each distinct URDF is parsed once (1.2 ms each on a CPU core here: 5 s at 4096 envs) and its
+    builder builds the object in every sub-scene that holds it; ManiSkill's builder keeps nothing
+    of a build but its name, pose and scene indices, all set anew before each one. The objects are
+    built one sub-scene at a time, in env order, because the merged view's rows follow the order of
+    the articulations it merges: one build per asset over all its sub-scenes would put the rows of
+    mixed objects out of env order.
+    """
     num_envs = scene.num_envs
     if len(assets) != num_envs:
         raise ValueError(f"load_objects needs one asset per env ({num_envs}), got {len(assets)}")
+    builders = {}
     arts = []
     for i, asset in enumerate(assets):
-        loader = scene.create_urdf_loader()
-        loader.fix_root_link = fix_base
-        builder = loader.parse(str(asset.urdf_path))["articulation_builders"][0]
+        key = str(asset.urdf_path)
+        if key not in builders:
+            builders[key] = parse_object(scene, asset, fix_base)
+        builder = builders[key]
         builder.initial_pose = rest_pose(asset)
         builder.set_scene_idxs([i])
         arts.append(builder.build(name=f"object-{i}"))
@@ -62,7 +80,13 @@ def load_objects(scene, assets: Sequence[ObjectAsset], fix_base: bool) -> Articu
         return arts[0]
     # Every object has the same two links (bottom, top), so links can be merged too: the task
     # reads links_map["top"] / ["bottom"] across all sub-scenes.
-    return Articulation.merge(arts, name="object", merge_links=True)
+    merged = Articulation.merge(arts, name="object", merge_links=True)
+    # ManiSkill's state dict (get_state_dict, RecordEpisode, reset_to_env_states) would otherwise
+    # hold one (1, D) entry per sub-scene, thousands of keys; the merged view is one (N, D) entry.
+    for art in arts:
+        scene.remove_from_state_dict_registry(art)
+    scene.add_to_state_dict_registry(merged)
+    return merged
 
 
 class CpuContactReader:
