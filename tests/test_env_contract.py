@@ -24,10 +24,7 @@ def test_action_space_samples_step_through_gym_make(hands):
     env = make(hands=hands)  # the wrapped env, as a user gets it
     env.reset(seed=0)
     space = env.unwrapped.single_action_space
-    if len(hands) == 1:
-        assert isinstance(space, gym.spaces.Box) and space.shape == (51,)
-    else:
-        assert isinstance(space, gym.spaces.Dict) and set(space.spaces) == set(hands)
+    assert isinstance(space, gym.spaces.Box) and space.shape == (51 * len(hands),)  # hands in env.sides order
     env.action_space.seed(0)
     for _ in range(3):
         obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
@@ -168,3 +165,21 @@ def test_training_goes_on_past_faults_and_logs_their_count(tmp_path):
     for g in runner.groups:
         g.close()
     assert seen and seen[0]["faults/resets"] >= 10 and np.isfinite(seen[0]["right/reward"])
+
+
+def test_a_two_hand_recorded_trajectory_keeps_the_goals_for_replay(tmp_path):
+    import h5py
+    from mani_skill.utils.wrappers.record import RecordEpisode
+
+    env = RecordEpisode(make(hands=("right", "left")), str(tmp_path), save_trajectory=True, save_video=False)
+    env.reset(seed=0, options={"target_angle": 0.8})
+    env.action_space.seed(0)
+    for _ in range(4):
+        env.step(env.action_space.sample())
+    env.close()
+    (h5,) = tmp_path.glob("*.h5")
+    with h5py.File(h5) as f:
+        traj = f["traj_0"]
+        assert traj["actions"].shape == (4, 102)
+        target = traj["env_states"]["task"]["target_angle"][()]
+    assert target.shape[0] == 5 and abs(float(target[0].reshape(-1)[0]) - 0.8) < 1e-6

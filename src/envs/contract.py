@@ -3,10 +3,11 @@
 A mixin of :class:`src.envs.hand_object.HandObjectEnv`, kept apart so the task logic reads on its
 own. The contract:
 
-- ``action_space`` is what ``step`` takes: normalised residuals, a ``Box(-1, 1, (51,))`` for one
-  hand or a ``Dict`` of them keyed by side for two (batched over envs when ``num_envs > 1``, as
-  ManiSkill does). Residuals beyond ±1 are accepted and not clipped (SPEC §6); ±1 is the range
-  ``sample()`` draws from. A flat ``(N, 51·H)`` tensor in ``sides`` order is accepted too.
+- ``action_space`` is what ``step`` takes: normalised residuals, a ``Box(-1, 1, (51·H,))`` for H
+  hands, the hands in ``env.sides`` order (batched over envs when ``num_envs > 1``, as ManiSkill
+  does). One flat Box rather than a Dict keyed by side, because ManiSkill's ``RecordEpisode``
+  stores actions as arrays. Residuals beyond ±1 are accepted and not clipped (SPEC §6); ±1 is the
+  range ``sample()`` draws from. ``step`` also takes a dict ``{side: (N, 51)}``.
 - ``terminated`` is ``fail`` (NaN or an exploded simulation), plus ``success`` only when built with
   ``terminate_on_success=True``: by default an episode runs its full length, as in training.
 - ``reward_mode="sparse"``: each hand's reward is the task's success (1) or failure (−1), 0 else.
@@ -30,8 +31,7 @@ class GymContract:
     terminate_on_success: bool = False
 
     def _configure_action_space(self) -> None:
-        box = spaces.Box(-1.0, 1.0, (NUM_DOF,), np.float32)
-        single = box if len(self.sides) == 1 else spaces.Dict({s: copy.deepcopy(box) for s in self.sides})
+        single = spaces.Box(-1.0, 1.0, (NUM_DOF * len(self.sides),), np.float32)
         self.single_action_space = single
         self._orig_single_action_space = copy.deepcopy(single)
         self.action_space = batch_space(single, n=self.num_envs) if self.num_envs > 1 else single
