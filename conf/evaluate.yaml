@@ -1,13 +1,21 @@
-# Evaluation entry point: python -m src.evaluate checkpoint=<run dir | phase dir | checkpoint dir>
-# Task, hand, objects, method, reward and agent settings are read from the training run (eval.use_run_config).
+# Evaluation entry point (docs/evaluation.md):
+#   python -m src.evaluate checkpoint=<run dir | phase dir | checkpoint dir> [protocol=grasp|articulate|dynamic]
+#   python -m src.evaluate method=pd_ik            # the PD+IK baseline, no checkpoint
+#   python -m src.evaluate score=<motion file or folder>
+# Task, hand, objects, method, reward, agent, seed and ablation come from the training run's
+# .hydra/config.yaml (eval.use_run_config), except keys set on the command line, which always win.
 defaults:
   - config
   - _self_
 
-checkpoint: null
+checkpoint: null             # a training run dir (its last complete phase), phase dir or checkpoint dir
+protocol: null               # grasp | articulate | dynamic; null: the run's task
+score: null                  # a motion file or folder of them: score these instead of simulating
 eval:
-  fix_base: true             # articulation with a fixed base (phase-1 setting); false: free base
-  use_run_config: true       # take task/hand/objects/method/reward/agent from the run's .hydra/config.yaml
+  fix_base: null             # null: the setting of the checkpoint's phase (phase 1 fixed, phase 2 free)
+  use_run_config: true       # take the env and policy settings from the run's .hydra/config.yaml
+  save_motions: false        # one motion file per trial under <run dir>/motions/ (src/eval/motion.py)
+  grasp_poses: 30            # target 6-DoF poses per grasp reference (SPEC §10)
 
 hydra:
   run:

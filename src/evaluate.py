@@ -1,14 +1,16 @@
-"""Evaluate trained policies: ``python -m src.evaluate checkpoint=<run dir or checkpoint dir>``.
+"""Evaluate policies or motion files under the paper's protocols (SPEC §10, docs/evaluation.md).
 
-Runs the task's protocol (articulation: every reference × 5 target angles, SPEC §10) with the
-policies' deterministic actions, and writes ``metrics.json`` (keys ``suc_g, pe, ae, suc_a, aae, sd,
-suc_t`` plus ``n_trials, protocol, method, objects, seed``; unmeasured metrics are null) and
-``trials.json`` (one row per trial).
+    python -m src.evaluate checkpoint=<run dir | phase dir | checkpoint dir> [protocol=grasp|articulate|dynamic]
+    python -m src.evaluate method=pd_ik [protocol=...]          # the PD+IK baseline: no checkpoint
+    python -m src.evaluate score=<motion file or folder>        # metrics of saved motions alone
+
+Writes into Hydra's run dir ``metrics.json`` (the protocol's metrics, m and rad; keys of other
+protocols absent), ``trials.csv`` (one row per trial) and, with ``eval.save_motions=true``, one
+motion file per trial under ``motions/`` (format: src/eval/motion.py).
 """
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import hydra
@@ -16,16 +18,27 @@ import torch
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-from src.envs.factory import configure_torch, make_env
-from src.eval.metrics import articulation_metrics, empty_metrics
-from src.eval.protocols import articulation_trials, run_trials
-from src.rl.checkpoints import atomic_write_text, load_hand_state, resolve_checkpoint
-from src.rl.multi_agent import MultiHandRunner
-from src.rl.vecenv import HandGroupEnv
+from src.envs.factory import configure_torch, make_batched_env
+from src.eval.motion import load_motion, motion_files
+from src.eval.report import save_trial_motion, score_motion, summary_line, write_results
+from src.eval.runner import run_trials, zero_policy
+from src.eval.sources import (CheckpointSource, explicit_keys, find_checkpoint, phase_fix_base, training_config,
+                              with_run_config)
+from src.eval.trials import ARTICULATION_TARGET_ANGLES, GRASP_POSES_PER_REFERENCE, articulation_trials, dynamic_trials, grasp_trials
+from src.rl.checkpoints import load_hand_state
+
+CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
+PROTOCOLS = ("grasp", "articulate", "dynamic")
+#: methods without a learned policy (zero residuals on the reference pose)
+POLICY_FREE_METHODS = ("pd_ik",)
+#: stride between the seeds of consecutive objects' trials and episodes
+OBJECT_SEED_STRIDE = 100_003
 
 
 def load_policies(cfg: DictConfig, checkpoint: Path, env) -> dict:
     """Per-hand deterministic policies (normaliser included) from a checkpoint dir."""
+    from src.rl.multi_agent import MultiHandRunner
+    from src.rl.vecenv import HandGroupEnv
     from src.train import agent_train_cfg
 
     group = HandGroupEnv(env, max_episode_length=int(cfg.task.episode_length))
@@ -35,89 +48,166 @@ def load_policies(cfg: DictConfig, checkpoint: Path, env) -> dict:
     return runner.inference_policies()
 
 
-def evaluate_checkpoint(cfg: DictConfig, checkpoint, out_path: Path, fix_base: bool = True) -> dict:
-    checkpoint = resolve_checkpoint(checkpoint)
-    if cfg.task.name != "articulate":
-        raise NotImplementedError(f"task={cfg.task.name}: only the articulation protocol is implemented so far")
-    all_results = []
-    for name in cfg.objects.names:
-        # Trials run one after another in one sub-scene (batched trials are future work).
-        env = make_env(cfg, list(cfg.task.hands), fix_base, objects=(name,), num_envs=1)
-        policies = load_policies(cfg, checkpoint, env)
+def make_policy(cfg: DictConfig, checkpoint: Path | None, env):
+    if checkpoint is None:
+        return zero_policy(env.num_envs, env.device)
+    policies = load_policies(cfg, checkpoint, env)
+    stochastic = bool(cfg.eval.get("stochastic", False))
+    torch.manual_seed(int(cfg.seed))  # the policy samples with torch's global generator
 
-        stochastic = bool(cfg.eval.get("stochastic", False))
-        torch.manual_seed(int(cfg.seed))  # the policy samples with torch's global generator
+    @torch.inference_mode()
+    def policy(side, obs_td):
+        # stochastic: sample from the policy's Gaussian; otherwise its mean (paper protocol)
+        return policies[side](obs_td.to(str(cfg.sim.device)), stochastic_output=stochastic).to(env.device)
 
-        @torch.inference_mode()
-        def policy(side, obs_td):
-            # stochastic: sample from the policy's Gaussian; otherwise its mean (paper protocol)
-            action = policies[side](obs_td.to(str(cfg.sim.device)), stochastic_output=stochastic)
-            return action.to(env.device)
-
-        trials = articulation_trials(env, list(cfg.eval.target_angles), cfg.eval.get("max_references"))
-        all_results += run_trials(env, trials, policy, int(cfg.task.episode_length), seed=int(cfg.seed))
-        env.close()
-    metrics = {
-        **empty_metrics(),
-        **articulation_metrics(all_results),
-        "n_trials": len(all_results),
-        "protocol": "articulate" + ("_fixed_base" if fix_base else "_free_base"),
-        "actions": "stochastic" if cfg.eval.get("stochastic", False) else "deterministic",
-        "method": str(cfg.method.name),
-        "ablation": str(cfg.get("ablation_name", "none")),
-        "objects": list(cfg.objects.names),
-        "hands": list(cfg.task.hands),
-        "seed": int(cfg.seed),
-        "checkpoint": str(checkpoint),
-        "per_object": {
-            name: articulation_metrics([r for r in all_results if r["object"] == name]) for name in cfg.objects.names
-        },
-    }
-    out_path = Path(out_path)
-    atomic_write_text(out_path, json.dumps(metrics, indent=2))
-    atomic_write_text(out_path.with_name("trials.json"), json.dumps(all_results, indent=1))
-    print(f"[eval] {metrics['protocol']} ({metrics['actions']} actions) on {metrics['objects']}: Suc.A {metrics['suc_a']:.2f}  AAE {metrics['aae']:.3f} rad  "
-          f"SD {metrics['sd']:.4f} m  ({metrics['n_trials']} trials) -> {out_path}")
-    return metrics
+    return policy
 
 
-#: Config groups that define the env and the policies; evaluation takes them from the training run.
-RUN_GROUPS = ("task", "hand", "objects", "method", "reward", "agent", "seed")
-
-
-def training_config(checkpoint: Path) -> DictConfig | None:
-    """The resolved config of the training run a checkpoint belongs to (its ``.hydra/config.yaml``)."""
-    for d in (checkpoint, *checkpoint.parents):
-        path = d / ".hydra" / "config.yaml"
-        if path.is_file():
-            return OmegaConf.load(path)
-    return None
-
-
-def with_run_config(cfg: DictConfig, checkpoint: Path) -> DictConfig:
-    run_cfg = training_config(checkpoint)
-    if run_cfg is None:
-        print(f"[eval] no .hydra/config.yaml above {checkpoint}: using the command line's config as is")
+def protocol_config(cfg: DictConfig, protocol: str, overrides=()) -> DictConfig:
+    """``cfg`` with the task config of ``protocol`` (conf/task/<protocol>.yaml) when the run trained
+    another task; the run's hands and the command line's ``task.*`` keys are kept."""
+    if protocol not in PROTOCOLS:
+        raise ValueError(f"protocol={protocol!r}: choose one of {list(PROTOCOLS)}")
+    if str(cfg.task.name) == protocol:
         return cfg
-    cfg = cfg.copy()
+    path = CONF_DIR / "task" / f"{protocol}.yaml"
+    if not path.is_file():
+        raise ValueError(f"protocol={protocol} needs the task config {path} (its env id and episode settings)")
+    given, cfg = cfg, cfg.copy()
     with open_dict(cfg):
-        for key in RUN_GROUPS:
-            if key in run_cfg:
-                cfg[key] = run_cfg[key]
-    print("[eval] task, hand, objects, method, reward and agent settings come from the training run's config")
+        cfg.task = OmegaConf.load(path)
+        cfg.task.hands = list(given.task.hands)
+        for key in explicit_keys(overrides):
+            if key.startswith("task."):
+                OmegaConf.update(cfg, key, OmegaConf.select(given, key), force_add=True)
     return cfg
+
+
+def episode_steps(cfg: DictConfig, protocol: str) -> int:
+    """Control steps per trial: grasp + motion synthesis for grasps, else the task's episode length."""
+    task = cfg.task
+    if protocol == "grasp" and "grasp_steps" in task and "synthesis_steps" in task:
+        return int(task.grasp_steps) + int(task.synthesis_steps)
+    return int(task.episode_length)
+
+
+def make_trials(cfg: DictConfig, protocol: str, references, seed: int) -> list[dict]:
+    max_refs = cfg.eval.get("max_references")
+    if protocol == "articulate":
+        return articulation_trials(references, list(cfg.eval.get("target_angles", ARTICULATION_TARGET_ANGLES)), max_refs)
+    if protocol == "grasp":
+        return grasp_trials(references, int(cfg.eval.get("grasp_poses", GRASP_POSES_PER_REFERENCE)), seed, max_refs)
+    return dynamic_trials(references, seed, max_refs)
+
+
+def env_attr(env, name: str):
+    """An attribute of the env, or of its first worker's env (CPU worker processes)."""
+    if hasattr(env, name):
+        return getattr(env, name)
+    return env.get_attr(name)[0]
+
+
+def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, protocol: str, fix_base: bool) -> dict:
+    """Run ``protocol`` on every object of ``cfg.objects.names`` with the checkpoint's policies
+    (``source`` None: zero residuals) and write metrics.json, trials.csv and motions into ``out_dir``."""
+    out_dir = Path(out_dir)
+    hands = list(cfg.task.hands)
+    method = str(cfg.method.name)
+    residual_base = str(cfg.method.get("residual_base") or cfg.hand.get("residual_base", "current"))
+    steps = episode_steps(cfg, protocol)
+    save_motions = bool(cfg.eval.get("save_motions", False))
+    checkpoint = source.checkpoint if source is not None else None
+    print(f"[eval] protocol {protocol}, method {method}, base {'fixed' if fix_base else 'free'}, hands {hands}, "
+          f"{steps} steps per trial, " + (f"checkpoint {checkpoint}" + (f" ({source.phase})" if source.phase else "")
+                                           if checkpoint else "no checkpoint (zero residuals on the reference pose)"))
+    rows, reference_dirs, n_references = [], [], 0
+    for oi, name in enumerate(cfg.objects.names):
+        seed = int(cfg.seed) + OBJECT_SEED_STRIDE * oi
+        env = make_batched_env(cfg, hands, fix_base, seed=seed, objects=(name,), residual_base=residual_base)
+        try:
+            references = env_attr(env, "bank").references
+            reference_dir = str(env_attr(env, "reference_dir"))
+            reference_dirs.append(reference_dir)
+            n_references += len(references)
+            trials = make_trials(cfg, protocol, references, seed)
+            print(f"[eval] {name}: references {reference_dir} (split {cfg.objects.get('reference_split', 'n/a')}), "
+                  f"{len(references)} references -> {len(trials)} trials on {env.num_envs} envs", flush=True)
+            policy = make_policy(cfg, checkpoint, env)
+
+            def on_batch(batch):
+                for motion, flags in batch:
+                    index = len(rows)
+                    motion.metadata["method"] = method
+                    path = save_trial_motion(out_dir, index, motion) if save_motions else ""
+                    rows.append(score_motion(index, motion, flags, path))
+
+            run_trials(env, trials, policy, steps, protocol, seed=seed, on_batch=on_batch)
+        finally:
+            env.close()
+    info = {
+        "method": method, "ablation": str(cfg.get("ablation_name", "none")), "base": "fixed" if fix_base else "free",
+        "actions": "none" if checkpoint is None else ("stochastic" if cfg.eval.get("stochastic", False) else "deterministic"),
+        "objects": list(cfg.objects.names), "hands": hands, "seed": int(cfg.seed),
+        "checkpoint": str(checkpoint) if checkpoint else None, "phase": source.phase if source else None,
+        "reference_dir": sorted(set(reference_dirs)), "reference_split": cfg.objects.get("reference_split"),
+        "n_references": n_references, "episode_steps": steps,
+    }
+    doc = write_results(out_dir, rows, protocol, info)
+    print(summary_line(doc) + f" -> {out_dir / 'metrics.json'}", flush=True)
+    return doc
+
+
+def evaluate_checkpoint(cfg: DictConfig, checkpoint, out_path: Path, fix_base: bool = True,
+                        protocol: str | None = None) -> dict:
+    """The training run's own evaluation (``eval.after_train``): ``cfg`` is the run's config;
+    writes metrics.json at ``out_path`` (and trials.csv beside it)."""
+    source = find_checkpoint(checkpoint)
+    protocol = protocol or str(cfg.task.name)
+    return evaluate(protocol_config(cfg, protocol), source, Path(out_path).parent, protocol, bool(fix_base))
+
+
+def score(path: str, out_dir: Path) -> dict:
+    """metrics.json and trials.csv from motion files alone (one protocol per call)."""
+    files = motion_files(path)
+    motions = [load_motion(f) for f in files]
+    protocols = sorted({m.metadata["protocol"] for m in motions})
+    if len(protocols) > 1:
+        raise ValueError(f"score={path}: the motion files mix protocols {protocols}; score one protocol's files at a time")
+    rows = [score_motion(i, m, motion_file=str(f)) for i, (m, f) in enumerate(zip(motions, files))]
+    methods = sorted({str(m.metadata.get("method", "motion files")) for m in motions})
+    info = {"method": methods[0] if len(methods) == 1 else "mixed", "ablation": "none", "source": str(path),
+            "objects": sorted({m.metadata["object"] for m in motions}), "seed": None}
+    doc = write_results(out_dir, rows, protocols[0], info)
+    print(f"[eval] scored {len(files)} motion files from {path}")
+    print(summary_line(doc) + f" -> {Path(out_dir) / 'metrics.json'}", flush=True)
+    return doc
 
 
 @hydra.main(config_path="../conf", config_name="evaluate", version_base="1.3")
 def main(cfg: DictConfig) -> dict:
-    if not cfg.get("checkpoint"):
-        raise ValueError("pass checkpoint=<training run dir, phase dir or checkpoint dir>")
-    checkpoint = Path(str(cfg.checkpoint)).resolve()
-    if cfg.eval.get("use_run_config", True):
-        cfg = with_run_config(cfg, checkpoint)
+    out_dir = Path(HydraConfig.get().runtime.output_dir)
+    overrides = list(HydraConfig.get().overrides.task)
+    if cfg.get("score"):
+        return score(str(cfg.score), out_dir)
+    method = str(cfg.method.name)
+    source = None
+    if cfg.get("checkpoint"):
+        if method in POLICY_FREE_METHODS and "method" in explicit_keys(overrides):
+            raise ValueError(f"method={method} has no learned policy: drop checkpoint=")
+        source = find_checkpoint(str(cfg.checkpoint))
+        if cfg.eval.get("use_run_config", True):
+            cfg = with_run_config(cfg, source.checkpoint, overrides)
+    elif method not in POLICY_FREE_METHODS:
+        raise ValueError("pass checkpoint=<training run dir, phase dir or checkpoint dir>, "
+                         f"or method=pd_ik to evaluate the baseline without a policy (method is {method})")
+    protocol = str(cfg.get("protocol") or cfg.task.name)
+    cfg = protocol_config(cfg, protocol, overrides)
+    fix_base = cfg.eval.get("fix_base")
+    if fix_base is None:
+        run_cfg = training_config(source.checkpoint) if source else None
+        fix_base = phase_fix_base(run_cfg if run_cfg is not None else cfg, source.phase if source else None)
     configure_torch(cfg)
-    out = Path(HydraConfig.get().runtime.output_dir) / "metrics.json"
-    return evaluate_checkpoint(cfg, checkpoint, out, fix_base=bool(cfg.eval.fix_base))
+    return evaluate(cfg, source, out_dir, protocol, bool(fix_base))
 
 
 if __name__ == "__main__":

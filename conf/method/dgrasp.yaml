@@ -1,6 +1,7 @@
-# D-Grasp-style baseline: no articulation features, trained directly with free objects.
-# @package _global_ cannot be mixed into a group file, so the curriculum is set by the sweep
-# (sweeps/baselines.yaml) or on the command line: method=dgrasp curriculum=none.
+# D-Grasp-style baseline (paper Table I): the same policy without articulation features, trained
+# directly with free objects. The articulation wrist target is the reference wrist on the rotating
+# part (as for every method here, SPEC §6). @package _global_ cannot be mixed into a group file, so
+# the curriculum is set on the command line: method=dgrasp curriculum=none.
 name: dgrasp
 features:
-  articulation: false
+  articulation: false        # no I_art in the observation

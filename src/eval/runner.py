@@ -1,0 +1,183 @@
+"""Running trials batched over an env's K sub-scenes and recording each as a :class:`Motion`.
+
+Works against the task-env contract (docs/evaluation.md): ``reset(options=...)`` takes
+``reference_index``, ``target_angle``, ``target_base_offset`` and ``noise=False``, and every info
+holds ``base_pos``, ``base_quat``, ``base_pos_init``, ``base_quat_init``, ``target_base_pos``,
+``target_base_quat``, ``angle``, ``hand_qpos``, ``success`` and ``fail`` with K rows. K trials run
+at once (one per sub-scene; on the CPU backend, one per worker process of
+:class:`src.envs.parallel.ParallelHandObjectEnv`); a last, partial batch is padded with copies of
+its last trial, whose results are dropped.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+
+from src.eval.motion import SIDES, Motion
+
+PolicyFn = Callable[[str, TensorDict], torch.Tensor]
+#: s per control step when the env does not say (SPEC §2: 100 Hz policy)
+CONTROL_DT = 0.01
+#: trial entries passed to ``env.reset(options=...)`` when a trial has them
+RESET_OPTIONS = ("reference_index", "grasp_index", "articulation_index", "target_angle", "target_base_offset")
+
+
+def zero_policy(num_envs: int, device="cpu") -> PolicyFn:
+    """No learned policy: zero residuals (PD+IK with ``residual_base=reference``)."""
+    return lambda side, obs: torch.zeros(num_envs, 51, device=device)
+
+
+def batch_options(trials: Sequence[dict]) -> dict[str, torch.Tensor]:
+    """Reset options of K trials as (K, ...) tensors, plus ``noise=False`` (no initial-pose noise)."""
+    options: dict = {"noise": False}
+    for key in RESET_OPTIONS:
+        if key in trials[0]:
+            values = [t[key] for t in trials]
+            dtype = torch.long if key.endswith("index") else torch.float32
+            options[key] = torch.as_tensor(np.asarray(values), dtype=dtype)
+    return options
+
+
+def _rows(tree, rows: slice):
+    if isinstance(tree, dict):
+        return {k: _rows(v, rows) for k, v in tree.items()}
+    if isinstance(tree, torch.Tensor) and tree.ndim >= 1:
+        return tree[rows]
+    return tree
+
+
+def _cat(trees: list):
+    if isinstance(trees[0], dict):
+        return {k: _cat([t[k] for t in trees]) for k in trees[0] if all(k in t for t in trees)}
+    if isinstance(trees[0], torch.Tensor) and trees[0].ndim >= 1:
+        return torch.cat(trees, 0)
+    return trees[0]
+
+
+def reset_batch(env, trials: Sequence[dict], seed: int):
+    """Reset every sub-scene to its trial -> (obs, info with K rows)."""
+    options = batch_options(trials)
+    if not hasattr(env, "num_workers"):
+        return env.reset(seed=seed, options=options)
+    # Worker processes: one reset each with its own row of the options (seed + i, as a batched reset).
+    infos, obs = [], None
+    for i in range(env.num_envs):
+        # One env per worker: per-env scalars as Python numbers, vectors as one row.
+        row = {k: (v[i].item() if v.ndim == 1 else v[i:i + 1]) if isinstance(v, torch.Tensor) else v
+               for k, v in options.items()}
+        obs, info = env.reset(seed=seed, options={**row, "env_idx": [i]})  # worker i: seed + i
+        infos.append(info)
+    return obs, _cat(infos)
+
+
+class Recorder:
+    """Per-step arrays of K sub-scenes, from infos; ``motions()`` splits them into one Motion per trial."""
+
+    def __init__(self, env, sides: Sequence[str]):
+        self.env, self.sides = env, tuple(sides)
+        self.steps: list[dict] = []
+        self.first: dict | None = None
+
+    def add(self, info: dict) -> None:
+        info = contract_info(self.env, info)
+        row = {"base_pos": info["base_pos"], "base_quat": info["base_quat"], "angle": info["angle"],
+               "fail": info["fail"], "success": info["success"],
+               **{f"hand_qpos_{s}": info["hand_qpos"][s] for s in self.sides}}
+        row = {k: torch.as_tensor(v).detach().cpu().double() for k, v in row.items()}
+        if self.first is None:
+            self.first = {k: torch.as_tensor(info[k]).detach().cpu().double()
+                          for k in ("base_pos_init", "base_quat_init", "target_base_pos", "target_base_quat",
+                                    "target_angle") if k in info}
+            self.first.setdefault("base_pos_init", row["base_pos"])
+            self.first.setdefault("base_quat_init", row["base_quat"])
+            self.first.setdefault("target_base_pos", self.first["base_pos_init"])
+            self.first.setdefault("target_base_quat", self.first["base_quat_init"])
+        self.steps.append(row)
+
+    def motions(self, trials: Sequence[dict], protocol: str, dt: float, extra_metadata: dict) -> list[tuple[Motion, dict]]:
+        """(motion, flags) per trial: flags ``env_success`` (the env's success at the last step), ``nan``."""
+        stacked = {k: torch.stack([s[k] for s in self.steps], 1).numpy() for k in self.steps[0]}  # (K, T, ...)
+        first = {k: v.numpy() for k, v in self.first.items()}
+        out = []
+        for i, trial in enumerate(trials):
+            broke = np.flatnonzero(stacked["fail"][i] > 0)
+            # A simulation that produced NaN is cut at its last finite step; the trial counts as failed.
+            end = int(broke[0]) if broke.size else stacked["angle"].shape[1]
+            end = max(end, 1)
+            pose = np.concatenate((stacked["base_pos"][i, :end], stacked["base_quat"][i, :end]), -1)
+            metadata = {
+                "protocol": protocol, "object": trial["object"], "reference": trial.get("reference"),
+                "initial_base_pose": [*first["base_pos_init"][i].tolist(), *first["base_quat_init"][i].tolist()],
+                "target_base_pose": [*first["target_base_pos"][i].tolist(), *first["target_base_quat"][i].tolist()],
+                "target_angle": float(first["target_angle"][i]) if "target_angle" in first else float(trial["target_angle"]),
+                "initial_angle": float(stacked["angle"][i, 0]),
+                "target_base_offset": list(trial.get("target_base_offset", [0.0] * 6)),
+                **extra_metadata,
+            }
+            motion = Motion(
+                hand_qpos={s: stacked[f"hand_qpos_{s}"][i, :end] if s in self.sides else np.zeros((end, 51)) for s in SIDES},
+                active={s: s in self.sides for s in SIDES},
+                object_base_pose=pose, object_angle=stacked["angle"][i, :end], time=np.arange(end) * dt,
+                metadata=metadata)
+            out.append((motion, {"env_success": bool(stacked["success"][i, -1]), "nan": bool(broke.size)}))
+        return out
+
+
+def contract_info(env, info: dict) -> dict:
+    """The info as the contract has it. An in-process env that predates the contract's pose keys
+    gets them from its last simulator readout (``base_pos``, ``base_quat``, ``hand_qpos``)."""
+    if "base_pos" in info and "hand_qpos" in info:
+        return info
+    readout = getattr(env, "_readout", None)
+    if readout is None:
+        missing = [k for k in ("base_pos", "base_quat", "hand_qpos") if k not in info]
+        raise KeyError(f"the env's info lacks {missing}, which evaluation records (see docs/evaluation.md, env contract)")
+    return {**info, "base_pos": readout.base_pos_w, "base_quat": readout.base_quat_w,
+            "hand_qpos": {s: readout.q[s] for s in env.sides}}
+
+
+def run_batch(env, trials: Sequence[dict], policy: PolicyFn, steps: int, protocol: str, seed: int,
+              extra_metadata: dict | None = None) -> list[tuple[Motion, dict]]:
+    """K trials (padded to K) for ``steps`` control steps -> (motion, flags) of the real trials."""
+    k = int(env.num_envs)
+    padded = list(trials) + [trials[-1]] * (k - len(trials))
+    obs, info = reset_batch(env, padded, seed)
+    recorder = Recorder(env, env.sides)
+    recorder.add(info)
+    for _ in range(steps):
+        actions = {side: policy(side, TensorDict({"policy": obs["extra"][side].float()}, batch_size=[k]))
+                   for side in env.sides}
+        obs, _, _, _, info = env.step(actions)
+        recorder.add(info)
+    dt = float(getattr(env, "control_timestep", CONTROL_DT))
+    return recorder.motions(padded, protocol, dt, extra_metadata or {})[: len(trials)]
+
+
+def run_trials(env, trials: Sequence[dict], policy: PolicyFn, steps: int, protocol: str, seed: int = 0,
+               extra_metadata: dict | None = None, on_batch: Callable[[list], None] | None = None,
+               progress: bool = True) -> list[tuple[Motion, dict]]:
+    """All trials in batches of ``env.num_envs``; batch b resets with seed ``seed + b·K``.
+
+    ``on_batch(results)`` sees each batch's (motion, flags) as it finishes (the caller scores and
+    saves them). Prints one progress line per batch with the elapsed time and an ETA.
+    """
+    k = int(env.num_envs)
+    results = []
+    env.reset(seed=seed)  # worker processes take per-worker resets only after one of them all
+    t0 = time.time()
+    for b, start in enumerate(range(0, len(trials), k)):
+        batch = run_batch(env, trials[start:start + k], policy, steps, protocol, seed + b * k, extra_metadata)
+        results += batch
+        if on_batch is not None:
+            on_batch(batch)
+        if progress:
+            done, elapsed = len(results), time.time() - t0
+            eta = elapsed / done * (len(trials) - done)
+            print(f"[eval] {done}/{len(trials)} trials ({trials[start]['object']}) {elapsed:.0f}s elapsed, "
+                  f"ETA {eta:.0f}s", flush=True)
+    return results

@@ -1,0 +1,126 @@
+"""What an evaluation scores: the checkpoint a path names, and the config to build its env with.
+
+A path may be a training run dir (``<run>/<phase>/checkpoints/model_<it>/``; its last complete
+phase), a phase dir (its last complete checkpoint) or a checkpoint dir (``<hand>.pt`` + ``DONE``).
+The env and policy settings come from the run's ``.hydra/config.yaml``, except where the command
+line names a key: an explicit override always wins.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from omegaconf import DictConfig, OmegaConf, open_dict
+
+from src.rl.checkpoints import CHECKPOINT_DIR, list_checkpoints
+
+#: Config entries that define the env and the policies; evaluation takes them from the training run.
+RUN_GROUPS = ("task", "hand", "objects", "method", "reward", "agent", "seed", "ablation_name")
+
+
+@dataclass(frozen=True)
+class CheckpointSource:
+    checkpoint: Path  # the checkpoint dir (holds <hand>.pt and DONE)
+    run_dir: Path | None  # the training run (holds .hydra/config.yaml), if found
+    phase: str | None  # the curriculum phase the checkpoint belongs to, if known
+
+
+def training_config(path: Path) -> DictConfig | None:
+    """The resolved config of the training run a path belongs to (``.hydra/config.yaml`` at or above it)."""
+    for d in (path, *path.parents):
+        cfg_path = d / ".hydra" / "config.yaml"
+        if cfg_path.is_file():
+            return OmegaConf.load(cfg_path)
+    return None
+
+
+def _run_dir_of(path: Path) -> Path | None:
+    for d in (path, *path.parents):
+        if (d / ".hydra" / "config.yaml").is_file():
+            return d
+    return None
+
+
+def phase_order(run_dir: Path, run_cfg: DictConfig | None) -> list[str]:
+    """Phase dirs of a run in curriculum order (the run config's), else alphabetical."""
+    present = sorted(d.name for d in run_dir.iterdir() if (d / CHECKPOINT_DIR).is_dir())
+    if run_cfg is not None and "curriculum" in run_cfg:
+        ordered = [str(p.name) for p in run_cfg.curriculum.phases]
+        return [p for p in ordered if p in present] + [p for p in present if p not in ordered]
+    return present
+
+
+def find_checkpoint(path: str | Path) -> CheckpointSource:
+    """Resolve ``checkpoint=``. A run dir picks its last phase whose checkpoints reached
+    ``train.iterations`` (else the last phase with any complete checkpoint); a phase dir its last
+    complete checkpoint. Errors list what was looked for."""
+    path = Path(path).expanduser().resolve()
+    if not path.exists():
+        raise FileNotFoundError(f"checkpoint={path}: no such directory")
+    run_dir = _run_dir_of(path)
+    if (path / "DONE").is_file():
+        phase = path.parent.parent.name if path.parent.name == CHECKPOINT_DIR else None
+        return CheckpointSource(path, run_dir, phase)
+    found = list_checkpoints(path)
+    if found:
+        return CheckpointSource(found[-1][1], run_dir, path.name)
+    run_cfg = training_config(path)
+    phases = phase_order(path, run_cfg)
+    complete = [(p, list_checkpoints(path / p)) for p in phases]
+    complete = [(p, c) for p, c in complete if c]
+    if not complete:
+        raise FileNotFoundError(
+            f"checkpoint={path}: no complete checkpoint found; expected a run dir with "
+            f"<phase>/{CHECKPOINT_DIR}/model_<iteration>/DONE, a phase dir with {CHECKPOINT_DIR}/model_<iteration>/DONE, "
+            "or a checkpoint dir holding <hand>.pt and DONE")
+    target = int(run_cfg.train.iterations) if run_cfg is not None and "train" in run_cfg else None
+    finished = [(p, c) for p, c in complete if target is None or c[-1][0] >= target]
+    phase, checkpoints = (finished or complete)[-1]
+    if not finished:
+        print(f"[eval] no phase of {path} reached train.iterations={target}: using {phase} "
+              f"(iteration {checkpoints[-1][0]})")
+    return CheckpointSource(checkpoints[-1][1], path, phase)
+
+
+def phase_fix_base(run_cfg: DictConfig | None, phase: str | None) -> bool | None:
+    """Whether the phase trained with a fixed base (None: unknown)."""
+    if run_cfg is None or "curriculum" not in run_cfg:
+        return None
+    phases = list(run_cfg.curriculum.phases)
+    for p in phases:
+        if str(p.name) == phase:
+            return bool(p.fix_base)
+    return bool(phases[-1].fix_base) if phases else None
+
+
+def explicit_keys(overrides) -> list[str]:
+    """Config keys (or groups) the command line set: Hydra's recorded task overrides."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    parsed = OverridesParser.create().parse_overrides(list(overrides))
+    return [o.key_or_group for o in parsed if not o.is_delete()]
+
+
+def with_run_config(cfg: DictConfig, checkpoint: Path, overrides=()) -> DictConfig:
+    """``cfg`` with :data:`RUN_GROUPS` from the training run's config, then every key the command
+    line set (``overrides``, e.g. ``objects.reference_dir=...`` or ``task.hands=[right]``) put back."""
+    run_cfg = training_config(Path(checkpoint))
+    if run_cfg is None:
+        print(f"[eval] no .hydra/config.yaml at or above {checkpoint}: using the command line's config as is")
+        return cfg
+    merged = cfg.copy()
+    with open_dict(merged):
+        for key in RUN_GROUPS:
+            if key in run_cfg:
+                merged[key] = run_cfg[key]
+        kept = []
+        for key in explicit_keys(overrides):
+            if key.split(".")[0] not in RUN_GROUPS:
+                continue
+            value = OmegaConf.select(cfg, key, throw_on_missing=False)
+            OmegaConf.update(merged, key, value, merge=False, force_add=True)
+            kept.append(key)
+    print("[eval] task, hand, objects, method, reward and agent settings come from the training run's config"
+          + (f", except {kept} (command line)" if kept else ""))
+    return merged
