@@ -1,0 +1,202 @@
+"""The trial runner and the evaluation against a small env implementing the task-env contract,
+and the articulation protocol on the real ArtiGrasp-Articulate-v1 env (smoke scale)."""
+
+from __future__ import annotations
+
+import json
+from types import SimpleNamespace
+
+import pytest
+import torch
+
+from src.eval.metrics import PROTOCOL_KEYS
+from src.eval.runner import run_trials, zero_policy
+from src.eval.trials import articulation_trials, grasp_trials
+from tests.conftest import compose_cfg
+
+STEPS = 30
+
+
+def rotvec_to_quat(rotvec: torch.Tensor) -> torch.Tensor:
+    angle = rotvec.norm(dim=-1, keepdim=True)
+    axis = rotvec / angle.clamp_min(1e-12)
+    return torch.cat((torch.cos(angle / 2), torch.sin(angle / 2) * axis), -1)
+
+
+class FakeContractEnv:
+    """K sub-scenes obeying the task-env contract with made-up dynamics.
+
+    The part (articulate) or the base (grasp) moves a fifth of the way to its target each step and
+    the base turns to its target orientation at step 5. Reference 1 of each kind fails on purpose:
+    its lid slips shut after step 10, its grasped object drops after step 10.
+    """
+
+    def __init__(self, num_envs=3, kind="articulate", sides=("right",), obj="box"):
+        self.num_envs, self.kind, self.sides, self.device = num_envs, kind, tuple(sides), torch.device("cpu")
+        self.bank = SimpleNamespace(references=[
+            SimpleNamespace(object=obj, kind=kind, name=f"{obj}_{kind}_{i}", active_sides=("right",)) for i in range(2)])
+        self.reference_dir = "/fake/references"
+        self.resets, self.closed = [], False
+
+    def _per_env(self, options, key, default):
+        value = options.get(key, default)
+        value = torch.as_tensor(value, dtype=torch.float32)
+        return value.expand(self.num_envs, *value.shape[1:]) if value.ndim and value.shape[0] == self.num_envs \
+            else value.expand(self.num_envs, *value.shape)
+
+    def reset(self, seed=None, options=None):
+        options = dict(options or {})
+        self.resets.append({"seed": seed, **options})
+        k = self.num_envs
+        self.ref = self._per_env(options, "reference_index", 0).long().clone()
+        self.target_angle = self._per_env(options, "target_angle", 0.5).clone()
+        offset = self._per_env(options, "target_base_offset", torch.zeros(6)).reshape(k, 6)
+        self.pos0 = torch.tensor([[0.0, 0.0, 0.1]]).repeat(k, 1)
+        self.quat0 = torch.tensor([[1.0, 0.0, 0.0, 0.0]]).repeat(k, 1)
+        self.target_pos, self.target_quat = self.pos0 + offset[:, :3], rotvec_to_quat(offset[:, 3:])
+        self.pos, self.quat, self.angle, self.t = self.pos0.clone(), self.quat0.clone(), torch.zeros(k), 0
+        return self._obs(), self._info()
+
+    def step(self, actions):
+        assert set(actions) == set(self.sides) and all(a.shape == (self.num_envs, 51) for a in actions.values())
+        self.t += 1
+        failing = (self.ref == 1) & (self.t > 10)
+        if self.kind == "articulate":
+            self.angle = torch.where(failing, torch.zeros_like(self.angle), self.angle + 0.2 * (self.target_angle - self.angle))
+        else:
+            self.pos = torch.where(failing[:, None], self.pos0, self.pos + 0.2 * (self.target_pos - self.pos))
+            if self.t >= 5:
+                self.quat = self.target_quat.clone()
+        return self._obs(), torch.zeros(self.num_envs), None, None, self._info()
+
+    def _obs(self):
+        return {"extra": {s: torch.zeros(self.num_envs, 8) for s in self.sides}}
+
+    def _info(self):
+        k = self.num_envs
+        return {"success": torch.zeros(k, dtype=torch.bool), "fail": torch.zeros(k, dtype=torch.bool),
+                "angle": self.angle.clone(), "target_angle": self.target_angle.clone(),
+                "base_pos": self.pos.clone(), "base_quat": self.quat.clone(), "base_pos_init": self.pos0.clone(),
+                "base_quat_init": self.quat0.clone(), "target_base_pos": self.target_pos.clone(),
+                "target_base_quat": self.target_quat.clone(),
+                "hand_qpos": {s: torch.full((k, 51), float(self.t)) for s in self.sides}}
+
+    def close(self):
+        self.closed = True
+
+
+class FakeWorkers(FakeContractEnv):
+    """Like ParallelHandObjectEnv: per-worker resets (``env_idx``), worker i seeded seed + i."""
+
+    num_workers = 3
+
+    def reset(self, seed=None, options=None):
+        options = dict(options or {})
+        idx = options.pop("env_idx", None)
+        if idx is None:
+            return super().reset(seed, options)
+        for key in ("reference_index", "target_angle"):
+            assert not isinstance(options.get(key), torch.Tensor), "one worker gets Python numbers"
+        self.resets.append({"seed": seed, "env_idx": list(idx), **options})
+        (i,) = idx
+        self.ref[i] = int(options["reference_index"])
+        self.target_angle[i] = float(options["target_angle"])
+        offset = torch.as_tensor(options["target_base_offset"]).reshape(6)
+        self.target_pos[i], self.target_quat[i] = self.pos0[i] + offset[:3], rotvec_to_quat(offset[3:])
+        self.pos[i], self.quat[i], self.angle[i], self.t = self.pos0[i], self.quat0[i], 0.0, 0
+        return self._obs(), {k: (v[i:i + 1] if isinstance(v, torch.Tensor) else {s: t[i:i + 1] for s, t in v.items()})
+                             for k, v in self._info().items()}
+
+
+def score_all(results):
+    from src.eval.report import score_motion
+
+    return [score_motion(i, m, f) for i, (m, f) in enumerate(results)]
+
+
+def test_articulation_trials_batched_and_padded_on_the_fake_env():
+    env = FakeContractEnv(num_envs=3)
+    trials = articulation_trials(env.bank.references)  # 2 references x 5 angles = 10 trials
+    results = run_trials(env, trials, zero_policy(3), STEPS, "articulate", seed=7, progress=False)
+    assert len(results) == 10
+    batches = env.resets[1:]  # after the one full reset before the first batch
+    assert len(batches) == 4 and [b["seed"] for b in batches] == [7, 10, 13, 16]
+    assert batches[-1]["target_angle"].tolist() == [1.5, 1.5, 1.5]  # trial 9, padded with copies of itself
+    assert all(b["noise"] is False for b in batches)
+    for (motion, _), trial in zip(results, trials):
+        assert motion.num_steps == STEPS + 1  # the reset state, then one row per step
+        assert motion.metadata["target_angle"] == pytest.approx(trial["target_angle"])
+        assert motion.metadata["reference"] == trial["reference"]
+    rows = score_all(results)
+    assert [r["suc_a"] for r in rows] == [1.0] * 5 + [0.0] * 5  # reference 1's lid slips shut
+    assert all(r["track_a"] == 1.0 for r in rows[:5]) and all(r["aae"] < 0.01 for r in rows[:5])
+
+
+def test_grasp_targets_reach_the_env_and_the_metrics_on_the_fake_env():
+    env = FakeContractEnv(num_envs=4, kind="grasp")
+    trials = grasp_trials(env.bank.references, poses_per_reference=3, seed=1)
+    results = run_trials(env, trials, zero_policy(4), STEPS, "grasp", seed=0, progress=False)
+    sent = torch.cat([r["target_base_offset"] for r in env.resets[1:]])[:6]
+    torch.testing.assert_close(sent, torch.tensor([t["target_base_offset"] for t in trials]))
+    for (motion, _), trial in zip(results, trials):
+        target = torch.tensor(motion.metadata["target_base_pose"][:3])
+        torch.testing.assert_close(target, torch.tensor([0.0, 0.0, 0.1]) + torch.tensor(trial["target_base_offset"][:3]))
+    rows = score_all(results)
+    assert [r["suc_g"] for r in rows] == [1.0] * 3 + [0.0] * 3  # reference 1 drops the object
+    assert all(r["pe"] < 0.01 and r["ae"] < 1e-5 and r["track_g"] == 1.0 for r in rows[:3])
+
+
+def test_worker_processes_get_one_reset_each_with_their_own_trial():
+    env = FakeWorkers(num_envs=3)
+    trials = articulation_trials(env.bank.references, target_angles=[0.5, 1.0])  # 4 trials
+    results = run_trials(env, trials, zero_policy(3), STEPS, "articulate", seed=5, progress=False)
+    per_worker = env.resets[1:]
+    assert [r["env_idx"] for r in per_worker] == [[0], [1], [2]] * 2
+    assert [r["seed"] for r in per_worker] == [5] * 3 + [8] * 3  # the worker adds its index
+    assert [(r["reference_index"], r["target_angle"]) for r in per_worker[:4]] == [(0, 0.5), (0, 1.0), (1, 0.5), (1, 1.0)]
+    assert [m.metadata["target_angle"] for m, _ in results] == [0.5, 1.0, 0.5, 1.0]
+
+
+def test_evaluate_writes_metrics_trials_and_motions_that_score_the_same(tmp_path, monkeypatch):
+    import src.evaluate as evaluate
+
+    built = []
+
+    def fake_env(cfg, hands, fix_base, seed=None, objects=(), **kwargs):
+        built.append({"objects": objects, "fix_base": fix_base, **kwargs})
+        return FakeContractEnv(num_envs=int(cfg.sim.num_envs), obj=objects[0])
+
+    monkeypatch.setattr(evaluate, "make_batched_env", fake_env)
+    cfg = compose_cfg(["method=pd_ik", "objects.names=[box,laptop]", "sim.num_envs=4", "eval.save_motions=true",
+                       f"task.episode_length={STEPS}"], config_name="evaluate")
+    doc = evaluate.evaluate(cfg, None, tmp_path / "eval", "articulate", fix_base=False)
+    assert [b["objects"] for b in built] == [("box",), ("laptop",)]
+    assert all(b["residual_base"] == "reference" and b["fix_base"] is False for b in built)  # PD+IK, free base
+    written = json.loads((tmp_path / "eval" / "metrics.json").read_text())
+    assert written["n_trials"] == 20 and written["method"] == "pd_ik" and written["base"] == "free"
+    assert written["suc_a"] == pytest.approx(0.5) and set(written["per_object"]) == {"box", "laptop"}
+    assert {k for k in ("suc_g", "pe", "ae", "suc_t", "track_g") if k in written} == set()
+    assert set(PROTOCOL_KEYS["articulate"]) <= set(written)
+    assert len((tmp_path / "eval" / "trials.csv").read_text().splitlines()) == 21
+    assert len(list((tmp_path / "eval" / "motions").glob("*.npz"))) == 20
+    # The saved motions alone give the same numbers.
+    rescored = evaluate.score(str(tmp_path / "eval" / "motions"), tmp_path / "rescored")
+    for key in PROTOCOL_KEYS["articulate"]:
+        assert rescored[key] == pytest.approx(written[key])
+    assert rescored["method"] == "pd_ik"
+
+
+def test_articulation_protocol_on_the_real_env(tmp_path):
+    """PD+IK on the procedural box: trials, metrics.json and valid motion files from the real env."""
+    from src.eval.motion import load_motion
+    from src.evaluate import evaluate
+
+    cfg = compose_cfg(["method=pd_ik", "task.hands=[right]", "objects.names=[box]", "task.episode_length=10",
+                       "eval.target_angles=[0.5,1.0]", "eval.save_motions=true"], config_name="evaluate")
+    doc = evaluate(cfg, None, tmp_path, "articulate", fix_base=True)
+    assert doc["n_trials"] == 2 and doc["sd"] == 0.0  # fixed base
+    assert 0.0 <= doc["suc_a"] <= 1.0 and doc["aae"] > 0.0
+    motions = [load_motion(p) for p in sorted((tmp_path / "motions").glob("*.npz"))]
+    assert [m.metadata["target_angle"] for m in motions] == [0.5, 1.0]
+    assert all(m.num_steps == 11 and m.active == {"right": True, "left": False} for m in motions)
+    assert doc["reference_dir"][0].endswith("assets/references/procedural")
