@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from src.eval.metrics import METRIC_KEYS
+from src.eval.metrics import PROTOCOL_KEYS
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -27,16 +27,16 @@ def test_train_then_evaluate_cli_writes_metrics(tmp_path):
               "eval.target_angles=[0.5,1.0]", f"hydra.run.dir={run_dir}")
     assert "[eval]" in out
     metrics = json.loads((run_dir / "metrics.json").read_text())
-    assert set(METRIC_KEYS) <= set(metrics) and metrics["n_trials"] == 2
+    assert set(PROTOCOL_KEYS["articulate"]) <= set(metrics) and metrics["n_trials"] == 2
     assert 0.0 <= metrics["suc_a"] <= 1.0 and metrics["aae"] >= 0.0
-    assert metrics["suc_g"] is None  # not measured by the articulation protocol
+    assert "suc_g" not in metrics  # not defined by the articulation protocol
     assert (run_dir / ".hydra" / "config.yaml").is_file() and (run_dir / "git.json").is_file()
 
     eval_dir = tmp_path / "eval"
     run("src.evaluate", f"checkpoint={run_dir}/phase1", "experiment=smoke", "task.episode_length=30",
         "eval.target_angles=[0.75]", "eval.stochastic=true", f"hydra.run.dir={eval_dir}")
     again = json.loads((eval_dir / "metrics.json").read_text())
-    assert again["n_trials"] == 1 and len(json.loads((eval_dir / "trials.json").read_text())) == 1
+    assert again["n_trials"] == 1 and len((eval_dir / "trials.csv").read_text().splitlines()) == 2
     assert metrics["actions"] == "deterministic" and again["actions"] == "stochastic"
 
 
