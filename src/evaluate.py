@@ -137,7 +137,7 @@ def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, pr
             def on_batch(batch):
                 for motion, flags in batch:
                     index = len(rows)
-                    motion.metadata["method"] = method
+                    motion.metadata.update(method=method, seed=int(cfg.seed))
                     path = save_trial_motion(out_dir, index, motion) if save_motions else ""
                     rows.append(score_motion(index, motion, flags, path))
 
@@ -175,8 +175,9 @@ def score(path: str, out_dir: Path) -> dict:
         raise ValueError(f"score={path}: the motion files mix protocols {protocols}; score one protocol's files at a time")
     rows = [score_motion(i, m, motion_file=str(f)) for i, (m, f) in enumerate(zip(motions, files))]
     methods = sorted({str(m.metadata.get("method", "motion files")) for m in motions})
+    seeds = {m.metadata.get("seed") for m in motions}
     info = {"method": methods[0] if len(methods) == 1 else "mixed", "ablation": "none", "source": str(path),
-            "objects": sorted({m.metadata["object"] for m in motions}), "seed": None}
+            "objects": sorted({m.metadata["object"] for m in motions}), "seed": seeds.pop() if len(seeds) == 1 else None}
     doc = write_results(out_dir, rows, protocols[0], info)
     print(f"[eval] scored {len(files)} motion files from {path}")
     print(summary_line(doc) + f" -> {Path(out_dir) / 'metrics.json'}", flush=True)

@@ -81,7 +81,7 @@ def combine(docs: Sequence[dict], cols: Sequence[str]) -> dict:
         values = [d[col] for d in docs if d.get(col) is not None]
         out[col] = sum(values) / len(values) if values else None
     out["trials"] = sum(int(d.get("n_trials", 0)) for d in docs)
-    out["seeds"] = len({d.get("seed") for d in docs})
+    out["seeds"] = len({d["seed"] for d in docs if d.get("seed") is not None})
     out["base"] = "/".join(sorted({str(d.get("base")) for d in docs if d.get("base")}))
     return out
 
