@@ -16,6 +16,7 @@ eval:
   use_run_config: true       # take the env and policy settings from the run's .hydra/config.yaml
   save_motions: false        # one motion file per trial under <run dir>/motions/ (src/eval/motion.py)
   grasp_poses: 30            # target 6-DoF poses per grasp reference (SPEC §10)
+  synthesis_steps: 300       # grasp protocol: motion-synthesis steps after task.grasp_steps (null: the task's episode_length)
 
 hydra:
   run:

@@ -83,12 +83,17 @@ def protocol_config(cfg: DictConfig, protocol: str, overrides=()) -> DictConfig:
     return cfg
 
 
-def episode_steps(cfg: DictConfig, protocol: str) -> int:
-    """Control steps per trial: grasp + motion synthesis for grasps, else the task's episode length."""
-    task = cfg.task
-    if protocol == "grasp" and "grasp_steps" in task and "synthesis_steps" in task:
-        return int(task.grasp_steps) + int(task.synthesis_steps)
-    return int(task.episode_length)
+def with_episode_length(cfg: DictConfig, protocol: str) -> DictConfig:
+    """Grasp trials are ``task.grasp_steps`` of grasping then ``eval.synthesis_steps`` of motion
+    synthesis (SPEC §10: 300 + 300; training runs the grasp stage only): the env's episode length
+    is their sum. Other protocols keep the task's episode length."""
+    synthesis = cfg.eval.get("synthesis_steps")
+    if protocol != "grasp" or synthesis is None:
+        return cfg
+    cfg = cfg.copy()
+    with open_dict(cfg):
+        cfg.task.episode_length = int(cfg.task.get("grasp_steps", cfg.task.episode_length)) + int(synthesis)
+    return cfg
 
 
 def make_trials(cfg: DictConfig, protocol: str, references, seed: int) -> list[dict]:
@@ -114,7 +119,8 @@ def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, pr
     hands = list(cfg.task.hands)
     method = str(cfg.method.name)
     residual_base = str(cfg.method.get("residual_base") or cfg.hand.get("residual_base", "current"))
-    steps = episode_steps(cfg, protocol)
+    cfg = with_episode_length(cfg, protocol)
+    steps = int(cfg.task.episode_length)
     save_motions = bool(cfg.eval.get("save_motions", False))
     checkpoint = source.checkpoint if source is not None else None
     print(f"[eval] protocol {protocol}, method {method}, base {'fixed' if fix_base else 'free'}, hands {hands}, "
@@ -145,7 +151,7 @@ def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, pr
         finally:
             env.close()
     info = {
-        "method": method, "ablation": str(cfg.get("ablation_name", "none")), "base": "fixed" if fix_base else "free",
+        "method": method, "ablation": str(cfg.get("ablation_name") or "none"), "base": "fixed" if fix_base else "free",
         "actions": "none" if checkpoint is None else ("stochastic" if cfg.eval.get("stochastic", False) else "deterministic"),
         "objects": list(cfg.objects.names), "hands": hands, "seed": int(cfg.seed),
         "checkpoint": str(checkpoint) if checkpoint else None, "phase": source.phase if source else None,
@@ -203,12 +209,21 @@ def main(cfg: DictConfig) -> dict:
                          f"or method=pd_ik to evaluate the baseline without a policy (method is {method})")
     protocol = str(cfg.get("protocol") or cfg.task.name)
     cfg = protocol_config(cfg, protocol, overrides)
-    fix_base = cfg.eval.get("fix_base")
-    if fix_base is None:
-        run_cfg = training_config(source.checkpoint) if source else None
-        fix_base = phase_fix_base(run_cfg if run_cfg is not None else cfg, source.phase if source else None)
     configure_torch(cfg)
-    return evaluate(cfg, source, out_dir, protocol, bool(fix_base))
+    return evaluate(cfg, source, out_dir, protocol, default_fix_base(cfg, source, protocol))
+
+
+def default_fix_base(cfg: DictConfig, source: CheckpointSource | None, protocol: str) -> bool:
+    """``eval.fix_base`` if given; else a free base for grasp and dynamic trials (the object is
+    lifted) and, for articulation, the setting of the checkpoint's phase (phase 1 fixed, phase 2
+    free; without a checkpoint, the last phase of ``curriculum``)."""
+    if cfg.eval.get("fix_base") is not None:
+        return bool(cfg.eval.fix_base)
+    if protocol != "articulate":
+        return False
+    run_cfg = training_config(source.checkpoint) if source else None
+    fixed = phase_fix_base(run_cfg if run_cfg is not None else cfg, source.phase if source else None)
+    return True if fixed is None else fixed
 
 
 if __name__ == "__main__":

@@ -33,7 +33,7 @@ def test_every_group_option_composes(group, option):
 
 def test_evaluate_config_composes():
     cfg = compose_cfg(["checkpoint=/x"], config_name="evaluate")
-    assert cfg.checkpoint == "/x" and cfg.eval.fix_base is True
+    assert cfg.checkpoint == "/x" and cfg.eval.fix_base is None  # null: the checkpoint's phase decides
 
 
 def test_ablations_change_what_they_claim():

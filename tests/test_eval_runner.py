@@ -200,3 +200,29 @@ def test_articulation_protocol_on_the_real_env(tmp_path):
     assert [m.metadata["target_angle"] for m in motions] == [0.5, 1.0]
     assert all(m.num_steps == 11 and m.active == {"right": True, "left": False} for m in motions)
     assert doc["reference_dir"][0].endswith("assets/references/procedural")
+
+
+def test_grasp_protocol_on_the_real_env(tmp_path):
+    """PD+IK on the grasp env with a grasp reference: targets reach the env and the metrics agree."""
+    import numpy as np
+
+    from src.eval.motion import load_motion
+    from src.evaluate import evaluate
+    from src.envs.references import default_reference_dir
+
+    shipped = json.loads((default_reference_dir() / "box.json").read_text())
+    right = next(r for r in shipped["references"] if r["name"] == "box_articulate_right")
+    shipped["references"] = [{**right, "kind": "grasp", "part": "bottom", "name": "box_grasp_right"}]
+    (tmp_path / "refs").mkdir()
+    (tmp_path / "refs" / "box.json").write_text(json.dumps(shipped))
+    cfg = compose_cfg(["method=pd_ik", "task=grasp", "task.hands=[right]", "objects.names=[box]",
+                       f"objects.reference_dir={tmp_path / 'refs'}", "task.grasp_steps=5", "eval.synthesis_steps=5",
+                       "eval.grasp_poses=2", "eval.save_motions=true"], config_name="evaluate")
+    doc = evaluate(cfg, None, tmp_path / "out", "grasp", fix_base=False)
+    assert doc["n_trials"] == 2 and doc["episode_steps"] == 10 and set(PROTOCOL_KEYS["grasp"]) <= set(doc)
+    for path in sorted((tmp_path / "out" / "motions").glob("*.npz")):
+        motion = load_motion(path)
+        initial, target = np.array(motion.metadata["initial_base_pose"]), np.array(motion.metadata["target_base_pose"])
+        # The target base pose is the initial one moved by the trial's offset.
+        np.testing.assert_allclose(target[:3] - initial[:3], motion.metadata["target_base_offset"][:3], atol=1e-5)
+        assert motion.num_steps == 11

@@ -121,7 +121,8 @@ class Recorder:
             }
             motion = Motion(
                 hand_qpos={s: stacked[f"hand_qpos_{s}"][i, :end] if s in self.sides else np.zeros((end, 51)) for s in SIDES},
-                active={s: s in self.sides for s in SIDES},
+                # A hand takes part if the env has it and the trial's references use it.
+                active={s: s in self.sides and s in (trial.get("hands") or self.sides) for s in SIDES},
                 object_base_pose=pose, object_angle=stacked["angle"][i, :end], time=np.arange(end) * dt,
                 metadata=metadata)
             out.append((motion, {"env_success": bool(stacked["success"][i, -1]), "nan": bool(broke.size)}))
@@ -129,16 +130,11 @@ class Recorder:
 
 
 def contract_info(env, info: dict) -> dict:
-    """The info as the contract has it. An in-process env that predates the contract's pose keys
-    gets them from its last simulator readout (``base_pos``, ``base_quat``, ``hand_qpos``)."""
-    if "base_pos" in info and "hand_qpos" in info:
-        return info
-    readout = getattr(env, "_readout", None)
-    if readout is None:
-        missing = [k for k in ("base_pos", "base_quat", "hand_qpos") if k not in info]
-        raise KeyError(f"the env's info lacks {missing}, which evaluation records (see docs/evaluation.md, env contract)")
-    return {**info, "base_pos": readout.base_pos_w, "base_quat": readout.base_quat_w,
-            "hand_qpos": {s: readout.q[s] for s in env.sides}}
+    """The info, checked for the contract's keys this recorder reads."""
+    missing = [k for k in ("base_pos", "base_quat", "angle", "hand_qpos", "success", "fail") if k not in info]
+    if missing:
+        raise KeyError(f"the env's info lacks {missing}, which evaluation records (docs/evaluation.md, env contract)")
+    return info
 
 
 def run_batch(env, trials: Sequence[dict], policy: PolicyFn, steps: int, protocol: str, seed: int,

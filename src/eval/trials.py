@@ -33,6 +33,12 @@ def reference_label(ref, index: int) -> str:
     return ref.name or f"{ref.object}[{index}]"
 
 
+def reference_hands(*refs) -> list[str]:
+    """The hands the references use (``active_sides``), right first."""
+    used = {s for r in refs for s in getattr(r, "active_sides", ())}
+    return [s for s in ("right", "left") if s in used]
+
+
 def _capped(references: Sequence, kind: str, max_per_object: int | None) -> list[tuple[int, object]]:
     """(index, reference) of ``kind``, at most ``max_per_object`` per object (None: all), in list order."""
     seen: dict[str, int] = {}
@@ -50,7 +56,7 @@ def articulation_trials(references: Sequence, target_angles: Sequence[float] = A
                         max_per_object: int | None = None) -> list[dict]:
     """Every articulation reference × every target angle; the base target is its initial pose."""
     return [{"reference_index": index, "reference": reference_label(ref, index), "object": ref.object,
-             "target_angle": float(angle), "target_base_offset": [0.0] * 6}
+             "hands": reference_hands(ref), "target_angle": float(angle), "target_base_offset": [0.0] * 6}
             for index, ref in _capped(references, "articulate", max_per_object) for angle in target_angles]
 
 
@@ -70,7 +76,7 @@ def grasp_trials(references: Sequence, poses_per_reference: int = GRASP_POSES_PE
     for index, ref in _capped(references, "grasp", max_per_object):
         for offset in grasp_offsets(poses_per_reference, rng):
             trials.append({"reference_index": index, "reference": reference_label(ref, index), "object": ref.object,
-                           "target_angle": 0.0, "target_base_offset": [float(v) for v in offset]})
+                           "hands": reference_hands(ref), "target_angle": 0.0, "target_base_offset": [float(v) for v in offset]})
     return trials
 
 
@@ -93,6 +99,7 @@ def dynamic_trials(references: Sequence, seed: int = 0, max_per_object: int | No
             yaw = rng.uniform(*DYNAMIC_YAW_RANGE)
             trials.append({"grasp_index": gi, "articulation_index": ai, "object": g.object,
                            "reference": f"{reference_label(g, gi)}+{reference_label(a, ai)}",
+                           "hands": reference_hands(g, a),
                            "target_angle": float(rng.uniform(*DYNAMIC_ANGLE_RANGE)),
                            "target_base_offset": [float(x), float(y), 0.0, 0.0, 0.0, float(yaw)]})
     return trials
