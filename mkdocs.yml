@@ -6,6 +6,7 @@ nav:
   - Quickstart: quickstart.md
   - Configuration: configuration.md
   - Architecture: architecture.md
+  - Evaluation and tables: evaluation.md
   - ARCTIC and MANO: arctic_mano.md
   - GPU runs: gpu.md
   - Multi-GPU training: multi_gpu.md

@@ -112,3 +112,29 @@ def test_pd_ik_needs_no_checkpoint_and_a_learned_method_does(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "src.evaluate", f"hydra.run.dir={tmp_path}"], cwd=REPO,
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode != 0 and "checkpoint=" in proc.stderr and "method=pd_ik" in proc.stderr
+
+
+def doc_commands(page: str, module: str, placeholders: dict) -> list[list[str]]:
+    """The ``python -m <module>`` lines of a docs page's bash blocks, placeholders filled in, as
+    argument lists."""
+    import re
+    import shlex
+
+    text = (REPO / "docs" / page).read_text()
+    for key, value in placeholders.items():
+        text = text.replace(key, value)
+    lines = [line.split("#")[0].strip() for block in re.findall(r"```bash\n(.*?)```", text, re.S)
+             for line in block.splitlines()]
+    return [shlex.split(line)[3:] for line in lines if line.startswith(f"python -m {module} ")]
+
+
+def test_the_evaluation_docs_commands_compose(tmp_path):
+    placeholders = {"<run dir>": str(tmp_path / "run"), "<motion file or folder>": str(tmp_path / "motions")}
+    commands = doc_commands("evaluation.md", "src.evaluate", placeholders)
+    assert len(commands) >= 7
+    for args in commands:
+        assert not [a for a in args if "<" in a], args
+        cfg = compose_cfg(args, config_name="evaluate")
+        assert cfg.checkpoint or cfg.score or cfg.method.name == "pd_ik", args
+    trains = doc_commands("evaluation.md", "src.train", placeholders)
+    assert trains and all(compose_cfg(args).method.name == "dgrasp" for args in trains)
