@@ -85,29 +85,6 @@ class FakeContractEnv:
         self.closed = True
 
 
-class FakeWorkers(FakeContractEnv):
-    """Like ParallelHandObjectEnv: per-worker resets (``env_idx``), worker i seeded seed + i."""
-
-    num_workers = 3
-
-    def reset(self, seed=None, options=None):
-        options = dict(options or {})
-        idx = options.pop("env_idx", None)
-        if idx is None:
-            return super().reset(seed, options)
-        for key in ("reference_index", "target_angle"):
-            assert not isinstance(options.get(key), torch.Tensor), "one worker gets Python numbers"
-        self.resets.append({"seed": seed, "env_idx": list(idx), **options})
-        (i,) = idx
-        self.ref[i] = int(options["reference_index"])
-        self.target_angle[i] = float(options["target_angle"])
-        offset = torch.as_tensor(options["target_base_offset"]).reshape(6)
-        self.target_pos[i], self.target_quat[i] = self.pos0[i] + offset[:3], rotvec_to_quat(offset[3:])
-        self.pos[i], self.quat[i], self.angle[i], self.t = self.pos0[i], self.quat0[i], 0.0, 0
-        return self._obs(), {k: (v[i:i + 1] if isinstance(v, torch.Tensor) else {s: t[i:i + 1] for s, t in v.items()})
-                             for k, v in self._info().items()}
-
-
 def score_all(results):
     from src.eval.report import score_motion
 
@@ -119,7 +96,7 @@ def test_articulation_trials_batched_and_padded_on_the_fake_env():
     trials = articulation_trials(env.bank.references)  # 2 references x 5 angles = 10 trials
     results = run_trials(env, trials, zero_policy(3), STEPS, "articulate", seed=7, progress=False)
     assert len(results) == 10
-    batches = env.resets[1:]  # after the one full reset before the first batch
+    batches = env.resets
     assert len(batches) == 4 and [b["seed"] for b in batches] == [7, 10, 13, 16]
     assert batches[-1]["target_angle"].tolist() == [1.5, 1.5, 1.5]  # trial 9, padded with copies of itself
     assert all(b["noise"] is False for b in batches)
@@ -136,7 +113,7 @@ def test_grasp_targets_reach_the_env_and_the_metrics_on_the_fake_env():
     env = FakeContractEnv(num_envs=4, kind="grasp")
     trials = grasp_trials(env.bank.references, poses_per_reference=3, seed=1)
     results = run_trials(env, trials, zero_policy(4), STEPS, "grasp", seed=0, progress=False)
-    sent = torch.cat([r["target_base_offset"] for r in env.resets[1:]])[:6]
+    sent = torch.cat([r["target_base_offset"] for r in env.resets])[:6]
     torch.testing.assert_close(sent, torch.tensor([t["target_base_offset"] for t in trials]))
     for (motion, _), trial in zip(results, trials):
         target = torch.tensor(motion.metadata["target_base_pose"][:3])
@@ -144,17 +121,6 @@ def test_grasp_targets_reach_the_env_and_the_metrics_on_the_fake_env():
     rows = score_all(results)
     assert [r["suc_g"] for r in rows] == [1.0] * 3 + [0.0] * 3  # reference 1 drops the object
     assert all(r["pe"] < 0.01 and r["ae"] < 1e-5 and r["track_g"] == 1.0 for r in rows[:3])
-
-
-def test_worker_processes_get_one_reset_each_with_their_own_trial():
-    env = FakeWorkers(num_envs=3)
-    trials = articulation_trials(env.bank.references, target_angles=[0.5, 1.0])  # 4 trials
-    results = run_trials(env, trials, zero_policy(3), STEPS, "articulate", seed=5, progress=False)
-    per_worker = env.resets[1:]
-    assert [r["env_idx"] for r in per_worker] == [[0], [1], [2]] * 2
-    assert [r["seed"] for r in per_worker] == [5] * 3 + [8] * 3  # the worker adds its index
-    assert [(r["reference_index"], r["target_angle"]) for r in per_worker[:4]] == [(0, 0.5), (0, 1.0), (1, 0.5), (1, 1.0)]
-    assert [m.metadata["target_angle"] for m, _ in results] == [0.5, 1.0, 0.5, 1.0]
 
 
 def test_evaluate_writes_metrics_trials_and_motions_that_score_the_same(tmp_path, monkeypatch):
@@ -226,3 +192,22 @@ def test_grasp_protocol_on_the_real_env(tmp_path):
         # The target base pose is the initial one moved by the trial's offset.
         np.testing.assert_allclose(target[:3] - initial[:3], motion.metadata["target_base_offset"][:3], atol=1e-5)
         assert motion.num_steps == 11
+
+
+@pytest.mark.slow
+def test_worker_processes_score_the_same_trials_as_one_env(tmp_path):
+    """sim.num_envs=2 on the CPU backend: two worker processes, each given its own trials."""
+    import csv
+
+    from src.evaluate import evaluate
+
+    rows = {}
+    for num_envs in (1, 2):
+        cfg = compose_cfg(["method=pd_ik", "task.hands=[right]", "objects.names=[box]", "task.episode_length=10",
+                           "eval.target_angles=[0.5,1.0,1.5]", f"sim.num_envs={num_envs}"], config_name="evaluate")
+        evaluate(cfg, None, tmp_path / str(num_envs), "articulate", fix_base=False)
+        rows[num_envs] = list(csv.DictReader((tmp_path / str(num_envs) / "trials.csv").open()))
+    assert [r["target_angle"] for r in rows[2]] == ["0.5", "1.0", "1.5"]
+    for one, two in zip(rows[1], rows[2]):
+        assert float(two["aae"]) == pytest.approx(float(one["aae"]), abs=1e-6)
+        assert float(two["sd"]) == pytest.approx(float(one["sd"]), abs=1e-6)

@@ -5,8 +5,8 @@ Works against the task-env contract (docs/evaluation.md): ``reset(options=...)``
 holds ``base_pos``, ``base_quat``, ``base_pos_init``, ``base_quat_init``, ``target_base_pos``,
 ``target_base_quat``, ``angle``, ``hand_qpos``, ``success`` and ``fail`` with K rows. K trials run
 at once (one per sub-scene; on the CPU backend, one per worker process of
-:class:`src.envs.parallel.ParallelHandObjectEnv`); a last, partial batch is padded with copies of
-its last trial, whose results are dropped.
+:class:`src.envs.parallel.ParallelHandObjectEnv`, which deals each option's rows out to its
+workers); a last, partial batch is padded with copies of its last trial, whose results are dropped.
 """
 
 from __future__ import annotations
@@ -60,31 +60,21 @@ def _cat(trees: list):
 
 
 def reset_batch(env, trials: Sequence[dict], seed: int):
-    """Reset every sub-scene to its trial -> (obs, info with K rows)."""
-    options = batch_options(trials)
-    if not hasattr(env, "num_workers"):
-        return env.reset(seed=seed, options=options)
-    # Worker processes: one reset each with its own row of the options (seed + i, as a batched reset).
-    infos, obs = [], None
-    for i in range(env.num_envs):
-        # One env per worker: per-env scalars as Python numbers, vectors as one row.
-        row = {k: (v[i].item() if v.ndim == 1 else v[i:i + 1]) if isinstance(v, torch.Tensor) else v
-               for k, v in options.items()}
-        obs, info = env.reset(seed=seed, options={**row, "env_idx": [i]})  # worker i: seed + i
-        infos.append(info)
-    return obs, _cat(infos)
+    """Reset every sub-scene to its trial -> (obs, info with K rows). Worker processes take their
+    row of each option (``src.envs.parallel``), worker i seeded ``seed + i``."""
+    return env.reset(seed=seed, options=batch_options(trials))
 
 
 class Recorder:
     """Per-step arrays of K sub-scenes, from infos; ``motions()`` splits them into one Motion per trial."""
 
-    def __init__(self, env, sides: Sequence[str]):
-        self.env, self.sides = env, tuple(sides)
+    def __init__(self, sides: Sequence[str]):
+        self.sides = tuple(sides)
         self.steps: list[dict] = []
         self.first: dict | None = None
 
     def add(self, info: dict) -> None:
-        info = contract_info(self.env, info)
+        info = contract_info(info)
         row = {"base_pos": info["base_pos"], "base_quat": info["base_quat"], "angle": info["angle"],
                "fail": info["fail"], "success": info["success"],
                **{f"hand_qpos_{s}": info["hand_qpos"][s] for s in self.sides}}
@@ -129,7 +119,7 @@ class Recorder:
         return out
 
 
-def contract_info(env, info: dict) -> dict:
+def contract_info(info: dict) -> dict:
     """The info, checked for the contract's keys this recorder reads."""
     missing = [k for k in ("base_pos", "base_quat", "angle", "hand_qpos", "success", "fail") if k not in info]
     if missing:
@@ -143,7 +133,7 @@ def run_batch(env, trials: Sequence[dict], policy: PolicyFn, steps: int, protoco
     k = int(env.num_envs)
     padded = list(trials) + [trials[-1]] * (k - len(trials))
     obs, info = reset_batch(env, padded, seed)
-    recorder = Recorder(env, env.sides)
+    recorder = Recorder(env.sides)
     recorder.add(info)
     for _ in range(steps):
         actions = {side: policy(side, TensorDict({"policy": obs["extra"][side].float()}, batch_size=[k]))
@@ -164,7 +154,6 @@ def run_trials(env, trials: Sequence[dict], policy: PolicyFn, steps: int, protoc
     """
     k = int(env.num_envs)
     results = []
-    env.reset(seed=seed)  # worker processes take per-worker resets only after one of them all
     t0 = time.time()
     for b, start in enumerate(range(0, len(trials), k)):
         batch = run_batch(env, trials[start:start + k], policy, steps, protocol, seed + b * k, extra_metadata)
