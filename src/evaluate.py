@@ -126,13 +126,17 @@ def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, pr
     print(f"[eval] protocol {protocol}, method {method}, base {'fixed' if fix_base else 'free'}, hands {hands}, "
           f"{steps} steps per trial, " + (f"checkpoint {checkpoint}" + (f" ({source.phase})" if source.phase else "")
                                            if checkpoint else "no checkpoint (zero residuals on the reference pose)"))
-    rows, reference_dirs, n_references = [], [], 0
+    rows, reference_dirs, reference_files, n_references = [], [], [], 0
     for oi, name in enumerate(cfg.objects.names):
         seed = int(cfg.seed) + OBJECT_SEED_STRIDE * oi
         env = make_batched_env(cfg, hands, fix_base, seed=seed, objects=(name,), residual_base=residual_base)
         try:
-            references = env_attr(env, "bank").references
-            reference_dir = str(env_attr(env, "reference_dir"))
+            bank = env_attr(env, "bank")
+            references = bank.references
+            # The files the bank read (a split folder, or a flat file serving every split).
+            files = [str(f) for f in getattr(bank, "files", [])]
+            reference_files += files
+            reference_dir = str(Path(files[0]).parent) if files else str(env_attr(env, "reference_dir"))
             reference_dirs.append(reference_dir)
             n_references += len(references)
             trials = make_trials(cfg, protocol, references, seed)
@@ -156,6 +160,7 @@ def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, pr
         "objects": list(cfg.objects.names), "hands": hands, "seed": int(cfg.seed),
         "checkpoint": str(checkpoint) if checkpoint else None, "phase": source.phase if source else None,
         "reference_dir": sorted(set(reference_dirs)), "reference_split": cfg.objects.get("reference_split"),
+        "reference_files": reference_files,
         "n_references": n_references, "episode_steps": steps,
     }
     doc = write_results(out_dir, rows, protocol, info)

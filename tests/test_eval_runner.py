@@ -165,7 +165,7 @@ def test_articulation_protocol_on_the_real_env(tmp_path):
     motions = [load_motion(p) for p in sorted((tmp_path / "motions").glob("*.npz"))]
     assert [m.metadata["target_angle"] for m in motions] == [0.5, 1.0]
     assert all(m.num_steps == 11 and m.active == {"right": True, "left": False} for m in motions)
-    assert doc["reference_dir"][0].endswith("assets/references/procedural")
+    assert "assets/references/procedural" in doc["reference_dir"][0] and doc["reference_files"][0].endswith("box.json")
 
 
 def test_grasp_protocol_on_the_real_env(tmp_path):
