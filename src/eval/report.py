@@ -82,5 +82,5 @@ def write_results(out_dir: Path, rows: Sequence[dict], protocol: str, info: dict
 def summary_line(doc: dict) -> str:
     names = {"suc_g": "Suc.G", "pe": "PE", "ae": "AE", "suc_a": "Suc.A", "aae": "AAE", "sd": "SD",
              "suc_t": "Suc.T", "track_g": "track.G", "track_a": "track.A"}
-    values = "  ".join(f"{names[k]} {doc[k]:.3f}" for k in PROTOCOL_KEYS[doc["protocol"]])
+    values = "  ".join(f"{names[k]} " + ("–" if doc[k] is None else f"{doc[k]:.3f}") for k in PROTOCOL_KEYS[doc["protocol"]])
     return f"[eval] {doc['protocol']} ({doc.get('method', '?')}, {doc['n_trials']} trials): {values}"
