@@ -138,3 +138,17 @@ def test_the_evaluation_docs_commands_compose(tmp_path):
         assert cfg.checkpoint or cfg.score or cfg.method.name == "pd_ik", args
     trains = doc_commands("evaluation.md", "src.train", placeholders)
     assert trains and all(compose_cfg(args).method.name == "dgrasp" for args in trains)
+
+
+def test_the_results_page_evaluation_commands_compose(tmp_path):
+    placeholders = {"<dir>": str(tmp_path), "<run dir>": str(tmp_path / "run")}
+    commands = doc_commands("results.md", "src.evaluate", placeholders)
+    assert len(commands) >= 6
+    for args in commands:
+        assert not [a for a in args if "<" in a], args
+        compose_cfg(args, config_name="evaluate")
+    from src.tables import main as tables_main
+
+    for args in doc_commands("results.md", "src.tables", placeholders):
+        with pytest.raises(FileNotFoundError, match="no metrics.json"):  # nothing evaluated in tmp_path
+            tables_main(args)
