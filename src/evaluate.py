@@ -24,7 +24,8 @@ from src.eval.report import save_trial_motion, score_motion, summary_line, write
 from src.eval.runner import run_trials, zero_policy
 from src.eval.sources import (CheckpointSource, explicit_keys, find_checkpoint, phase_fix_base, training_config,
                               with_run_config)
-from src.eval.trials import ARTICULATION_TARGET_ANGLES, GRASP_POSES_PER_REFERENCE, articulation_trials, dynamic_trials, grasp_trials
+from src.eval.trials import (ARTICULATION_TARGET_ANGLES, GRASP_POSES_PER_REFERENCE, GRASP_SYNTHESIS_STEPS, articulation_trials,
+                             dynamic_trials, grasp_trials)
 from src.rl.checkpoints import load_hand_state
 
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
@@ -87,7 +88,7 @@ def with_episode_length(cfg: DictConfig, protocol: str) -> DictConfig:
     """Grasp trials are ``task.grasp_steps`` of grasping then ``eval.synthesis_steps`` of motion
     synthesis (SPEC §10: 300 + 300; training runs the grasp stage only): the env's episode length
     is their sum. Other protocols keep the task's episode length."""
-    synthesis = cfg.eval.get("synthesis_steps")
+    synthesis = cfg.eval.get("synthesis_steps", GRASP_SYNTHESIS_STEPS)  # also for a training run's config
     if protocol != "grasp" or synthesis is None:
         return cfg
     cfg = cfg.copy()

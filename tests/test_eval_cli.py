@@ -152,3 +152,12 @@ def test_the_results_page_evaluation_commands_compose(tmp_path):
     for args in doc_commands("results.md", "src.tables", placeholders):
         with pytest.raises(FileNotFoundError, match="no metrics.json"):  # nothing evaluated in tmp_path
             tables_main(args)
+
+
+def test_grasp_trials_add_the_synthesis_steps_to_the_grasp_steps():
+    from src.evaluate import with_episode_length
+
+    assert with_episode_length(compose_cfg(["task=grasp"]), "grasp").task.episode_length == 300 + 300  # a run's config
+    shorter = compose_cfg(["task=grasp", "task.grasp_steps=10", "eval.synthesis_steps=5"], config_name="evaluate")
+    assert with_episode_length(shorter, "grasp").task.episode_length == 15
+    assert with_episode_length(shorter, "articulate").task.episode_length == 300  # articulation: the task's

@@ -23,6 +23,8 @@ GRASP_POSES_PER_REFERENCE = 30
 GRASP_XY_RANGE = (-0.15, 0.15)
 GRASP_Z_RANGE = (0.15, 0.45)
 GRASP_ROTATION_NOISE = 0.3
+#: motion-synthesis steps after the grasp steps (official evaluation: 300 + 300)
+GRASP_SYNTHESIS_STEPS = 300
 #: SPEC §10 dynamic: relocation target (x, y, yaw about the world z axis, z back on the table) and ω̄.
 DYNAMIC_XY_RANGE = (-0.1, -0.05)
 DYNAMIC_YAW_RANGE = (-0.4, 0.4)
