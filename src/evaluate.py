@@ -13,11 +13,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import hydra
 import torch
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf, open_dict
 
+from src.cli import hydra_app
 from src.envs.factory import configure_torch, make_batched_env
 from src.eval.motion import load_motion, motion_files
 from src.eval.report import save_trial_motion, score_motion, summary_line, write_results
@@ -196,7 +196,7 @@ def score(path: str, out_dir: Path) -> dict:
     return doc
 
 
-@hydra.main(config_path="../conf", config_name="evaluate", version_base="1.3")
+@hydra_app("evaluate", "evaluate")
 def main(cfg: DictConfig) -> dict:
     out_dir = Path(HydraConfig.get().runtime.output_dir)
     overrides = list(HydraConfig.get().overrides.task)

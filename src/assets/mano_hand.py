@@ -2,9 +2,9 @@
 
 Built at run time from the user's own ``MANO_RIGHT.pkl`` / ``MANO_LEFT.pkl`` (licence: never
 commit the output). Mean shape, flat hand: joints = J_regressor · v_template; each link's collision
-shape is the convex hull of the template vertices whose largest skinning weight belongs to its
-joint. Joint names, order, axes, limits and frames are the open hand's (``src.assets.hand``), so a
-MANO / ARCTIC pose drives either hand the same way; only the offsets between joint frames, the tip
+shape, and its skin-coloured visual, is the convex hull of the template vertices whose largest
+skinning weight belongs to its joint. Joint names, order, axes, limits and frames are the open
+hand's (``src.assets.hand``), so a MANO / ARCTIC pose drives either hand the same way; only the offsets between joint frames, the tip
 offsets and the link shapes and masses differ.
 
 This module also poses a MANO model (linear blend skinning without pose-corrective blend shapes),
@@ -30,7 +30,7 @@ from src.assets.hand import (
     contact_link_names,
     save_hand_geometry,
 )
-from src.assets.objects import write_obj
+from src.assets.objects import write_mtl, write_obj
 
 MANO_FILES = {"right": "MANO_RIGHT.pkl", "left": "MANO_LEFT.pkl"}
 NUM_VERTICES = 778
@@ -161,15 +161,22 @@ def load_mano(path, side: str | None = None) -> ManoModel:
                      w, arrays["hands_mean"], shapedirs)
 
 
-def mano_paths(root) -> dict[str, Path]:
+def mano_search_dirs(root) -> list[Path]:
+    """Where ``mano.root`` may hold the two pickles, in search order."""
     root = Path(root).expanduser()
     # mano_v1_2.zip unpacks to mano_v1_2/models/; ARCTIC's downloader puts the files in body_models/mano/.
-    for d in (root, root / "models", root / "mano_v1_2" / "models", root / "mano"):
+    return [root, root / "models", root / "mano_v1_2" / "models", root / "mano"]
+
+
+def mano_paths(root) -> dict[str, Path]:
+    dirs = mano_search_dirs(root)
+    for d in dirs:
         if all((d / f).is_file() for f in MANO_FILES.values()):
             return {s: d / f for s, f in MANO_FILES.items()}
-    missing = [f for f in MANO_FILES.values() if not (root / f).is_file()]
-    raise ManoModelError(f"mano.root={root}: {', '.join(str(root / f) for f in missing)} not found "
-                         f"(also looked in {root / 'models'}); expected {_LAYOUT}")
+    found = [str(d / f) for d in dirs for f in MANO_FILES.values() if (d / f).is_file()]
+    also = f"; found only {', '.join(found)}" if found else ""
+    raise ManoModelError(f"mano.root={dirs[0]}: no folder with both {' and '.join(MANO_FILES.values())} among "
+                         f"{', '.join(str(d) for d in dirs)}{also}; expected {_LAYOUT}")
 
 
 # --- posing ----------------------------------------------------------------------------------
@@ -285,6 +292,9 @@ def _mesh_link_xml(name: str, mass: float, hull: trimesh.Trimesh, rel: str) -> l
         f'      <inertia ixx="{num(i[0, 0])}" ixy="{num(i[0, 1])}" ixz="{num(i[0, 2])}" '
         f'iyy="{num(i[1, 1])}" iyz="{num(i[1, 2])}" izz="{num(i[2, 2])}"/>',
         "    </inertial>",
+        # The hull is the visual as well (skin-coloured through its materials.mtl; see src.assets.hand).
+        f'    <visual name="{name}_hull">', '      <origin xyz="0 0 0" rpy="0 0 0"/>',
+        f'      <geometry><mesh filename="{rel}"/></geometry>', "    </visual>",
         f'    <collision name="{name}_hull">', '      <origin xyz="0 0 0" rpy="0 0 0"/>',
         f'      <geometry><mesh filename="{rel}"/></geometry>', "    </collision>", "  </link>",
     ]
@@ -300,7 +310,8 @@ def write_mano_hands(mano_root, out_dir, total_mass: float = DEFAULT_TOTAL_MASS,
         text, meshes = build_mano_urdf(model, f"mano_{side}", total_mass)
         (out / f"mano_{side}").mkdir(parents=True, exist_ok=True)
         for rel, mesh in meshes.items():
-            write_obj(out / rel, mesh, flat_normals=False)
+            write_obj(out / rel, mesh, flat_normals=True, material="skin")
+        write_mtl(out / f"mano_{side}", ("skin",))
         urdf = out / f"mano_{side}.urdf"
         urdf.write_text(text)
         geom = save_hand_geometry(mano_hand_geometry(model, total_mass), out / f"mano_{side}.geometry.json")

@@ -31,14 +31,17 @@ from src.assets.hand import (TIP_KEYPOINT_INDICES, canonical_to_sapien_index, ch
                              open_hand_geometry, sapien_to_canonical_index)
 from src.assets.registry import object_asset
 from src.envs.agents import OPEN_HAND_URDF, HandGains, make_hand_agent
+from src.envs.cameras import CameraMixin, render_backend_for
+from src.envs.contract import GymContract
 from src.envs.defaults import task_defaults
 from src.envs.episodes import EpisodeTensors, approach_pose, pose_from_vector, target_base_pose
+from src.envs.gpu import apply_drive_targets, clear_sim_state
 from src.envs.references import ReferenceBank, default_reference_dir
 from src.envs.scene import (CpuContactReader, GpuContactReader, build_table, closed_centre, filter_hand_collisions,
                             load_objects)
 from src.envs.state import CpuSimReader, EnvState, read_sim_batched
 from src.envs.stages import Stage
-from src.envs.step_math import CONTROL_POLICY, ActionMath, StepMath, episode_state
+from src.envs.step_math import CONTROL_POLICY, CONTROL_SYNTHESIS, ActionMath, StepMath, episode_state
 from src.mdp.control import ActionScales
 from src.mdp.kinematics import HandKinematics
 from src.mdp.rotations import mat_vec, matrix_to_quat, quat_to_matrix
@@ -49,9 +52,9 @@ STAGES = ("read", "step_math", "action_math", "drive_targets", "physics")
 INIT_KEYS = ("pregrasp_offset", "finger_scale", "noise_xy", "noise_z", "noise_joint", "inactive_offset")
 
 
-class HandObjectEnv(BaseEnv):
+class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
     SUPPORTED_OBS_MODES = ("state_dict", "state", "none")
-    SUPPORTED_REWARD_MODES = ("dense", "normalized_dense", "none")
+    SUPPORTED_REWARD_MODES = ("dense", "normalized_dense", "sparse", "none")
     task_name = "articulate"  # conf/task/<task_name>.yaml holds the defaults
     #: info keys the trainer averages over finished episodes (``episode/<key>`` in the logs).
     episode_metrics: tuple[str, ...] = ("success", "base_displacement")
@@ -95,10 +98,15 @@ class HandObjectEnv(BaseEnv):
         self.grasp_steps = int(options["grasp_steps"])
         self.synthesis_steps = int(options["synthesis_steps"])
         self.synthesis_rates = tuple(options["synthesis_rates"])
+        self.sequence_cfg = dict(options["sequence"] or {})
         self.friction = float(options["friction"])
         self.solver_position_iterations = int(options["solver_position_iterations"])
         self.compile_step_math = bool(options["compile_step_math"])
+        self.terminate_on_success = bool(options["terminate_on_success"])
+        self.fault_checks = dict(options["fault_checks"])
         self.stages = self._stage_plan()
+        if len(self.sides) > 1:  # how often a shared env's episode is bi-manual (phase 2)
+            self.episode_metrics = (*type(self).episode_metrics, "both_hands")
         # Wall seconds per stage of a control step, summed over the env's life (the benchmark's
         # breakdown; "physics" is its raw-simulation time). CPU wall time: on GPU, kernels are
         # asynchronous, so a stage shows its launch cost unless something syncs inside it.
@@ -115,8 +123,10 @@ class HandObjectEnv(BaseEnv):
             kwargs.setdefault("reconfiguration_freq", 1)
         kwargs.setdefault("obs_mode", "state_dict")
         kwargs.setdefault("reward_mode", "dense")
-        kwargs.setdefault("render_backend", "none")
+        # No render device unless a render mode asks for one: training needs no Vulkan.
+        kwargs.setdefault("render_backend", render_backend_for(kwargs.get("render_mode"), kwargs.get("sim_backend")))
         super().__init__(*args, robot_uids=agent_classes, **kwargs)
+        self._configure_action_space()  # residuals, keyed by side (src.envs.contract)
 
     # ------------------------------------------------------------------ configuration
     @property
@@ -147,8 +157,12 @@ class HandObjectEnv(BaseEnv):
 
     def _load_scene(self, options: dict):
         self.table = build_table(self.scene)
+        chosen = options.get("object")  # reset(options={"object": name, "reconfigure": True}) picks it
+        if chosen is not None and chosen not in self.object_names:
+            raise ValueError(f"reset option object={chosen!r} is not one of this env's objects {self.object_names}")
         k = self._scene_builds * self.num_envs
-        self.env_object_names = [self.object_names[(k + i) % len(self.object_names)] for i in range(self.num_envs)]
+        self.env_object_names = ([chosen] * self.num_envs if chosen is not None else
+                                 [self.object_names[(k + i) % len(self.object_names)] for i in range(self.num_envs)])
         self._scene_builds += 1
         self.obj = load_objects(self.scene, [self.assets[n] for n in self.env_object_names], self.fix_base)
         for joint in self.obj.get_active_joints():
@@ -193,12 +207,13 @@ class HandObjectEnv(BaseEnv):
         self._cpu_reader = None if self.gpu_sim_enabled else CpuSimReader(self)
         self._contacts_valid = torch.zeros(n, dtype=torch.bool, device=dev)
         self.step_math = StepMath(self.sides, self.kin, self.reward_terms, self.fix_base, self.articulation_features,
-                                  self.impulse_cap_per_kg, self.keypoint_scale)
+                                  self.impulse_cap_per_kg, self.keypoint_scale, **self.fault_checks)
         gains = self.gains
         ratio = torch.tensor([self.synthesis_gains["wrist_translation_p"] / gains.wrist_translation_p] * 3
                              + [self.synthesis_gains["wrist_rotation_p"] / gains.wrist_rotation_p] * 3, device=dev)
         self.action_math = ActionMath(self.sides, self.kin, self.action_scales, self.residual_base,
-                                      self.synthesis_rates if self.synthesis_steps > 0 else None, ratio)
+                                      self.synthesis_rates if any(st.control == CONTROL_SYNTHESIS for st in self.stages)
+                                      else None, ratio)
         self._step_fn = self.step_math
         if self.compile_step_math:
             # On CPU the kernels are cheap and the Python wrapper around them is not (a hundred
@@ -218,6 +233,10 @@ class HandObjectEnv(BaseEnv):
         return load_hand_geometry(path)
 
     # ------------------------------------------------------------------ episodes
+    def _clear_sim_state(self):
+        # The per-sub-scene objects are cleared through their merged view (src.envs.gpu).
+        clear_sim_state(self.scene, [self.obj])
+
     def reset(self, seed=None, options=None):
         # Episode randomness (reference, target angle, initial-pose noise) comes from the env's own
         # generator, seeded here: the global torch RNG is the policy's, and was unseeded when the
@@ -374,8 +393,7 @@ class HandObjectEnv(BaseEnv):
             t1 = time.perf_counter()
             for side, t in targets.items():
                 self._set_drive_targets(side, t)
-            if self.gpu_sim_enabled:
-                self.scene._gpu_apply_all()
+            apply_drive_targets(self.scene)  # GPU: upload only the targets (src.envs.gpu)
             t2 = time.perf_counter()
             clock["action_math"] += t1 - t0
             clock["drive_targets"] += t2 - t1
@@ -411,15 +429,19 @@ class HandObjectEnv(BaseEnv):
         return episode_state(self._readout, self.kin, self.episode.as_dict())
 
     def evaluate(self) -> dict:
-        self._advance_stages()  # after the step counters moved: the stage of the next action
-        self._step_out = None  # evaluate() is where ManiSkill starts a step's reads: always fresh
+        # evaluate() is where ManiSkill starts a step's reads: always fresh. Stages advance first
+        # (their hooks may read the state and rewrite goals), so what follows sees the new goals.
+        self._step_out = None
+        self._advance_stages()
+        self._step_out = None
         out = self._step_outputs()
         ep = self.episode
         self.max_opening = torch.maximum(self.max_opening, out["opening"])
         self.max_lift = torch.maximum(self.max_lift, out["lift_height"])
         return dict(
             success=self._success(out),
-            fail=out["nan"],
+            fail=out["nan"] | out["exploded"],
+            exploded=out["exploded"],
             angle=out["angle"],
             target_angle=ep.target_angle.clone(),
             angle_error=(ep.target_angle - out["angle"]).abs(),
@@ -436,6 +458,8 @@ class HandObjectEnv(BaseEnv):
             position_error=out["position_error"],
             orientation_error=out["orientation_error"],
             stage=ep.stage.clone(),
+            both_hands=torch.stack([ep.goals[s]["active"] for s in self.sides]).all(0) if len(self.sides) > 1
+            else torch.zeros(self.num_envs, dtype=torch.bool, device=self.device),
             hand_qpos={s: self._readout.q[s] for s in self.sides},
         )
 
@@ -444,10 +468,16 @@ class HandObjectEnv(BaseEnv):
         raise NotImplementedError
 
     def _get_obs_agent(self):
-        return {}
+        # Named parts of obs_mode="state_dict" (ManiSkill flattens them for "state"): each hand's
+        # joints in canonical MANO order, then (extra) each hand's features Φ and the episode's targets.
+        self._step_outputs()
+        return {s: {"qpos": self._readout.q[s], "qvel": self._readout.qd[s]} for s in self.sides}
 
     def _get_obs_extra(self, info: dict):
-        return dict(self._step_outputs()["obs"])
+        ep = self.episode
+        targets = {"target_angle": ep.target_angle[:, None], "target_base_pos": ep.target_base_pos,
+                   "target_base_quat": matrix_to_quat(ep.target_base_rot), "stage": ep.stage[:, None].float()}
+        return {**self._step_outputs()["obs"], "targets": targets}
 
     def compute_dense_reward(self, obs, action, info: dict):
         out = self._step_outputs()
