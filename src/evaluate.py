@@ -85,15 +85,26 @@ def protocol_config(cfg: DictConfig, protocol: str, overrides=()) -> DictConfig:
 
 
 def with_episode_length(cfg: DictConfig, protocol: str) -> DictConfig:
-    """Grasp trials are ``task.grasp_steps`` of grasping then ``eval.synthesis_steps`` of motion
-    synthesis (SPEC §10: 300 + 300; training runs the grasp stage only): the env's episode length
-    is their sum. Other protocols keep the task's episode length."""
-    synthesis = cfg.eval.get("synthesis_steps", GRASP_SYNTHESIS_STEPS)  # also for a training run's config
-    if protocol != "grasp" or synthesis is None:
-        return cfg
+    """The env's episode for a protocol's trials.
+
+    grasp: ``task.grasp_steps`` of grasping then ``eval.synthesis_steps`` of motion synthesis
+    (SPEC §10: 300 + 300; training runs the grasp stage only). dynamic: the composed sequence
+    (``task.sequence.compose=true``), as long as the sum of its stages. articulate: the task's.
+    """
     cfg = cfg.copy()
     with open_dict(cfg):
-        cfg.task.episode_length = int(cfg.task.get("grasp_steps", cfg.task.episode_length)) + int(synthesis)
+        if protocol == "grasp":
+            synthesis = cfg.eval.get("synthesis_steps", GRASP_SYNTHESIS_STEPS)  # also for a training run's config
+            if synthesis is not None:
+                cfg.task.episode_length = int(cfg.task.get("grasp_steps", cfg.task.episode_length)) + int(synthesis)
+        elif protocol == "dynamic":
+            from src.envs.dynamic import SEQUENCE
+
+            sequence = cfg.task.get("sequence")
+            if sequence is None:
+                raise ValueError("protocol=dynamic needs task.sequence (conf/task/dynamic.yaml: the stages of the composed sequence)")
+            sequence.compose = True
+            cfg.task.episode_length = sum(int(sequence[f"{stage}_steps"]) for stage in SEQUENCE)
     return cfg
 
 

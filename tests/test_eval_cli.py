@@ -161,3 +161,5 @@ def test_grasp_trials_add_the_synthesis_steps_to_the_grasp_steps():
     shorter = compose_cfg(["task=grasp", "task.grasp_steps=10", "eval.synthesis_steps=5"], config_name="evaluate")
     assert with_episode_length(shorter, "grasp").task.episode_length == 15
     assert with_episode_length(shorter, "articulate").task.episode_length == 300  # articulation: the task's
+    dynamic = with_episode_length(compose_cfg(["task=dynamic"]), "dynamic").task
+    assert dynamic.sequence.compose is True and dynamic.episode_length == 260 + 150 + 300 + 60 + 100 + 400

@@ -211,3 +211,30 @@ def test_worker_processes_score_the_same_trials_as_one_env(tmp_path):
     for one, two in zip(rows[1], rows[2]):
         assert float(two["aae"]) == pytest.approx(float(one["aae"]), abs=1e-6)
         assert float(two["sd"]) == pytest.approx(float(one["sd"]), abs=1e-6)
+
+
+def test_dynamic_protocol_on_the_real_env(tmp_path):
+    """PD+IK through the composed sequence: one trial per grasp x articulation pair; nothing moves
+    the box, so PE, AE and AAE are the trial's own target offsets."""
+    import math
+
+    from src.envs.references import default_reference_dir
+    from src.evaluate import evaluate
+
+    shipped = json.loads((default_reference_dir() / "box.json").read_text())
+    right = next(r for r in shipped["references"] if r["name"] == "box_articulate_right")
+    shipped["references"] = [{**right, "kind": "grasp", "part": "bottom", "name": "box_grasp_right"}, right]
+    (tmp_path / "refs").mkdir()
+    (tmp_path / "refs" / "box.json").write_text(json.dumps(shipped))
+    stages = [f"task.sequence.{s}_steps=2" for s in ("grasp", "lift", "relocate", "release", "transit", "articulate")]
+    cfg = compose_cfg(["method=pd_ik", "task=dynamic", "task.hands=[right]", "objects.names=[box]",
+                       f"objects.reference_dir={tmp_path / 'refs'}", *stages], config_name="evaluate")
+    doc = evaluate(cfg, None, tmp_path / "out", "dynamic", fix_base=False)
+    assert doc["n_trials"] == 1 and doc["episode_steps"] == 12 and set(PROTOCOL_KEYS["dynamic"]) <= set(doc)
+    import csv
+
+    (row,) = csv.DictReader((tmp_path / "out" / "trials.csv").open())
+    offset = [float(row[f"target_{k}"]) for k in ("dx", "dy", "dz", "rx", "ry", "rz")]
+    assert doc["pe"] == pytest.approx(math.hypot(offset[0], offset[1]), abs=1e-3)
+    assert doc["ae"] == pytest.approx(abs(offset[5]), abs=1e-3)
+    assert doc["aae"] == pytest.approx(float(row["target_angle"]), abs=1e-3) and doc["suc_t"] == 0.0

@@ -46,7 +46,7 @@ def test_grasp_thirty_poses_per_grasp_reference_in_range_and_seeded():
 def test_dynamic_every_grasp_articulation_pair_per_object():
     trials = dynamic_trials(BANK, seed=0)
     assert len(trials) == 2 * 3 + 1 * 1  # box: 2 grasps x 3 articulations, laptop 1 x 1
-    pairs = {(t["grasp_index"], t["articulation_index"]) for t in trials}
+    pairs = {(t["reference_index"], t["articulation_reference_index"]) for t in trials}
     assert pairs == {(0, 1), (0, 3), (0, 4), (2, 1), (2, 3), (2, 4), (5, 6)}
     offsets = np.array([t["target_base_offset"] for t in trials])
     assert ((offsets[:, :2] >= -0.1) & (offsets[:, :2] <= -0.05)).all()

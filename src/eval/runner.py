@@ -24,7 +24,9 @@ PolicyFn = Callable[[str, TensorDict], torch.Tensor]
 #: s per control step when the env does not say (SPEC §2: 100 Hz policy)
 CONTROL_DT = 0.01
 #: trial entries passed to ``env.reset(options=...)`` when a trial has them
-RESET_OPTIONS = ("reference_index", "grasp_index", "articulation_index", "target_angle", "target_base_offset")
+RESET_OPTIONS = ("reference_index", "articulation_reference_index", "target_angle", "target_base_offset")
+#: info keys of the trial's targets, read at its last step (the dynamic sequence sets them stage by stage)
+TARGET_KEYS = ("target_base_pos", "target_base_quat", "target_angle")
 
 
 def zero_policy(num_envs: int, device="cpu") -> PolicyFn:
@@ -72,6 +74,7 @@ class Recorder:
         self.sides = tuple(sides)
         self.steps: list[dict] = []
         self.first: dict | None = None
+        self.last: dict = {}
 
     def add(self, info: dict) -> None:
         info = contract_info(info)
@@ -79,20 +82,21 @@ class Recorder:
                "fail": info["fail"], "success": info["success"],
                **{f"hand_qpos_{s}": info["hand_qpos"][s] for s in self.sides}}
         row = {k: torch.as_tensor(v).detach().cpu().double() for k, v in row.items()}
-        if self.first is None:
+        if self.first is None:  # the initial pose, at reset
             self.first = {k: torch.as_tensor(info[k]).detach().cpu().double()
-                          for k in ("base_pos_init", "base_quat_init", "target_base_pos", "target_base_quat",
-                                    "target_angle") if k in info}
+                          for k in ("base_pos_init", "base_quat_init") if k in info}
             self.first.setdefault("base_pos_init", row["base_pos"])
             self.first.setdefault("base_quat_init", row["base_quat"])
-            self.first.setdefault("target_base_pos", self.first["base_pos_init"])
-            self.first.setdefault("target_base_quat", self.first["base_quat_init"])
+        self.last = {k: torch.as_tensor(info[k]).detach().cpu().double() for k in TARGET_KEYS if k in info}
         self.steps.append(row)
 
     def motions(self, trials: Sequence[dict], protocol: str, dt: float, extra_metadata: dict) -> list[tuple[Motion, dict]]:
         """(motion, flags) per trial: flags ``env_success`` (the env's success at the last step), ``nan``."""
         stacked = {k: torch.stack([s[k] for s in self.steps], 1).numpy() for k in self.steps[0]}  # (K, T, ...)
         first = {k: v.numpy() for k, v in self.first.items()}
+        last = {k: v.numpy() for k, v in self.last.items()}
+        last.setdefault("target_base_pos", first["base_pos_init"])
+        last.setdefault("target_base_quat", first["base_quat_init"])
         out = []
         for i, trial in enumerate(trials):
             broke = np.flatnonzero(stacked["fail"][i] > 0)
@@ -103,8 +107,8 @@ class Recorder:
             metadata = {
                 "protocol": protocol, "object": trial["object"], "reference": trial.get("reference"),
                 "initial_base_pose": [*first["base_pos_init"][i].tolist(), *first["base_quat_init"][i].tolist()],
-                "target_base_pose": [*first["target_base_pos"][i].tolist(), *first["target_base_quat"][i].tolist()],
-                "target_angle": float(first["target_angle"][i]) if "target_angle" in first else float(trial["target_angle"]),
+                "target_base_pose": [*last["target_base_pos"][i].tolist(), *last["target_base_quat"][i].tolist()],
+                "target_angle": float(last["target_angle"][i]) if "target_angle" in last else float(trial["target_angle"]),
                 "initial_angle": float(stacked["angle"][i, 0]),
                 "target_base_offset": list(trial.get("target_base_offset", [0.0] * 6)),
                 **extra_metadata,

@@ -87,7 +87,8 @@ def dynamic_trials(references: Sequence, seed: int = 0, max_per_object: int | No
 
     Each pair gets a relocation target x, y ~ U(−0.1, −0.05) m, z 0 (back on the table), yaw
     ~ U(−0.4, 0.4) rad about the world z axis (rotation vector (0, 0, yaw)), and ω̄ ~ U(0.5, 0.6) rad.
-    ``grasp_index`` / ``articulation_index`` index ``references``.
+    ``reference_index`` (the grasp) and ``articulation_reference_index`` index ``references``: the
+    dynamic env's reset options.
     """
     rng = np.random.default_rng(seed)
     grasps = _capped(references, "grasp", max_per_object)
@@ -99,7 +100,7 @@ def dynamic_trials(references: Sequence, seed: int = 0, max_per_object: int | No
                 continue
             x, y = rng.uniform(*DYNAMIC_XY_RANGE, size=2)
             yaw = rng.uniform(*DYNAMIC_YAW_RANGE)
-            trials.append({"grasp_index": gi, "articulation_index": ai, "object": g.object,
+            trials.append({"reference_index": gi, "articulation_reference_index": ai, "object": g.object,
                            "reference": f"{reference_label(g, gi)}+{reference_label(a, ai)}",
                            "hands": reference_hands(g, a),
                            "target_angle": float(rng.uniform(*DYNAMIC_ANGLE_RANGE)),
