@@ -11,7 +11,6 @@ workers); a last, partial batch is padded with copies of its last trial, whose r
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -19,6 +18,7 @@ import torch
 from tensordict import TensorDict
 
 from src.eval.motion import SIDES, Motion
+from src.progress import Progress
 
 PolicyFn = Callable[[str, TensorDict], torch.Tensor]
 #: s per control step when the env does not say (SPEC §2: 100 Hz policy)
@@ -154,19 +154,19 @@ def run_trials(env, trials: Sequence[dict], policy: PolicyFn, steps: int, protoc
     """All trials in batches of ``env.num_envs``; batch b resets with seed ``seed + b·K``.
 
     ``on_batch(results)`` sees each batch's (motion, flags) as it finishes (the caller scores and
-    saves them). Prints one progress line per batch with the elapsed time and an ETA.
+    saves them). Prints one progress line per batch with the elapsed time and an ETA (and a bar
+    on a terminal, src.progress).
     """
     k = int(env.num_envs)
     results = []
-    t0 = time.time()
+    bar = Progress(len(trials), label="[eval]", bar=None if progress else False)
     for b, start in enumerate(range(0, len(trials), k)):
         batch = run_batch(env, trials[start:start + k], policy, steps, protocol, seed + b * k, extra_metadata)
         results += batch
         if on_batch is not None:
             on_batch(batch)
         if progress:
-            done, elapsed = len(results), time.time() - t0
-            eta = elapsed / done * (len(trials) - done)
-            print(f"[eval] {done}/{len(trials)} trials ({trials[start]['object']}) {elapsed:.0f}s elapsed, "
-                  f"ETA {eta:.0f}s", flush=True)
+            bar.update(len(results))
+            bar.write(f"[eval] {len(results)}/{len(trials)} trials ({trials[start]['object']}) | {bar.summary()}")
+    bar.close()
     return results
