@@ -1,10 +1,12 @@
 """Running trials batched over an env's K sub-scenes and recording each as a :class:`Motion`.
 
 Works against the task-env contract (docs/evaluation.md): ``reset(options=...)`` takes
-``reference_index``, ``target_angle``, ``target_base_offset`` and ``noise=False``, and every info
-holds ``base_pos``, ``base_quat``, ``base_pos_init``, ``base_quat_init``, ``target_base_pos``,
-``target_base_quat``, ``angle``, ``hand_qpos``, ``success`` and ``fail`` with K rows. K trials run
-at once (one per sub-scene; on the CPU backend, one per worker process of
+``reference_index`` (and ``articulation_reference_index`` for dynamic trials), ``target_angle``,
+``target_base_offset`` and ``noise=False`` as (K, ...) tensors, and every info holds ``base_pos``,
+``base_quat``, ``angle``, ``hand_qpos``, ``success`` and ``fail`` with K rows; the initial pose is
+read at reset (``base_pos_init``, ``base_quat_init``), the targets at the last step
+(``target_base_pos``, ``target_base_quat``, ``target_angle``). K trials run at once (one per
+sub-scene; on the CPU backend, one per worker process of
 :class:`src.envs.parallel.ParallelHandObjectEnv`, which deals each option's rows out to its
 workers); a last, partial batch is padded with copies of its last trial, whose results are dropped.
 """
@@ -43,22 +45,6 @@ def batch_options(trials: Sequence[dict]) -> dict[str, torch.Tensor]:
             dtype = torch.long if key.endswith("index") else torch.float32
             options[key] = torch.as_tensor(np.asarray(values), dtype=dtype)
     return options
-
-
-def _rows(tree, rows: slice):
-    if isinstance(tree, dict):
-        return {k: _rows(v, rows) for k, v in tree.items()}
-    if isinstance(tree, torch.Tensor) and tree.ndim >= 1:
-        return tree[rows]
-    return tree
-
-
-def _cat(trees: list):
-    if isinstance(trees[0], dict):
-        return {k: _cat([t[k] for t in trees]) for k in trees[0] if all(k in t for t in trees)}
-    if isinstance(trees[0], torch.Tensor) and trees[0].ndim >= 1:
-        return torch.cat(trees, 0)
-    return trees[0]
 
 
 def reset_batch(env, trials: Sequence[dict], seed: int):
