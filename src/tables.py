@@ -181,7 +181,7 @@ def _tex(text: str) -> str:
 
 
 def to_latex(tables: dict) -> str:
-    parts = []
+    parts = [r"% tables from python -m src.tables; \toprule etc. need \usepackage{booktabs}", ""]
     for title, (cols, rows) in tables.items():
         parts += [f"% {title}", r"\begin{tabular}{" + "l" * 2 + "r" * (len(cols) - 2) + "}", r"\toprule",
                   " & ".join(_tex(header(c)) for c in cols) + r" \\", r"\midrule"]
