@@ -277,7 +277,21 @@ def check_prepare(cfg: DictConfig) -> None:
     _positive(cfg, "arctic.extraction.surface_spacing", "m")
 
 
-CHECKS = {"train": check_train, "evaluate": check_evaluate, "bench": check_bench, "prepare": check_prepare}
+def check_generate(cfg: DictConfig) -> None:
+    check_sim(cfg)
+    hands = check_hands(cfg)
+    check_hand(cfg, hands)
+    names = _value(cfg, "generate.objects")
+    if not isinstance(names, (list, ListConfig)) or not names:
+        raise ConfigError(f"generate.objects={names} must be a non-empty list of objects, e.g. [box,laptop]")
+    check_objects(cfg, names=[str(n) for n in names], hands=hands)
+    for key in ("task.sequence.grasp_steps", "task.sequence.lift_steps", "task.sequence.relocate_steps",
+                "task.sequence.release_steps", "task.sequence.transit_steps", "task.sequence.articulate_steps"):
+        _count(cfg, key, what="control steps of a stage of the composed sequence")
+
+
+CHECKS = {"train": check_train, "evaluate": check_evaluate, "bench": check_bench, "prepare": check_prepare,
+          "generate": check_generate}
 
 
 def check_config(cfg: DictConfig, app: str) -> None:

@@ -64,7 +64,9 @@ def run_sequence(env, policy, options: dict, seed: int) -> dict:
                    for s in env.sides}
         obs, _, _, _, info = env.step(actions)
         record(info)
-    stages = np.asarray(steps["stage"][1:])
+    # An info reports the stage of the *next* action (stages advance after a step), so the stage
+    # each action ran in is the one recorded before it.
+    stages = np.asarray(steps["stage"][:-1])
     return dict(
         steps=steps, first=first,
         stage_steps={st.name: int((stages == i).sum()) for i, st in enumerate(env.stages)},

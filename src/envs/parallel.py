@@ -67,7 +67,8 @@ def _batch(trees: list):
 
 
 #: Reset options that may hold one row per env (see HandObjectEnv._initialize_episode).
-PER_ENV_OPTIONS = ("reference_index", "target_angle", "target_base_offset", "target_base_pose")
+PER_ENV_OPTIONS = ("reference_index", "articulation_reference_index", "target_angle", "target_base_offset",
+                   "target_base_pose")
 
 
 def _worker_options(options: dict, i: int, num_workers: int) -> dict:
