@@ -124,3 +124,18 @@ def test_reference_residual_base_holds_the_reference_with_zero_actions():
 def test_unknown_residual_base_names_the_options():
     with pytest.raises(ValueError, match="residual_base"):
         make(residual_base="target")
+
+
+def test_the_baselines_ik_wrist_opens_the_lid_where_the_attached_wrist_does_not():
+    """wrist_angle_lead (method=pd_ik, dgrasp): the reference wrist on the lid turned toward the
+    target opens it with zero residuals; attached to the lid as it is (ArtiGrasp's guidance), the
+    reference pose alone does not."""
+    angles = {}
+    for lead in (0.0, 0.1):
+        env = make(residual_base="reference", wrist_angle_lead=lead)
+        env.reset(seed=0, options={"target_angle": 1.0, "noise": False})
+        for _ in range(200):
+            _, _, _, _, info = env.step({"right": torch.zeros(1, 51)})
+        angles[lead] = float(info["angle"])
+        env.close()
+    assert angles[0.0] < 0.1 and angles[0.1] > 0.3

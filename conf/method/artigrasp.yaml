@@ -2,3 +2,4 @@
 name: artigrasp
 features:
   articulation: true
+wrist_angle_lead: 0.0        # wrist guidance on the part as it is (SPEC §6)

@@ -71,6 +71,7 @@ def env_kwargs(cfg: DictConfig, hands: Sequence[str], fix_base: bool) -> dict:
         impulse_cap_per_kg=float(cfg.reward.impulse_cap_per_kg),
         keypoint_tip_ratio=float(cfg.reward.tip_ratio),
         articulation_features=bool(cfg.method.features.articulation),
+        wrist_angle_lead=float(cfg.method.get("wrist_angle_lead", 0.0)),
         init=OmegaConf.to_container(task.init),
         target_angle_range=tuple(task.target_angle_range),
         target_base=OmegaConf.to_container(task.target_base),

@@ -103,6 +103,7 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         self.solver_position_iterations = int(options["solver_position_iterations"])
         self.compile_step_math = bool(options["compile_step_math"])
         self.terminate_on_success = bool(options["terminate_on_success"])
+        self.wrist_angle_lead = float(options["wrist_angle_lead"])
         self.fault_checks = dict(options["fault_checks"])
         self.stages = self._stage_plan()
         if len(self.sides) > 1:  # how often a shared env's episode is bi-manual (phase 2)
@@ -213,7 +214,7 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
                              + [self.synthesis_gains["wrist_rotation_p"] / gains.wrist_rotation_p] * 3, device=dev)
         self.action_math = ActionMath(self.sides, self.kin, self.action_scales, self.residual_base,
                                       self.synthesis_rates if any(st.control == CONTROL_SYNTHESIS for st in self.stages)
-                                      else None, ratio)
+                                      else None, ratio, self.wrist_angle_lead)
         self._step_fn = self.step_math
         if self.compile_step_math:
             # On CPU the kernels are cheap and the Python wrapper around them is not (a hundred

@@ -23,11 +23,11 @@ from collections.abc import Sequence
 
 import torch
 
-from src.envs.state import EnvState, SimReadout, hand_goal, state_from_readout
+from src.envs.state import PART_TOP, EnvState, SimReadout, hand_goal, state_from_readout
 from src.mdp import features as F
 from src.mdp.control import ActionScales, residual_to_targets, synthesis_wrist_targets, wrist_target_root
 from src.mdp.kinematics import HandKinematics
-from src.mdp.rotations import mat_mul, matrix_to_euler_xyz, matrix_to_quat, matrix_to_rotvec
+from src.mdp.rotations import axis_rotation, mat_mul, matrix_to_euler_xyz, matrix_to_quat, matrix_to_rotvec
 from src.mdp.terms import RewardTerms
 
 #: ``episode["control"]`` values: who drives an env's hands in its current stage.
@@ -149,11 +149,17 @@ class ActionMath:
     of stiffness K pulling toward q + r·(t − q) is a drive of stiffness r·K pulling toward t. So the
     switch is per env and at run time on both backends without touching PhysX drive properties;
     the damping stays the policy stage's.
+
+    ``wrist_angle_lead`` > 0 (rad per step; method config) places the wrist on the articulated part
+    turned that much further toward the target angle: the IK wrist of the baselines. 0 (ArtiGrasp)
+    attaches it to the part as it is (SPEC §6).
     """
 
     def __init__(self, sides: Sequence[str], kin: dict[str, HandKinematics], scales: ActionScales, residual_base: str,
-                 synthesis_rates: tuple[float, float] | None = None, synthesis_gain_ratio: torch.Tensor | None = None):
+                 synthesis_rates: tuple[float, float] | None = None, synthesis_gain_ratio: torch.Tensor | None = None,
+                 wrist_angle_lead: float = 0.0):
         self.sides = tuple(sides)
+        self.wrist_angle_lead = float(wrist_angle_lead)
         self.kin = kin
         self.scales = scales
         self.residual_base = residual_base
@@ -172,6 +178,12 @@ class ActionMath:
         for side in self.sides:
             goal, root_pos, root_rot = episode["goals"][side], episode["root_pos"][side], episode["root_rot"][side]
             part_pos_w, part_rot_w = step["part_pos_w"][side], step["part_rot_w"][side]
+            if self.wrist_angle_lead > 0:
+                # IK wrist (the PD+IK and D-Grasp baselines): the reference wrist on the part as it
+                # would stand a little further toward the target angle, so following it opens the part.
+                lead = (episode["target_angle"] - step["angle"]).clamp(-self.wrist_angle_lead, self.wrist_angle_lead)
+                ahead = mat_mul(step["base_rot_w"], axis_rotation(2, -(step["angle"] + lead)))
+                part_rot_w = torch.where((goal["part"] == PART_TOP)[:, None, None], ahead, part_rot_w)
             wrist_target = wrist_target_root(goal["wrist_pos_p"], part_pos_w, part_rot_w, root_pos, root_rot)
             if self.residual_base == "current":
                 base = q[side]
