@@ -1,4 +1,10 @@
-"""References for the procedural objects, synthesised from their geometry (no dataset needed).
+"""References for the procedural objects, synthesised from their geometry and checked in simulation.
+
+``python -m src.references.synthesize [--only NAME ...]`` regenerates
+``assets/references/procedural/{train,test}/<object>.json``: grasps (``grasp_synthesis``),
+articulations and cooperative articulations (``articulation_check``), each kept only if the
+simulator (``sim``) confirms it, split per object, kind and hand set (``splits``). It prints the
+acceptance rate of every kind of reference. The run is deterministic: the same files on a rerun.
 
 Articulation: the "fingertip lift" a person uses on a lid with a lip — the hand in front of the
 part's free edge, palm up, fingers slightly flexed with the distal pads just under the lip, so that
@@ -14,6 +20,7 @@ reference is recorded.
 from __future__ import annotations
 
 import argparse
+import time
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +30,8 @@ from src.assets.hand import open_hand_geometry
 from src.assets.registry import PROCEDURAL_OBJECTS, ObjectAsset, object_asset
 from src.mdp.kinematics import HandKinematics
 from src.mdp.rotations import matrix_to_quat
-from src.references.schema import HandReference, Reference, save_references
+from src.references.schema import HandReference, Reference, load_references, save_references
+from src.references.splits import procedural_stratum, split_references
 
 FINGER_KEYS = ("index", "middle", "pinky", "ring", "thumb")
 LIFT_FINGERS = ("index", "middle", "ring", "pinky")
@@ -34,6 +42,8 @@ PAD_PRESS = 0.0005
 TIP_BASE_CLEARANCE = 0.003
 # ... and a finger counts as under the lip if its tip is this far past the free edge.
 TIP_MIN_UNDER = 0.004
+# One-hand variants sit this far (at most) either side of the lip's middle.
+LIP_OFFSET_MAX = 0.06
 # Mild flexion (rad) of MCP, PIP, DIP about the flexion axis for the lifting fingers; thumb relaxed.
 LIFT_FLEXION = (0.15, 0.2, 0.1)
 
@@ -107,39 +117,95 @@ def articulation_hand(asset: ObjectAsset, side: str, z_centre: float, hand_lengt
                          wrist_quat_p=quat, contacts=contacts.tolist())
 
 
+def lip_positions(asset: ObjectAsset) -> list[float]:
+    """Hand centres (z, canonical) along the lip for one-hand variants: middle and both sides of it."""
+    lip = lip_geometry(asset)
+    zlo, zhi = lip["z_range"]
+    centre, width = (zlo + zhi) / 2, zhi - zlo
+    offset = min(width / 4, LIP_OFFSET_MAX)
+    return [centre - offset, centre, centre + offset]
+
+
 def articulation_references(asset: ObjectAsset, hand_length: float = 0.19) -> list[Reference]:
-    """One right-hand, one left-hand and (for parts wide enough) one two-hand reference."""
+    """Fingertip lifts: per side one at each of ``lip_positions``, and two-hand ones on wide parts."""
     lip = lip_geometry(asset)
     zlo, zhi = lip["z_range"]
     centre, width = (zlo + zhi) / 2, zhi - zlo
     base = dict(object=asset.name, kind="articulate", part="top", object_pos=[0.0, 0.0, asset.rest_z],
                 object_quat=list(asset.rest_quat_wxyz), object_angle=0.0)
+    provenance = {"source": "synthesized", "method": "fingertip_lift"}
     refs = []
     for side in ("right", "left"):
-        hand = articulation_hand(asset, side, centre, hand_length)
-        refs.append(Reference(**base, hands={side: hand}, name=f"{asset.name}_articulate_{side}",
-                              provenance={"source": "synthesized", "method": "fingertip_lift"}))
+        for i, z in enumerate(lip_positions(asset)):
+            hand = articulation_hand(asset, side, z, hand_length)
+            refs.append(Reference(**base, hands={side: hand}, name=f"{asset.name}_articulate_{side}_z{i}",
+                                  provenance=dict(provenance)))
     if width >= 0.2:
-        hands = {"right": articulation_hand(asset, "right", centre + width / 4, hand_length),
-                 "left": articulation_hand(asset, "left", centre - width / 4, hand_length)}
-        refs.append(Reference(**base, hands=hands, name=f"{asset.name}_articulate_both",
-                              provenance={"source": "synthesized", "method": "fingertip_lift"}))
+        for i, fraction in enumerate((0.25, 0.2)):
+            hands = {"right": articulation_hand(asset, "right", centre + width * fraction, hand_length),
+                     "left": articulation_hand(asset, "left", centre - width * fraction, hand_length)}
+            refs.append(Reference(**base, hands=hands, name=f"{asset.name}_articulate_both_w{i}",
+                                  provenance=dict(provenance)))
     return refs
+
+
+def synthesize_object(asset: ObjectAsset, hand_length: float = 0.19) -> tuple[list[Reference], list[dict]]:
+    """Every reference of one object, each kept only if the simulator confirms it; and the rates.
+
+    Rates: one row per (kind, hands) with the numbers tried and kept. One scene per object, so an
+    object's result depends on nothing else (``--only`` reproduces the full run's files).
+    """
+    from src.references.articulation_check import cooperative_references, verified_articulations
+    from src.references.grasp_synthesis import grasp_references
+    from src.references.sim import HandObjectSim
+
+    sim = HandObjectSim(asset, ("right", "left"))
+    grasps, grasp_rates = grasp_references(sim)
+    articulations, articulation_rates = verified_articulations(sim, articulation_references(asset, hand_length))
+    cooperative, cooperative_rates = cooperative_references(sim, articulation_references(asset, hand_length))
+    return grasps + articulations + cooperative, grasp_rates + articulation_rates + cooperative_rates
+
+
+def write_splits(out_dir: Path, name: str, refs: list[Reference]) -> list[Path]:
+    """``<out>/{train,test}/<name>.json``, split per object, kind and hand set (``src.references.splits``)."""
+    train, test = split_references(refs, strata=procedural_stratum)
+    paths = []
+    for split, members in (("train", train), ("test", test)):
+        if not members:
+            raise RuntimeError(f"{name}: no {split} references were kept; the {split} file would be empty")
+        paths.append(save_references(Path(out_dir) / split / f"{name}.json", members))
+    old = Path(out_dir) / f"{name}.json"  # the flat layout before the train/test split
+    old.unlink(missing_ok=True)
+    return paths
+
+
+def format_rates(name: str, rates: list[dict]) -> str:
+    lines = []
+    for row in rates:
+        rate = row["kept"] / row["tried"] if row["tried"] else 0.0
+        lines.append(f"[references] {name:16s} {row['kind']:12s} {row['hands']:12s} "
+                     f"kept {row['kept']:2d}/{row['tried']:2d} ({rate:4.0%})")
+    return "\n".join(lines)
 
 
 def synthesize_all(out_dir: Path, objects=PROCEDURAL_OBJECTS, hand_length: float = 0.19) -> list[Path]:
     paths = []
     for name in objects:
-        refs = articulation_references(object_asset(name), hand_length)
-        paths.append(save_references(Path(out_dir) / f"{name}.json", refs))
-        print(f"[references] {name}: {len(refs)} references -> {paths[-1]}")
+        start = time.perf_counter()
+        refs, rates = synthesize_object(object_asset(name), hand_length)
+        written = write_splits(Path(out_dir), name, refs)
+        paths += written
+        print(format_rates(name, rates))
+        counts = ", ".join(f"{p.parent.name} {len(load_references(p))}" for p in written)
+        print(f"[references] {name}: {counts} references ({time.perf_counter() - start:.0f} s)")
     return paths
 
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="assets/references/procedural")
-    parser.add_argument("--only", action="append", help="object name (repeatable)")
+    parser.add_argument("--out", default="assets/references/procedural",
+                        help="root folder; files go to <out>/train/<object>.json and <out>/test/<object>.json")
+    parser.add_argument("--only", action="append", choices=PROCEDURAL_OBJECTS, help="object name (repeatable)")
     args = parser.parse_args(argv)
     synthesize_all(Path(args.out), args.only or PROCEDURAL_OBJECTS)
 
