@@ -6,6 +6,7 @@ nav:
   - Quickstart: quickstart.md
   - Configuration: configuration.md
   - Architecture: architecture.md
+  - References: references.md
   - ARCTIC and MANO: arctic_mano.md
   - GPU runs: gpu.md
   - Multi-GPU training: multi_gpu.md

@@ -13,7 +13,7 @@ import torch
 
 from src.assets.registry import PROCEDURAL_OBJECTS, object_asset
 from src.mdp.rotations import quat_to_matrix
-from src.references.approaches import Approach, two_hand_approaches, base_size, WIDE
+from src.references.approaches import WIDE, Approach, base_size, two_hand_approaches
 from src.references.articulation_check import MAX_BASE_MOTION, MIN_OPENING, opener_approach, scripted_opening
 from src.references.grasp_synthesis import run_trial
 from src.references.schema import load_references
@@ -39,9 +39,11 @@ def grasps_by_hands(refs) -> dict[str, int]:
 # --- acceptance: a grasp that cannot hold the object is rejected ---------------------------------
 @pytest.fixture(scope="module")
 def box_press():
-    """The box and a two-hand press the committed references keep (its middle variant)."""
+    """The box and a two-hand grasp candidate that the committed references kept."""
     asset = object_asset("box")
-    right, left = two_hand_approaches(asset)[2]
+    kept = [r.provenance["approach"] for files in committed("box").values() for r in files
+            if r.kind == "grasp" and len(r.active_sides) == 2]
+    right, left = next((r, left) for r, left in two_hand_approaches(asset) if r.name == sorted(kept)[0])
     return asset, {"right": right, "left": left}
 
 
@@ -143,3 +145,9 @@ def test_regenerating_one_object_reproduces_the_committed_files(tmp_path):
     synthesize_all(tmp_path, ["ketchup"])
     for split in SPLITS:
         assert (tmp_path / split / "ketchup.json").read_bytes() == (ROOT / split / "ketchup.json").read_bytes()
+
+
+def test_only_the_split_layout_is_committed():
+    assert sorted(p.name for p in ROOT.glob("*.json")) == []  # the flat <object>.json files are gone
+    for split in SPLITS:
+        assert sorted(p.stem for p in (ROOT / split).glob("*.json")) == sorted(PROCEDURAL_OBJECTS)

@@ -12,8 +12,11 @@ Families (right hand):
   fingers flexed up against the bottom. The hands pass through the table (as in the
   environment), which is how one hand can lift objects far wider than its span: the object
   rests on the fingertips and the thumb's base.
+* ``cup``: a small upright base (a bottle) stands in the palm and the fingers curl up around its
+  far side: a cradle is too narrow a support for something that tall.
 * ``press`` (two hands): palms on the two side faces, fingers pointing down and hooking under
-  the bottom edge, wrists pressed inward. With a light press it is also how a hand holds the
+  the bottom edge or lying flat on the faces, wrists pressed inward. Two hands also cradle an
+  object side by side. With a light press it is also how a hand holds the
   base while the other opens the part (``src.references.articulation_check``).
 """
 
@@ -43,11 +46,15 @@ PALM_SIDE_CLEARANCE = 0.021  # m: the palm's heel reaches 19 mm out of the palm 
 CRADLE_DROP = 0.026
 CRADLE_FLEXION = (0.6, 0.2, 0.0)
 PALM_CENTRE = 0.0475  # m from the wrist along the fingers
-FRONT_DEPTHS = (0.02, 0.05, 0.08)  # m, wrist past the face; the fingertips reach 19 cm further
-SIDE_DEPTHS = (0.02, 0.05)
+FRONT_DEPTHS = (0.0, 0.02, 0.05, 0.08)  # m, wrist past the face; the fingertips reach 19 cm further
+SIDE_DEPTHS = (0.0, 0.02, 0.05)
 LATERALS = (-0.015, 0.0, 0.015)  # m, fingers' middle from the face's middle
 WIDE = 0.15  # m: objects at least this long horizontally also get two-hand grasps
 PRESS_DEPTH = 0.03  # m: how far the wrist targets of a two-hand press go into the base
+FLAT_PRESS_DEPTH = 0.05  # m: a flat press carries by friction alone, so it presses harder (20 N)
+FLAT_FLEXION = (0.3, 0.2, 0.1)
+PAIR_MIN_OFFSET = 0.05  # m: two hands side by side keep their fingers' middles this far from the centre
+NARROW = 0.09  # m: a base this small (x and y) stands in one palm (``cup``)
 
 
 @dataclass
@@ -101,7 +108,7 @@ def _approach(name, pos, rot, thumb_open="back", thumb_close="oppose", squeeze=(
                     hand_pose(thumb_close, flexion), np.asarray(squeeze, float))
 
 
-def cradle(asset: ObjectAsset, face: str, lateral: float, depth: float, tag: str) -> Approach:
+def cradle(asset: ObjectAsset, face: str, lateral: float, depth: float, tag: str, cup: bool = False) -> Approach:
     """Palm up under the base, the wrist ``depth`` past ``face`` ("front": +x, "side": −y).
 
     The wrist is low enough that the thumb's base (2.5 cm out of the palm side) passes 1 mm under
@@ -119,15 +126,25 @@ def cradle(asset: ObjectAsset, face: str, lateral: float, depth: float, tag: str
     pos[along] = entry + f[along] * depth
     # The fingers' middle (between index and pinky) is 5.5 mm to the pinky side of the wrist.
     pos += rot[:, 2] * (lateral + 0.0055)
+    if cup:  # a small base stands in the palm, the fingers curl up around its far side
+        return _approach(f"cup_{face}_{tag}", pos, rot, "back", "back", flexion=CLOSE_FLEXION)
     return _approach(f"cradle_{face}_{tag}", pos, rot, "back", "back", flexion=CRADLE_FLEXION)
 
 
-def press(asset: ObjectAsset, along: float, tag: str) -> Approach:
-    """Right hand of a two-hand press: palm on the −y face, fingers down, thumb toward the front."""
+def press(asset: ObjectAsset, along: float, tag: str, flat: bool = False) -> Approach:
+    """Right hand of a two-hand press: palm on the −y face, fingers down, thumb toward the front.
+
+    ``flat``: the fingers only flex a little, so palm and fingers lie on the face and the grip is
+    friction over a large area (tall objects); otherwise they hook under the bottom edge.
+    """
     lo, hi = world_box(asset, "bottom_aabb")
     f, n = np.array([0.0, 0.0, -1.0]), np.array([0.0, 1.0, 0.0])
     rot = hand_rotation(f, n)
     centre = (lo + hi) / 2
+    if flat:
+        palm = np.array([centre[0] + along - 0.02, lo[1] - PALM_SIDE_CLEARANCE, hi[2] - PALM_CENTRE - 0.03])
+        return _approach(f"press_flat_{tag}", palm - f * PALM_CENTRE, rot, "back", "back",
+                         squeeze=(0.0, FLAT_PRESS_DEPTH, 0.0), flexion=FLAT_FLEXION)
     palm = np.array([centre[0] + along - 0.02, lo[1] - PALM_SIDE_CLEARANCE, max(centre[2], lo[2] + 0.04)])
     return _approach(f"press_{tag}", palm - f * PALM_CENTRE, rot, squeeze=(0.0, PRESS_DEPTH, 0.0))
 
@@ -152,6 +169,11 @@ def one_hand_approaches(asset: ObjectAsset) -> list[Approach]:
     out = [cradle(asset, "front", lateral, depth, f"d{round(depth * 100)}l{i}")
            for depth in FRONT_DEPTHS for i, lateral in enumerate(LATERALS)]
     out += [cradle(asset, "side", 0.0, depth, f"d{round(depth * 100)}") for depth in SIDE_DEPTHS]
+    size = base_size(asset)
+    if max(size[0], size[1]) <= NARROW:
+        # Palm centre under the base's centre: the fingers' bases are then past its far side.
+        out += [cradle(asset, "front", lateral, size[0] / 2 - PALM_CENTRE + shift, f"s{j}l{i}", cup=True)
+                for j, shift in enumerate((-0.01, 0.0, 0.01)) for i, lateral in enumerate(LATERALS)]
     return out
 
 
@@ -163,4 +185,8 @@ def two_hand_approaches(asset: ObjectAsset) -> list[tuple[Approach, Approach]]:
     lo, hi = world_box(asset, "bottom_aabb")
     c = (lo[1] + hi[1]) / 2
     rights = [press(asset, along, f"a{i}") for i, along in enumerate((-0.04, -0.02, 0.0, 0.02, 0.04))]
+    rights += [press(asset, along, f"a{i}", flat=True) for i, along in enumerate((-0.015, 0.0, 0.015, 0.03, 0.045))]
+    # Two cradles side by side from the front: the object rests on both hands.
+    rights += [cradle(asset, "front", -max(fraction * size[1], PAIR_MIN_OFFSET), 0.02, f"pair{i}")
+               for i, fraction in enumerate((0.15, 0.25))]
     return [(r, mirror(r, c)) for r in rights]

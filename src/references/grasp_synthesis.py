@@ -4,17 +4,18 @@ A candidate is an approach pose from the object's geometry (``src.references.app
 hand or both. A trial, for one candidate, in the object's own scene with a free base:
 
 1. place the hand(s) at the approach pose, fingers open, and let the object settle;
-2. close the fingers by PD: every finger's target moves toward the closed pose, and stops a few
-   control steps after one of its links touches the object (the lag that is left is the squeeze);
+2. close the fingers by PD: every finger's target moves toward the closed pose and stops, a
+   squeeze (``SQUEEZE_RAD``) past the touch, when its middle or distal link touches the object;
    the wrist target moves by the approach's squeeze offset (two-hand grasps press the base);
 3. lift the wrist targets 0.2 m (world up) and hold them for 1 s;
 4. record the grasp as it carries the object: finger angles, wrist pose in the base frame, the
    links touching either part.
 
-The grasp is kept only if the base rose with the hand, moved little relative to the palm, and no
-hand penetrated the object by more than a few millimetres at any control step.
-The recorded pose is where the fingers stopped; the squeeze is not part of it (in the
-environment the policy's residuals supply the force).
+The grasp is kept only if the base rose with the hand, moved little relative to the palm, no
+hand penetrated the object (or the other hand) by more than a few millimetres at any control
+step, and at least two links carry it. The recorded finger angles are where the fingers are,
+not their PD targets: the squeeze is not part of a reference (in the environment the policy's
+residuals supply the force).
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ LIFT_SECONDS = 0.5
 HOLD_SECONDS = 1.0
 # Acceptance.
 MAX_PENETRATION = 0.004  # m, deepest PhysX contact separation below zero, hand–object or hand–hand
-MAX_SLIP = 0.03  # m, base displacement in the palm frame from lift start to the end of the hold
+MAX_SLIP = 0.03  # m, displacement of the base's centre in the palm frame, lift start to end of hold
 MAX_SLIP_ANGLE = 0.25  # rad, base rotation in the palm frame over the same time
 MIN_RISE_FRACTION = 0.6  # of the wrist's own rise: the base went up with the hand
 MIN_CONTACT_LINKS = 2  # a grasp touches with at least this many links (a flat palm is no grasp)
@@ -159,9 +160,15 @@ def run_trial(sim: HandObjectSim, approaches: dict[str, Approach]) -> TrialResul
         result.contacts[side] = summary.touching[side].astype(np.float64)
         result.parts[side] = sorted(summary.parts[side])
     slip = _relative(_relative(palm0, base0), _relative(palm1, base1))
+    # The base's centre, not its origin (the hinge, which on a tall object sits far from the
+    # hand and would turn a small tilt into a large displacement), must stay with the palm.
+    centre_b = np.asarray(sim.asset.meta["bottom_aabb"], dtype=np.float64).reshape(2, 3).mean(0)
+    centre_h0 = _relative(palm0, base0).to_transformation_matrix() @ np.append(centre_b, 1.0)
+    centre_h1 = _relative(palm1, base1).to_transformation_matrix() @ np.append(centre_b, 1.0)
     hand_rise = float(palm1.p[2] - palm0.p[2])
     rise = float(base1.p[2] - base0.p[2])
-    m = dict(rise=rise, hand_rise=hand_rise, slip=float(np.linalg.norm(slip.p)), slip_angle=_rotation_angle(slip),
+    m = dict(rise=rise, hand_rise=hand_rise, slip=float(np.linalg.norm(centre_h1[:3] - centre_h0[:3])),
+             slip_angle=_rotation_angle(slip),
              penetration=deepest, links=int(sum(c.sum() for c in result.contacts.values())), angle=sim.angle())
     result.metrics = m
     few = [s for s, c in result.contacts.items() if c.sum() < MIN_CONTACT_LINKS]

@@ -208,8 +208,10 @@ class HandObjectSim:
             h0, h1 = self._link_of.get(b0), self._link_of.get(b1)
             p0, p1 = self._part_of.get(b0), self._part_of.get(b1)
             if h0 is not None and h1 is not None:
-                if h0[0] != h1[0] and any(pt.separation < TOUCH_DISTANCE for pt in contact.points):
-                    hand_hand = True
+                if h0[0] != h1[0]:  # the two hands (a hand's own links never collide)
+                    for point in contact.points:
+                        deepest = max(deepest, -float(point.separation))
+                        hand_hand |= point.separation < TOUCH_DISTANCE
                 continue
             hand, part = (h0, p1) if h0 is not None else (h1, p0)
             if hand is None or part is None:
@@ -227,4 +229,4 @@ class ContactSummary:
     touching: dict  # side -> (16,) bool: contact links touching the object
     parts: dict  # side -> set of part names ("bottom", "top") touched
     hand_hand: bool  # the two hands touch each other
-    penetration: float  # deepest hand-object penetration (m, >= 0)
+    penetration: float  # deepest hand–object or hand–hand penetration (m, >= 0)
