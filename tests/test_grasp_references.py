@@ -39,10 +39,10 @@ def grasps_by_hands(refs) -> dict[str, int]:
 # --- acceptance: a grasp that cannot hold the object is rejected ---------------------------------
 @pytest.fixture(scope="module")
 def box_press():
-    """The box and a two-hand grasp candidate that the committed references kept."""
+    """The box and a two-hand press (palms squeezing the side faces) that the committed references kept."""
     asset = object_asset("box")
     kept = [r.provenance["approach"] for files in committed("box").values() for r in files
-            if r.kind == "grasp" and len(r.active_sides) == 2]
+            if r.kind == "grasp" and len(r.active_sides) == 2 and r.provenance["approach"].startswith("press_")]
     right, left = next((r, left) for r, left in two_hand_approaches(asset) if r.name == sorted(kept)[0])
     return asset, {"right": right, "left": left}
 
@@ -138,11 +138,22 @@ def test_a_cooperative_reference_holds_the_base_still_while_the_part_opens():
 
 
 # --- regeneration -----------------------------------------------------------------------------
-@pytest.mark.slow
-def test_regenerating_one_object_reproduces_the_committed_files(tmp_path):
-    from src.references.synthesize import synthesize_all
+def test_an_unknown_object_is_an_error_naming_the_choices(capsys):
+    from src.references.synthesize import main
 
-    synthesize_all(tmp_path, ["ketchup"])
+    with pytest.raises(SystemExit):
+        main(["--only", "teapot"])
+    err = capsys.readouterr().err
+    assert "--only" in err and "'teapot'" in err and "ketchup" in err
+
+
+@pytest.mark.slow
+def test_regenerating_one_object_reproduces_the_committed_files(tmp_path, capsys):
+    from src.references.synthesize import main
+
+    main(["--only", "ketchup", "--out", str(tmp_path)])  # the command docs/references.md shows
+    out = capsys.readouterr().out
+    assert "[references] ketchup          grasp        right        kept" in out
     for split in SPLITS:
         assert (tmp_path / split / "ketchup.json").read_bytes() == (ROOT / split / "ketchup.json").read_bytes()
 
