@@ -22,7 +22,7 @@ import torch
 
 from src.mdp.rotations import quat_to_matrix
 from src.references.approaches import Approach, mirror, press, world_box
-from src.references.grasp_synthesis import MAX_PENETRATION, _relative, _root_targets, _smoothstep, close_hands
+from src.references.grasp_synthesis import MAX_PENETRATION, close_hands, relative_pose, smoothstep, wrist_offset_targets
 from src.references.schema import HandReference, Reference
 from src.references.sim import HandObjectSim
 
@@ -88,7 +88,7 @@ def scripted_opening(sim: HandObjectSim, openers: dict[str, Approach],
     record = None
     if holder is not None:
         h = sim.hands[holder.side]
-        wrist_b = _relative(base0, h.palm_pose())
+        wrist_b = relative_pose(base0, h.palm_pose())
         quat = np.asarray(wrist_b.q, dtype=np.float64)
         record = dict(finger_q=h.qpos()[6:], wrist_pos_b=np.asarray(wrist_b.p, dtype=np.float64),
                       wrist_quat_b=quat if quat[0] >= 0 else -quat,
@@ -102,7 +102,7 @@ def scripted_opening(sim: HandObjectSim, openers: dict[str, Approach],
     for k in range(1, steps + hold + 1):
         for hand, t0 in zip(lifting, targets0):
             t = t0.copy()
-            t[:6] += _root_targets(hand, direction * OPEN_TRAVEL * _smoothstep(k / steps))
+            t[:6] += wrist_offset_targets(hand, direction * OPEN_TRAVEL * smoothstep(k / steps))
             hand.set_targets(t)
         deepest = max(deepest, sim.step(1).penetration)
         max_angle = max(max_angle, sim.angle())

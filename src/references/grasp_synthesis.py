@@ -61,23 +61,23 @@ class TrialResult:
     metrics: dict = field(default_factory=dict)
 
 
-def _root_targets(hand, offset_w: np.ndarray) -> np.ndarray:
+def wrist_offset_targets(hand, offset_w: np.ndarray) -> np.ndarray:
     """Wrist joint targets (6,) that move the wrist by ``offset_w`` (world) without turning it."""
     root_rot = hand.art.get_root_pose().to_transformation_matrix()[:3, :3]
     return np.concatenate([root_rot.T @ offset_w, np.zeros(3)])
 
 
-def _smoothstep(t: float) -> float:
+def smoothstep(t: float) -> float:
     t = min(max(t, 0.0), 1.0)
     return t * t * (3.0 - 2.0 * t)
 
 
-def _relative(a: sapien.Pose, b: sapien.Pose) -> sapien.Pose:
+def relative_pose(a: sapien.Pose, b: sapien.Pose) -> sapien.Pose:
     """b in the frame of a."""
     return a.inv() * b
 
 
-def _rotation_angle(pose: sapien.Pose) -> float:
+def rotation_angle(pose: sapien.Pose) -> float:
     w = min(1.0, abs(float(pose.q[0])))
     return 2.0 * float(np.arccos(w))
 
@@ -109,24 +109,24 @@ def close_hands(sim: HandObjectSim, approaches: dict[str, Approach]) -> float:
                 elif not touched[side][f]:
                     progress[side][f] = min(1.0, progress[side][f] + 1.0 / steps)
                 fingers[sl] = a.open_q[sl] + progress[side][f] * travel
-            wrist = _root_targets(sim.hands[side], a.squeeze_w * _smoothstep(k / steps))
+            wrist = wrist_offset_targets(sim.hands[side], a.squeeze_w * smoothstep(k / steps))
             sim.hands[side].set_targets(np.concatenate([wrist, fingers]))
         deepest = max(deepest, sim.step(1).penetration)
     return deepest
 
 
 def lift_and_hold(sim: HandObjectSim, sides, height: float = LIFT_HEIGHT):
-    """Step 3: raise every wrist target by ``height`` (world z), hold; deepest penetration, final poses."""
+    """Step 3: raise every wrist target by ``height`` (world z) and hold; deepest penetration, last contacts."""
     hands = [sim.hands[s] for s in sides]
     targets0 = [np.array([j.get_drive_target()[0] for j in h.joints]) for h in hands]
     lift_steps = int(round(LIFT_SECONDS * sim.settings.control_freq))
     hold_steps = int(round(HOLD_SECONDS * sim.settings.control_freq))
     deepest = 0.0
     for k in range(1, lift_steps + hold_steps + 1):
-        s = _smoothstep(k / lift_steps)
+        s = smoothstep(k / lift_steps)
         for h, t0 in zip(hands, targets0):
             t = t0.copy()
-            t[:6] += _root_targets(h, np.array([0.0, 0.0, height * s]))
+            t[:6] += wrist_offset_targets(h, np.array([0.0, 0.0, height * s]))
             h.set_targets(t)
         summary = sim.step(1)
         deepest = max(deepest, summary.penetration)
@@ -152,23 +152,23 @@ def run_trial(sim: HandObjectSim, approaches: dict[str, Approach]) -> TrialResul
     result = TrialResult(kept=False, reason="")
     for side in approaches:
         hand = sim.hands[side]
-        wrist_b = _relative(base1, hand.palm_pose())
+        wrist_b = relative_pose(base1, hand.palm_pose())
         result.finger_q[side] = hand.qpos()[6:]
         result.wrist_pos_b[side] = np.asarray(wrist_b.p, dtype=np.float64)
         q = np.asarray(wrist_b.q, dtype=np.float64)
         result.wrist_quat_b[side] = q if q[0] >= 0 else -q  # one sign per rotation: stable files
         result.contacts[side] = summary.touching[side].astype(np.float64)
         result.parts[side] = sorted(summary.parts[side])
-    slip = _relative(_relative(palm0, base0), _relative(palm1, base1))
+    slip = relative_pose(relative_pose(palm0, base0), relative_pose(palm1, base1))
     # The base's centre, not its origin (the hinge, which on a tall object sits far from the
     # hand and would turn a small tilt into a large displacement), must stay with the palm.
     centre_b = np.asarray(sim.asset.meta["bottom_aabb"], dtype=np.float64).reshape(2, 3).mean(0)
-    centre_h0 = _relative(palm0, base0).to_transformation_matrix() @ np.append(centre_b, 1.0)
-    centre_h1 = _relative(palm1, base1).to_transformation_matrix() @ np.append(centre_b, 1.0)
+    centre_h0 = relative_pose(palm0, base0).to_transformation_matrix() @ np.append(centre_b, 1.0)
+    centre_h1 = relative_pose(palm1, base1).to_transformation_matrix() @ np.append(centre_b, 1.0)
     hand_rise = float(palm1.p[2] - palm0.p[2])
     rise = float(base1.p[2] - base0.p[2])
     m = dict(rise=rise, hand_rise=hand_rise, slip=float(np.linalg.norm(centre_h1[:3] - centre_h0[:3])),
-             slip_angle=_rotation_angle(slip),
+             slip_angle=rotation_angle(slip),
              penetration=deepest, links=int(sum(c.sum() for c in result.contacts.values())), angle=sim.angle())
     result.metrics = m
     few = [s for s, c in result.contacts.items() if c.sum() < MIN_CONTACT_LINKS]

@@ -48,10 +48,6 @@ class SimSettings:
     def substeps(self) -> int:
         return self.sim_freq // self.control_freq
 
-    @property
-    def control_dt(self) -> float:
-        return 1.0 / self.control_freq
-
 
 def hand_gains(path: Path = HAND_CONFIG) -> dict:
     """The ``gains`` block of a hand config: one place for every PD gain."""

@@ -155,6 +155,7 @@ def synthesize_object(asset: ObjectAsset, hand_length: float = 0.19) -> tuple[li
     Rates: one row per (kind, hands) with the numbers tried and kept. One scene per object, so an
     object's result depends on nothing else (``--only`` reproduces the full run's files).
     """
+    # Imported here: the geometry-only functions above are used without SAPIEN (src.prepare).
     from src.references.articulation_check import cooperative_references, verified_articulations
     from src.references.grasp_synthesis import grasp_references
     from src.references.sim import HandObjectSim
