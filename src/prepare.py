@@ -79,8 +79,7 @@ def build_shipped(root: Path, objects: list[str]) -> None:
     from src.assets.hand import write_open_hands
     from src.assets.objects import DEFAULT_CACHE, build_all
     from src.assets.registry import object_asset
-    from src.references.schema import save_references
-    from src.references.synthesize import articulation_references
+    from src.references.synthesize import synthesize_object, write_splits
 
     names = [n for n in objects if n in PROCEDURAL_OBJECTS]
     skipped = [n for n in objects if n not in PROCEDURAL_OBJECTS]
@@ -95,8 +94,11 @@ def build_shipped(root: Path, objects: list[str]) -> None:
         build_all(stage.path("objects/procedural", unit=False), names, cache_dir=DEFAULT_CACHE)
         for n in names:
             stage.units.append(f"objects/procedural/{n}")
-            refs = articulation_references(object_asset(n, "procedural", root=stage.dir / "objects/procedural"))
-            save_references(stage.path(f"references/procedural/{n}.json"), refs)
+            # Made and checked by the simulator, as `python -m src.references.synthesize` does.
+            refs, _ = synthesize_object(object_asset(n, "procedural", root=stage.dir / "objects/procedural"))
+            stage.path("references/procedural", unit=False)
+            for path in write_splits(stage.dir / "references/procedural", n, refs):
+                stage.units.append(str(path.relative_to(stage.dir)))
             _log(f"[shipped] references {n}: {len(refs)}")
 
     _staged(root, build)

@@ -199,6 +199,7 @@ def test_image_based_estimates_go_through_the_same_path(prepared):
     assert not (out / "arctic/references").exists()
 
 
+@pytest.mark.slow  # the references are made in the simulator (~30 s for one object)
 def test_shipped_defaults_rebuild(tmp_path, capsys):
     run(compose_cfg(["shipped.enabled=true", f"shipped.root={tmp_path}", "objects.names=[laptop]"], config_name="prepare"))
     laptop = sorted(os.listdir(tmp_path / "objects/procedural/laptop"))
@@ -206,7 +207,12 @@ def test_shipped_defaults_rebuild(tmp_path, capsys):
     hands = _listing(REPO / "assets" / "hands")
     assert _listing(tmp_path) == ["hands", *[f"hands/{f}" for f in hands], "objects", "objects/procedural",
                                   "objects/procedural/laptop", *[f"objects/procedural/laptop/{f}" for f in laptop],
-                                  "references", "references/procedural", "references/procedural/laptop.json"]
+                                  "references", "references/procedural", "references/procedural/test",
+                                  "references/procedural/test/laptop.json", "references/procedural/train",
+                                  "references/procedural/train/laptop.json"]
+    for split in ("train", "test"):  # the simulator's references come out as committed
+        rel = f"references/procedural/{split}/laptop.json"
+        assert (tmp_path / rel).read_bytes() == (REPO / "assets" / rel).read_bytes(), rel
     for f in hands:
         if (REPO / "assets" / "hands" / f).is_file():  # the visual meshes too, byte for byte
             assert (tmp_path / "hands" / f).read_bytes() == (REPO / "assets" / "hands" / f).read_bytes(), f

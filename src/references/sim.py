@@ -84,6 +84,8 @@ class _Hand:
         loader = scene.create_urdf_loader()
         loader.fix_root_link = True
         builder = loader.parse(str(HAND_URDF[side]))[0][0]
+        for link_builder in builder.link_builders:
+            link_builder.visual_records = []  # visuals need a renderer; this scene has none
         self.side = side
         self.art = builder.build()
         self.art.set_name(f"hand_{side}")
