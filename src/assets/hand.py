@@ -297,21 +297,16 @@ def _link_xml(link: _Link, mesh_dir: str | None = None) -> list[str]:
     shapes = _shapes(link)
     if mesh_dir is not None:
         for name, _, xyz, rpy, _ in shapes:
-            out += [
-                f'    <visual name="{name}">',
-                f'      <origin xyz="{_vec(xyz)}" rpy="{_vec(rpy)}"/>',
-                f'      <geometry><mesh filename="{mesh_dir}/{name}.obj"/></geometry>',
-                "    </visual>",
-            ]
+            out += _shape_element("visual", name, xyz, rpy, f'<mesh filename="{mesh_dir}/{name}.obj"/>')
     for name, geometry, xyz, rpy, _ in shapes:
-        out += [
-            f'    <collision name="{name}">',
-            f'      <origin xyz="{_vec(xyz)}" rpy="{_vec(rpy)}"/>',
-            f"      <geometry>{geometry}</geometry>",
-            "    </collision>",
-        ]
+        out += _shape_element("collision", name, xyz, rpy, geometry)
     out.append("  </link>")
     return out
+
+
+def _shape_element(tag: str, name: str, xyz, rpy, geometry: str) -> list[str]:
+    return [f'    <{tag} name="{name}">', f'      <origin xyz="{_vec(xyz)}" rpy="{_vec(rpy)}"/>',
+            f"      <geometry>{geometry}</geometry>", f"    </{tag}>"]
 
 
 def _shape_mesh(link: _Link, kind: str, index: int):
