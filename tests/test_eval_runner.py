@@ -158,14 +158,16 @@ def test_articulation_protocol_on_the_real_env(tmp_path):
     from src.evaluate import evaluate
 
     cfg = compose_cfg(["method=pd_ik", "task.hands=[right]", "objects.names=[box]", "task.episode_length=10",
-                       "eval.target_angles=[0.5,1.0]", "eval.save_motions=true"], config_name="evaluate")
+                       "eval.target_angles=[0.5,1.0]", "eval.save_motions=true", "eval.max_references=1"],
+                      config_name="evaluate")
     doc = evaluate(cfg, None, tmp_path, "articulate", fix_base=True)
     assert doc["n_trials"] == 2 and doc["sd"] == 0.0  # fixed base
     assert 0.0 <= doc["suc_a"] <= 1.0 and doc["aae"] > 0.0
     motions = [load_motion(p) for p in sorted((tmp_path / "motions").glob("*.npz"))]
     assert [m.metadata["target_angle"] for m in motions] == [0.5, 1.0]
     assert all(m.num_steps == 11 and m.active == {"right": True, "left": False} for m in motions)
-    assert "assets/references/procedural" in doc["reference_dir"][0] and doc["reference_files"][0].endswith("box.json")
+    assert "assets/references/procedural" in doc["reference_dir"][0]
+    assert doc["reference_files"][0].endswith("train/box.json")
 
 
 def test_grasp_protocol_on_the_real_env(tmp_path):
@@ -174,10 +176,10 @@ def test_grasp_protocol_on_the_real_env(tmp_path):
 
     from src.eval.motion import load_motion
     from src.evaluate import evaluate
-    from src.envs.references import default_reference_dir
+    from src.envs.references import default_reference_dir, reference_file
 
-    shipped = json.loads((default_reference_dir() / "box.json").read_text())
-    right = next(r for r in shipped["references"] if r["name"] == "box_articulate_right")
+    shipped = json.loads(reference_file(default_reference_dir(), "train", "box").read_text())
+    right = next(r for r in shipped["references"] if r["name"].startswith("box_articulate_right"))
     shipped["references"] = [{**right, "kind": "grasp", "part": "bottom", "name": "box_grasp_right"}]
     (tmp_path / "refs").mkdir()
     (tmp_path / "refs" / "box.json").write_text(json.dumps(shipped))
@@ -218,11 +220,11 @@ def test_dynamic_protocol_on_the_real_env(tmp_path):
     the box, so PE, AE and AAE are the trial's own target offsets."""
     import math
 
-    from src.envs.references import default_reference_dir
+    from src.envs.references import default_reference_dir, reference_file
     from src.evaluate import evaluate
 
-    shipped = json.loads((default_reference_dir() / "box.json").read_text())
-    right = next(r for r in shipped["references"] if r["name"] == "box_articulate_right")
+    shipped = json.loads(reference_file(default_reference_dir(), "train", "box").read_text())
+    right = next(r for r in shipped["references"] if r["name"].startswith("box_articulate_right"))
     shipped["references"] = [{**right, "kind": "grasp", "part": "bottom", "name": "box_grasp_right"}, right]
     (tmp_path / "refs").mkdir()
     (tmp_path / "refs" / "box.json").write_text(json.dumps(shipped))

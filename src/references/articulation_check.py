@@ -90,7 +90,7 @@ def scripted_opening(sim: HandObjectSim, openers: dict[str, Approach],
         h = sim.hands[holder.side]
         wrist_b = relative_pose(base0, h.palm_pose())
         quat = np.asarray(wrist_b.q, dtype=np.float64)
-        record = dict(finger_q=h.qpos()[6:], wrist_pos_b=np.asarray(wrist_b.p, dtype=np.float64),
+        record = dict(finger_q=h.recorded_fingers(), wrist_pos_b=np.asarray(wrist_b.p, dtype=np.float64),
                       wrist_quat_b=quat if quat[0] >= 0 else -quat,
                       contacts=summary.touching[holder.side].astype(np.float64))
     lifting = [sim.hands[s] for s in openers]

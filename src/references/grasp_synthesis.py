@@ -153,7 +153,7 @@ def run_trial(sim: HandObjectSim, approaches: dict[str, Approach]) -> TrialResul
     for side in approaches:
         hand = sim.hands[side]
         wrist_b = relative_pose(base1, hand.palm_pose())
-        result.finger_q[side] = hand.qpos()[6:]
+        result.finger_q[side] = hand.recorded_fingers()
         result.wrist_pos_b[side] = np.asarray(wrist_b.p, dtype=np.float64)
         q = np.asarray(wrist_b.q, dtype=np.float64)
         result.wrist_quat_b[side] = q if q[0] >= 0 else -q  # one sign per rotation: stable files

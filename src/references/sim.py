@@ -22,7 +22,7 @@ import sapien
 import yaml
 from sapien import physx
 
-from src.assets.hand import contact_link_names, sapien_to_canonical_index
+from src.assets.hand import open_hand_geometry, contact_link_names, sapien_to_canonical_index
 from src.assets.registry import REPO_ROOT, ObjectAsset
 
 HAND_URDF = {side: REPO_ROOT / "assets" / "hands" / f"open_{side}.urdf" for side in ("right", "left")}
@@ -106,6 +106,12 @@ class _Hand:
     def qpos(self) -> np.ndarray:
         """(51,) joint positions, canonical order."""
         return np.asarray(self.art.get_qpos(), dtype=np.float64)[self.to_canonical]
+
+    def recorded_fingers(self) -> np.ndarray:
+        """(45,) finger angles for a reference: the joints now, inside the hand's limits (PhysX lets
+        a loaded joint rest a fraction of a milliradian past its limit)."""
+        geometry = open_hand_geometry(self.side)
+        return np.clip(self.qpos()[6:], geometry.joint_lower[6:], geometry.joint_upper[6:])
 
     def set_state(self, root: sapien.Pose, q: np.ndarray) -> None:
         self.art.set_root_pose(root)
