@@ -68,8 +68,10 @@ def test_every_committed_reference_pose_is_inside_the_limits(side):
     assert files
     poses = [h.finger_q for f in files for r in load_references(f) for s, h in r.hands.items() if s == side]
     assert poses
-    count, worst = outside_counts(np.array(poses), geom.joint_lower[6:], geom.joint_upper[6:])
-    assert count.sum() == 0, dict(zip(joint_names(side)[6:], worst))
+    # Reference files store 6 decimals: a pose on a limit may round 1e-7 past it.
+    tol = 1e-6
+    count, worst = outside_counts(np.array(poses), np.asarray(geom.joint_lower[6:]) - tol, np.asarray(geom.joint_upper[6:]) + tol)
+    assert count.sum() == 0, {k: w for k, w in zip(joint_names(side)[6:], worst) if w > 0}
 
 
 @pytest.mark.parametrize("side", SIDES)
