@@ -33,6 +33,7 @@ faults:                     # per-env checks for an exploded simulation: the env
 
 eval:
   after_train: false        # run the task's evaluation protocol on the final policies
+  protocols: null           # after_train: these protocols (e.g. [grasp,articulate]; null: the task's)
   target_angles: [0.5, 0.75, 1.0, 1.25, 1.5]
   max_references: null      # cap references per object (null: all)
   stochastic: false         # false: the policy's mean action (paper protocol); true: sample from it

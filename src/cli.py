@@ -125,17 +125,19 @@ def _suggest_key(key: str) -> str:
     return f" (did you mean {close[0]}{key[len(head):]}?)" if close and close[0] != head else ""
 
 
-def compose(config_name: str, overrides: list[str]):
-    """The job config (no ``hydra`` node) the entry point will run with."""
+def compose(config_name: str, overrides: list[str], config_dir: str | None = None):
+    """The job config (no ``hydra`` node) the entry point will run with; ``config_dir`` is the
+    command line's ``--config-dir`` (a sweep file in sweeps/), searched before conf/."""
     from hydra import compose as hydra_compose
     from hydra import initialize_config_dir
     from hydra.errors import HydraException
     from omegaconf import open_dict
     from omegaconf.errors import OmegaConfBaseException
 
+    search = [f"hydra.searchpath=[file://{CONF_DIR}]"] if config_dir else []
     try:
-        with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-            cfg = hydra_compose(config_name=config_name, overrides=list(overrides), return_hydra_config=True)
+        with initialize_config_dir(config_dir=str(Path(config_dir or CONF_DIR).resolve()), version_base="1.3"):
+            cfg = hydra_compose(config_name=config_name, overrides=search + list(overrides), return_hydra_config=True)
     except (HydraException, OmegaConfBaseException) as e:
         raise composition_error(e, overrides) from None
     with open_dict(cfg):
@@ -152,7 +154,7 @@ def sweep_jobs(parsed: list) -> list[list[str]]:
     return [list(job) for batch in batches for job in batch]
 
 
-def preflight(config_name: str, app: str, overrides: list[str], multirun: bool):
+def preflight(config_name: str, app: str, overrides: list[str], multirun: bool, config_dir: str | None = None):
     """Everything checked before Hydra runs (see the module docstring); returns the composed config
     of a single run (None for a sweep)."""
     from src.config_check import check_config
@@ -164,9 +166,9 @@ def preflight(config_name: str, app: str, overrides: list[str], multirun: bool):
         if not uses_other_sweeper:
             hydra_overrides = [o.input_line for o in parsed if o.key_or_group.startswith("hydra")]
             for job in sweep_jobs(parsed):
-                compose(config_name, hydra_overrides + job)
+                compose(config_name, hydra_overrides + job, config_dir)
         return None
-    cfg = compose(config_name, overrides)
+    cfg = compose(config_name, overrides, config_dir)
     check_config(cfg, app)
     return cfg
 
@@ -242,7 +244,8 @@ def hydra_app(config_name: str, app: str) -> Callable[[Callable], Callable[..., 
                 if runs or args.cfg or args.info:
                     try:
                         if runs:
-                            preflight(args.config_name or config_name, app, list(args.overrides), bool(args.multirun))
+                            preflight(args.config_name or config_name, app, list(args.overrides), bool(args.multirun),
+                                      args.config_dir)
                             _Command.checked_up_front = not args.multirun
                         else:  # --cfg / --info: Hydra composes; the names are checked first
                             check_group_options(parse_overrides(list(args.overrides)))

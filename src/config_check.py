@@ -219,6 +219,11 @@ def check_eval_settings(cfg: DictConfig) -> None:
         raise ConfigError(f"eval.target_angles={list(angles)} must hold numbers (rad)")
     if _value(cfg, "eval.max_references") is not None:
         _count(cfg, "eval.max_references")
+    protocols = _value(cfg, "eval.protocols")
+    if protocols is not None and (not isinstance(protocols, (list, ListConfig))
+                                  or any(str(p) not in ("grasp", "articulate", "dynamic") for p in protocols)):
+        raise ConfigError(f"eval.protocols={protocols} must list protocols from grasp, articulate, dynamic, "
+                          "e.g. [grasp,articulate]")
 
 
 def check_evaluate(cfg: DictConfig) -> None:

@@ -174,8 +174,16 @@ def train(cfg: DictConfig, dist: DistInfo = SINGLE) -> dict:
     if cfg.eval.after_train and dist.is_main:
         from src.evaluate import evaluate_checkpoint
 
-        metrics = evaluate_checkpoint(cfg, final, run_dir / "metrics.json", fix_base=phases[-1].fix_base)
-        result["metrics"] = metrics
+        # eval.protocols: the protocols a table needs (Table I: grasp and articulate); the task's own
+        # writes run_dir/metrics.json, any other run_dir/eval_<protocol>/metrics.json
+        for protocol in [str(p) for p in (cfg.eval.get("protocols") or [cfg.task.name])]:
+            own = protocol == str(cfg.task.name)
+            out = run_dir / ("metrics.json" if own else f"eval_{protocol}/metrics.json")
+            fix_base = phases[-1].fix_base if own or protocol == "articulate" else False  # grasp, dynamic: lifted
+            result.setdefault("metrics", {})[protocol] = evaluate_checkpoint(cfg, final, out, fix_base=fix_base,
+                                                                             protocol=protocol)
+        if len(result["metrics"]) == 1:
+            result["metrics"] = next(iter(result["metrics"].values()))
     return result
 
 
