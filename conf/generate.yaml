@@ -1,4 +1,5 @@
 # Generation entry point: python -m src.generate [checkpoint=<run dir>] generate.objects=[box,laptop]
+#                         python -m src.generate motion=<motion file>     # pictures of a saved motion
 # Runs the dynamic task's composed sequence once per object, one after another, and writes motion
 # files (src/eval/motion.py) and sequence.json into the run dir. Without a checkpoint the hands
 # follow their references with zero residuals (PD+IK); with one, hands, method and agent come from
@@ -8,7 +9,8 @@ defaults:
   - override task: dynamic
   - _self_
 
-checkpoint: null
+checkpoint: null             # a training run dir: its policies (null: zero residuals, PD+IK)
+motion: null                 # a motion file (.npz): draw its pictures only, nothing simulated
 task:
   hands: [right, left]
 generate:
@@ -16,6 +18,9 @@ generate:
   grasp_reference: 0         # which of each object's grasp references (index, wraps around)
   articulation_reference: 0  # which of its articulation references
   seed: 0                    # target poses and angles are drawn as in the dynamic protocol
+  keyframes: 4               # frames side by side in <stem>_keyframes.png (matplotlib; 0: none)
+  video: auto                # <stem>.mp4 via SAPIEN's renderer: auto (where Vulkan exists) | true | false
+  fps: 25                    # video frames per second of motion time
 
 hydra:
   run:

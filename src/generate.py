@@ -1,4 +1,4 @@
-"""Generate composed sequences: ``python -m src.generate [checkpoint=<run>] generate.objects=[box,laptop]``.
+"""Generate composed sequences and their pictures: ``python -m src.generate [checkpoint=<run>] generate.objects=[box,laptop]``.
 
 Runs the dynamic task's composed sequence (grasp -> lift -> relocate -> release -> transit ->
 articulate, ``src.envs.dynamic``) once per object in ``generate.objects``, one after another
@@ -6,7 +6,10 @@ articulate, ``src.envs.dynamic``) once per object in ``generate.objects``, one a
 checkpoint, zero residuals on the references (PD+IK). Writes into the Hydra run dir one motion
 file per object (``<i>_<object>.npz``, the evaluation's format: ``python -m src.evaluate
 score=<dir>`` scores them), the whole chain as one (``chain.npz``, with its segments in the
-metadata), and ``sequence.json``: per object the steps spent in each stage and the final PE, AE, AAE.
+metadata), and ``sequence.json``: per object the steps spent in each stage and the final PE, AE, AAE;
+then the chain's pictures: ``chain_keyframes.png`` (matplotlib, no Vulkan needed) and, where a
+Vulkan device exists, ``chain.mp4`` (SAPIEN's renderer). ``motion=<file>`` draws the pictures of a
+saved motion file instead (``src.viz``), replaying its states: nothing is simulated.
 """
 
 from __future__ import annotations
@@ -59,6 +62,9 @@ def run_sequence(env, policy, options: dict, seed: int) -> dict:
 
     record(info)
     first = {k: info[k][0].cpu().tolist() for k in ("base_pos", "base_quat", "target_base_pos", "target_base_quat")}
+    # The hands' root poses hold for the whole sequence (set at reset); a replay needs them (src.viz.replay).
+    first["hand_root_pose"] = {s: torch.cat((p.p[0], p.q[0])).cpu().tolist()
+                               for s in env.sides for p in [env.hand_agents[s].robot.get_root_pose()]}
     for _ in range(env.sequence_length):
         actions = {s: policy(s, TensorDict({"policy": obs["extra"][s].float()}, batch_size=[env.num_envs]))
                    for s in env.sides}
@@ -111,14 +117,15 @@ def generate(cfg: DictConfig, out_dir: Path) -> dict:
                 "articulation_reference": ref[options["articulation_reference_index"]].name,
                 "initial_base_pose": result["first"]["base_pos"] + result["first"]["base_quat"],
                 "target_base_pose": result["first"]["target_base_pos"] + result["first"]["target_base_quat"],
-                "target_angle": result["target_angle"]}
+                "target_angle": result["target_angle"], "hand_root_pose": result["first"]["hand_root_pose"]}
         motion = to_motion(result, env.sides, dt, meta, t_start)
         save_motion(out_dir / f"{i}_{name}.npz", motion)
         motions.append(motion)
         segment = {"object": name, "start_step": sum(m.num_steps for m in motions[:-1]), "steps": motion.num_steps,
                    "stage_steps": result["stage_steps"], "pe": result["position_error"],
                    "ae": result["orientation_error"], "aae": result["angle_error"], "suc_t": result["success"],
-                   "reference": meta["reference"], "articulation_reference": meta["articulation_reference"]}
+                   "reference": meta["reference"], "articulation_reference": meta["articulation_reference"],
+                   "hand_root_pose": meta["hand_root_pose"]}
         segments.append(segment)
         t_start = float(motion.time[-1]) + dt
         print(f"[generate] ({i + 1}/{len(names)}) {name}: PE {segment['pe']:.3f} m  AE {segment['ae']:.3f} rad  "
@@ -135,10 +142,55 @@ def generate(cfg: DictConfig, out_dir: Path) -> dict:
                              "chain": names})
     save_motion(out_dir / "chain.npz", chain)
     summary = {"objects": names, "hands": hands, "checkpoint": str(checkpoint) if checkpoint else None,
-               "method": str(cfg.method.name), "segments": segments}
+               "method": str(cfg.method.name), "segments": segments,
+               "pictures": pictures(cfg, chain, out_dir, "chain", title=" -> ".join(names))}
     atomic_write_text(out_dir / "sequence.json", json.dumps(summary, indent=2))
     print(f"[generate] wrote {len(names)} motion files, chain.npz and sequence.json -> {out_dir}")
     return summary
+
+
+def video_mode(value) -> str:
+    """``generate.video``: "auto" (where a Vulkan device exists), "true" (required) or "false"."""
+    mode = str(value).lower()
+    if mode not in ("auto", "true", "false"):
+        raise ValueError(f"generate.video={value}: choose auto (a video where Vulkan exists), true or false")
+    return mode
+
+
+def pictures(cfg: DictConfig, motion: Motion, out_dir: Path, stem: str, title: str = "") -> dict:
+    """``<stem>_keyframes.png`` (matplotlib, always; ``generate.keyframes`` frames) and ``<stem>.mp4``
+    (SAPIEN's renderer, per ``generate.video``) of a motion, in ``out_dir``."""
+    from src.viz.motion_figures import motion_keyframes
+    from src.viz.video import render_available, render_motion
+
+    g, out = cfg.generate, {}
+    if int(g.keyframes) > 0:
+        out["keyframes"] = str(motion_keyframes(cfg, motion, out_dir / f"{stem}_keyframes.png", int(g.keyframes), title))
+        print(f"[generate] keyframes -> {out['keyframes']}", flush=True)
+    mode = video_mode(g.video)
+    if mode == "false":
+        return out
+    available, why = render_available() if mode == "auto" else (True, "")
+    if not available:
+        print(f"[generate] no video (generate.video=auto): {why}", flush=True)
+        return out
+    t0 = time.time()
+    video = render_motion(cfg, motion, out_dir / f"{stem}.mp4", fps=float(g.fps))
+    out["video"] = video["path"]
+    print(f"[generate] video {video['frames']} frames {video['size']} -> {video['path']} ({time.time() - t0:.0f} s)", flush=True)
+    return out
+
+
+def pictures_of_file(cfg: DictConfig, out_dir: Path) -> dict:
+    """``motion=<file>``: the pictures of a saved motion, nothing simulated."""
+    from src.eval.motion import load_motion
+
+    path = Path(str(cfg.motion)).expanduser()
+    if not path.is_file():
+        raise FileNotFoundError(f"motion={cfg.motion}: no such file; pass a motion file (.npz) written by "
+                                "src.generate or by src.evaluate eval.save_motions=true")
+    motion = load_motion(path)
+    return {"motion": str(path), "pictures": pictures(cfg, motion, out_dir, path.stem, title=path.stem)}
 
 
 def generation_config(cfg: DictConfig) -> DictConfig:
@@ -159,9 +211,13 @@ def generation_config(cfg: DictConfig) -> DictConfig:
 
 @hydra_app("generate", "generate")
 def main(cfg: DictConfig) -> dict:
+    video_mode(cfg.generate.video)  # a bad value fails before anything runs
     cfg = generation_config(cfg)
     configure_torch(cfg)
-    return generate(cfg, Path(HydraConfig.get().runtime.output_dir))
+    out_dir = Path(HydraConfig.get().runtime.output_dir)
+    if cfg.get("motion"):
+        return pictures_of_file(cfg, out_dir)
+    return generate(cfg, out_dir)
 
 
 if __name__ == "__main__":
