@@ -40,6 +40,12 @@ def progress_files(run_dir: str | Path) -> list[Path]:
     return files
 
 
+def finite(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The points where y is logged: episode columns are empty on iterations where no episode ended."""
+    keep = np.isfinite(y)
+    return x[keep], y[keep]
+
+
 def sides_of(columns: Sequence[str]) -> list[str]:
     return [s for s in ("right", "left") if f"{s}/reward" in columns]
 
@@ -56,21 +62,21 @@ def plot_curves(run_dir: str | Path, out: str | Path, dpi: int = 80) -> Path:
             tag = f"{phase} {side}"
             terms = [k for k in data if k.startswith(f"{side}/reward/")]
             for k in terms:
-                axes[0].plot(it, data[k], lw=1, label=f"{tag}: {k.split('/')[-1]}")
+                axes[0].plot(*finite(it, data[k]), lw=1, label=f"{tag}: {k.split('/')[-1]}")
             if f"{side}/episode/success" in data:
-                axes[1].plot(it, data[f"{side}/episode/success"], lw=1.2, label=tag)
+                axes[1].plot(*finite(it, data[f"{side}/episode/success"]), lw=1.2, marker=".", label=tag)
             if f"{side}/episode/max_opening" in data:
-                axes[2].plot(it, data[f"{side}/episode/max_opening"], lw=1.2, label=f"{tag}: max opening")
+                axes[2].plot(*finite(it, data[f"{side}/episode/max_opening"]), lw=1.2, marker=".", label=f"{tag}: max opening")
             if f"{side}/episode/angle_error" in data:
-                axes[2].plot(it, data[f"{side}/episode/angle_error"], lw=1.2, ls="--", label=f"{tag}: final angle error")
-        offset = float(it[-1])
+                axes[2].plot(*finite(it, data[f"{side}/episode/angle_error"]), lw=1.2, ls="--", label=f"{tag}: final angle error")
+        offset = float(np.nanmax(it))
     for ax, name, unit in zip(axes, PANELS, ("reward per step", "fraction of episodes", "rad")):
         ax.set_title(name, fontsize=10)
         ax.set_xlabel("PPO iteration", fontsize=9)
         ax.set_ylabel(unit, fontsize=9)
         ax.tick_params(labelsize=8)
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=6, ncol=2, loc="lower right")
+    axes[0].legend(fontsize=5, ncol=2, loc="lower left")
     for ax in axes[1:]:
         ax.legend(fontsize=7)
     fig.tight_layout()

@@ -47,7 +47,8 @@ def draw_meshes(ax, meshes: Sequence[Mesh], centre=TARGET_W, half: float = VIEW_
     for mesh in meshes:
         if mesh.kind == "table":
             top = float(mesh.triangles[..., 2].max())
-            x0, x1, y0, y1 = cx - half, cx + half, cy - half, cy + half
+            tx, ty = TARGET_W[0], TARGET_W[1]  # the table stays put when the view follows the object
+            x0, x1, y0, y1 = tx - 1.4 * half, tx + 1.4 * half, ty - 1.4 * half, ty + 1.4 * half
             square = np.array([[[x0, y0, top], [x1, y0, top], [x1, y1, top], [x0, y1, top]]])
             ax.add_collection3d(Poly3DCollection(square, facecolors=[COLOURS["table"]], edgecolors="none", alpha=0.6))
     solid = [m for m in meshes if m.kind != "table"]
@@ -66,12 +67,13 @@ def draw_meshes(ax, meshes: Sequence[Mesh], centre=TARGET_W, half: float = VIEW_
 
 
 def keyframe_figure(frames: Sequence[Sequence[Mesh]], titles: Sequence[str], path: str | Path, title: str = "",
-                    panel_inches: float = 2.6, dpi: int = 90) -> Path:
-    """Save the panels side by side as one PNG (frames: per panel the meshes of one state)."""
+                    panel_inches: float = 2.6, dpi: int = 90, centres: Sequence | None = None) -> Path:
+    """Save the panels side by side as one PNG (frames: per panel the meshes of one state;
+    ``centres``: per panel the point the view is centred on, default the table's middle)."""
     fig = plt.figure(figsize=(panel_inches * len(frames), panel_inches + (0.35 if title else 0.1)), dpi=dpi)
     for i, (meshes, label) in enumerate(zip(frames, titles)):
         ax = fig.add_subplot(1, len(frames), i + 1, projection="3d")
-        draw_meshes(ax, meshes)
+        draw_meshes(ax, meshes, centre=TARGET_W if centres is None else centres[i])
         ax.set_title(label, fontsize=9, pad=0)
     if title:
         fig.suptitle(title, fontsize=10)
