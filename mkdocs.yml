@@ -1,13 +1,48 @@
 site_name: ArtiGrasp on ManiSkill 3
+site_description: Physically simulated bi-manual dexterous grasping and articulation on SAPIEN 3 / ManiSkill 3
 theme:
   name: material
+  features:
+    - navigation.sections
+    - content.code.copy
+markdown_extensions:
+  - tables
+  - attr_list                # {#id} on the configuration reference's headings
+  - admonition
+  - toc:
+      permalink: true
+  - pymdownx.highlight
+  - pymdownx.superfences
+  - pymdownx.snippets:       # --8<-- "docs/data/<table>/table.md": generated tables, sweeps/README.md
+      base_path: ["."]
+      check_paths: true
+# Generated snippets are included into pages, not pages of their own.
+exclude_docs: |
+  data/**/*.md
 nav:
   - Home: index.md
   - Quickstart: quickstart.md
-  - Configuration: configuration.md
+  - Concepts:
+      - The hand: concepts/hand.md
+      - Objects: concepts/objects.md
+      - References: concepts/references.md
+      - The shipped references: references.md
+      - Features: concepts/features.md
+      - Rewards: concepts/rewards.md
+      - Curriculum: concepts/curriculum.md
+      - Tasks: concepts/tasks.md
+  - Reproduce the tables:
+      - Table I: reproduce/table1.md
+      - Table II: reproduce/table2.md
+      - Table V: reproduce/table5.md
+      - Sweeps: sweeps.md
+  - Pictures and videos: pictures.md
+  - Configuration:
+      - Guide: configuration.md
+      - Reference: reference/configuration.md
   - Architecture: architecture.md
-  - References: references.md
   - Evaluation and tables: evaluation.md
+  - Differences from the paper's code: differences.md
   - ARCTIC and MANO: arctic_mano.md
   - GPU runs: gpu.md
   - Multi-GPU training: multi_gpu.md

@@ -7,6 +7,7 @@ defaults:
   - scale: cpu               # conf/scale/: smoke | cpu | paper
   - _self_
   - override method: pd_ik
+  - override task: dynamic   # as the learned rows: each protocol's episode from conf/task/<protocol>.yaml
 
 eval:
   fix_base: false

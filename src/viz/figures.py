@@ -31,6 +31,7 @@ from src.viz.keyframes import draw_meshes, keyframe_figure  # noqa: E402
 from src.viz.motion_figures import motion_keyframes  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
+FIGURES = ("home", "hand", "objects", "references", "features", "rewards", "curriculum", "tasks")
 #: (start, size, label) of the feature blocks, src/mdp/features.py's layout (articulation features on)
 FEATURE_BLOCKS = ((0, 45, "q"), (45, 45, "q̇"), (90, 16, "contacts"), (106, 6, "wrist vel."), (112, 9, "part"),
                   (121, 9, "I_art"), (130, 2, "ω, ω̇"), (132, 48, "pose error"), (180, 63, "keypoint error"),
@@ -189,7 +190,7 @@ def make_all(out: Path, which: Sequence[str] | None = None) -> list[Path]:
     made = []
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
-        want = set(which or ("home", "hand", "objects", "references", "features", "rewards", "curriculum", "tasks"))
+        want = set(which if which is not None else FIGURES)
         cfg = compose("generate", ["task.hands=[right]"])
         if "home" in want or "references" in want:
             art = load_motion(pd_ik_motion("articulate", work))
