@@ -2,6 +2,7 @@ site_name: ArtiGrasp on ManiSkill 3
 site_description: Physically simulated bi-manual dexterous grasping and articulation on SAPIEN 3 / ManiSkill 3
 theme:
   name: material
+  font: false                # system fonts: the site loads nothing from other hosts (works offline)
   features:
     - navigation.sections
     - content.code.copy
