@@ -37,8 +37,10 @@ assets: setup
 references: setup
 	$(PY) -m src.references.synthesize
 
+# The docs site into site/: the configuration reference must match conf/, then a strict build.
 docs: setup
 	$(PY) -m pip install -q -e ".[docs]"
+	$(PY) scripts/config_reference.py --check
 	$(VENV)/bin/mkdocs build --strict
 
 clean:

@@ -284,6 +284,8 @@ def check_prepare(cfg: DictConfig) -> None:
 
 def check_generate(cfg: DictConfig) -> None:
     check_sim(cfg)
+    if _value(cfg, "motion"):
+        return  # pictures of a saved motion: its hands and objects come from the file (src.viz.replay)
     hands = check_hands(cfg)
     check_hand(cfg, hands)
     names = _value(cfg, "generate.objects")
