@@ -68,12 +68,12 @@ def pd_ik_motion(protocol: str, work: Path, extra: Sequence[str] = ()) -> Path:
 
 def hand_figure(out: Path) -> Path:
     """Both open hands, flat and with the fingers of a grasp reference, side by side."""
-    cfg = compose("config", ["task.hands=[right,left]", "objects.names=[box]"])
-    env = make_env(cfg, ["right", "left"], fix_base=True, num_envs=1)
+    cfg = compose("config", ["task=grasp", "task.hands=[right,left]", "objects.names=[box]"])
+    env = make_env(cfg, ["right", "left"], fix_base=True, num_envs=1)  # the grasp references: the most flexed
     env.reset(seed=0)
-    # each hand's fingers as in a reference that uses it
-    fingers = {side: next(r.hands[side].finger_q for r in env.bank.references if side in r.active_sides)
-               for side in ("right", "left")}
+    # each hand's fingers as in the most flexed reference that uses it
+    fingers = {side: max((r.hands[side].finger_q for r in env.bank.references if side in r.active_sides),
+                         key=lambda q: float(np.abs(q).sum())) for side in ("right", "left")}
     panels = []
     for curl in (0.0, 1.0):
         for side, z in (("right", 0.31), ("left", 0.19)):  # one above the other, palms facing the viewer
@@ -86,9 +86,9 @@ def hand_figure(out: Path) -> Path:
         panels.append([m for m in scene_meshes(env, table=False) if m.kind == "hand"])
     env.close()
     fig = plt.figure(figsize=(6.4, 3.0), dpi=80)
-    for i, (meshes, label) in enumerate(zip(panels, ("q = 0 (flat)", "fingers of a reference"))):
+    for i, (meshes, label) in enumerate(zip(panels, ("q = 0 (flat)", "fingers of a grasp reference"))):
         ax = fig.add_subplot(1, 2, i + 1, projection="3d")
-        draw_meshes(ax, meshes, centre=(0.05, 0.0, 0.25), half=0.14)
+        draw_meshes(ax, meshes, centre=(0.05, 0.0, 0.25), half=0.12)
         ax.view_init(elev=8, azim=-90)
         ax.set_title(label, fontsize=9)
     fig.subplots_adjust(left=0, right=1, bottom=0, top=0.92, wspace=0)
