@@ -179,7 +179,8 @@ def train(cfg: DictConfig, dist: DistInfo = SINGLE) -> dict:
         for protocol in [str(p) for p in (cfg.eval.get("protocols") or [cfg.task.name])]:
             own = protocol == str(cfg.task.name)
             out = run_dir / ("metrics.json" if own else f"eval_{protocol}/metrics.json")
-            fix_base = phases[-1].fix_base if own or protocol == "articulate" else False  # grasp, dynamic: lifted
+            # as src.evaluate: articulation in the last phase's setting, grasp and dynamic trials lift the base
+            fix_base = phases[-1].fix_base if protocol == "articulate" else False
             result.setdefault("metrics", {})[protocol] = evaluate_checkpoint(cfg, final, out, fix_base=fix_base,
                                                                              protocol=protocol)
         if len(result["metrics"]) == 1:
