@@ -33,3 +33,21 @@ def test_the_reference_shows_every_option_file_with_its_comments():
 def test_leading_comment_drops_the_package_line():
     script = load_script()
     assert script.leading_comment("# @package _global_\n# Says what.\n# More.\nkey: 1\n# not this\n") == "Says what. More."
+
+
+def test_the_reproduce_pages_tables_are_laid_out_from_their_committed_metrics(tmp_path):
+    """docs/data/<table>/table.md is what src.tables makes of docs/data/<table>/metrics/ (the page
+    shows the committed results, not numbers typed in)."""
+    spec = importlib.util.spec_from_file_location("reproduce_table", REPO / "scripts" / "reproduce_table.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    for table in script.TABLES:
+        data = REPO / "docs" / "data" / table
+        fresh = tmp_path / table
+        (fresh / "metrics").parent.mkdir(parents=True)
+        (fresh / "metrics").symlink_to(data / "metrics")
+        script.write_table(table, fresh)
+        assert (fresh / "table.md").read_text() == (data / "table.md").read_text(), f"rerun scripts/reproduce_table.py {table}"
+        assert "| ours |" in (data / "table.md").read_text() and "| paper |" in (data / "table.md").read_text()
+        page = (REPO / "docs" / "reproduce" / f"{table}.md").read_text()
+        assert f'--8<-- "docs/data/{table}/table.md"' in page and f'--8<-- "docs/data/{table}/run.md"' in page
