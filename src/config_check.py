@@ -219,6 +219,11 @@ def check_eval_settings(cfg: DictConfig) -> None:
         raise ConfigError(f"eval.target_angles={list(angles)} must hold numbers (rad)")
     if _value(cfg, "eval.max_references") is not None:
         _count(cfg, "eval.max_references")
+    protocols = _value(cfg, "eval.protocols")
+    if protocols is not None and (not isinstance(protocols, (list, ListConfig))
+                                  or any(str(p) not in ("grasp", "articulate", "dynamic") for p in protocols)):
+        raise ConfigError(f"eval.protocols={protocols} must list protocols from grasp, articulate, dynamic, "
+                          "e.g. [grasp,articulate]")
 
 
 def check_evaluate(cfg: DictConfig) -> None:
@@ -279,6 +284,8 @@ def check_prepare(cfg: DictConfig) -> None:
 
 def check_generate(cfg: DictConfig) -> None:
     check_sim(cfg)
+    if _value(cfg, "motion"):
+        return  # pictures of a saved motion: its hands and objects come from the file (src.viz.replay)
     hands = check_hands(cfg)
     check_hand(cfg, hands)
     names = _value(cfg, "generate.objects")
