@@ -24,7 +24,7 @@ def run(*args, cwd=REPO):
 def test_train_then_evaluate_cli_writes_metrics(tmp_path):
     run_dir = tmp_path / "run"
     out = run("src.train", "experiment=smoke", "task.episode_length=30", "eval.after_train=true",
-              "eval.target_angles=[0.5,1.0]", f"hydra.run.dir={run_dir}")
+              "eval.target_angles=[0.5,1.0]", "eval.max_references=1", f"hydra.run.dir={run_dir}")
     assert "[eval]" in out
     metrics = json.loads((run_dir / "metrics.json").read_text())
     assert set(PROTOCOL_KEYS["articulate"]) <= set(metrics) and metrics["n_trials"] == 2
@@ -34,7 +34,7 @@ def test_train_then_evaluate_cli_writes_metrics(tmp_path):
 
     eval_dir = tmp_path / "eval"
     run("src.evaluate", f"checkpoint={run_dir}/phase1", "experiment=smoke", "task.episode_length=30",
-        "eval.target_angles=[0.75]", "eval.stochastic=true", f"hydra.run.dir={eval_dir}")
+        "eval.target_angles=[0.75]", "eval.max_references=1", "eval.stochastic=true", f"hydra.run.dir={eval_dir}")
     again = json.loads((eval_dir / "metrics.json").read_text())
     assert again["n_trials"] == 1 and len((eval_dir / "trials.csv").read_text().splitlines()) == 2
     assert metrics["actions"] == "deterministic" and again["actions"] == "stochastic"

@@ -88,8 +88,8 @@ def test_the_reference_dir_override_is_the_one_scored(tmp_path):
     (run / ".hydra").mkdir()
     OmegaConf.save(cfg, run / ".hydra" / "config.yaml")
 
-    shipped = json.loads((REPO / "assets" / "references" / "procedural" / "box.json").read_text())
-    right = next(r for r in shipped["references"] if r["name"] == "box_articulate_right")
+    shipped = json.loads((REPO / "assets" / "references" / "procedural" / "train" / "box.json").read_text())
+    right = next(r for r in shipped["references"] if r["name"].startswith("box_articulate_right"))
     shipped["references"] = [{**right, "name": f"held_out_{i}"} for i in range(2)]
     refs = tmp_path / "held_out"
     refs.mkdir()

@@ -206,7 +206,8 @@ def test_worker_processes_score_the_same_trials_as_one_env(tmp_path):
     rows = {}
     for num_envs in (1, 2):
         cfg = compose_cfg(["method=pd_ik", "task.hands=[right]", "objects.names=[box]", "task.episode_length=10",
-                           "eval.target_angles=[0.5,1.0,1.5]", f"sim.num_envs={num_envs}"], config_name="evaluate")
+                           "eval.target_angles=[0.5,1.0,1.5]", "eval.max_references=1", f"sim.num_envs={num_envs}"],
+                          config_name="evaluate")
         evaluate(cfg, None, tmp_path / str(num_envs), "articulate", fix_base=False)
         rows[num_envs] = list(csv.DictReader((tmp_path / str(num_envs) / "trials.csv").open()))
     assert [r["target_angle"] for r in rows[2]] == ["0.5", "1.0", "1.5"]
