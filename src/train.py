@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -131,8 +132,10 @@ def run_phase(cfg: DictConfig, phases: list[Phase], index: int, run_dir: Path, d
         for side, alg in runner.learners.items():
             saved = alg.save()  # what a checkpoint holds
             checksum = distributed.state_checksum({k: saved[k] for k in ("actor_state_dict", "critic_state_dict")})
-            print(f"[dist] rank {dist.rank}/{dist.world_size} {phase.name} seed {dist.seed(cfg.seed)} "
-                  f"{side} params {checksum}", flush=True)
+            # One write per line: print() writes the text and its newline apart, and the ranks share stdout.
+            sys.stdout.write(f"[dist] rank {dist.rank}/{dist.world_size} {phase.name} seed {dist.seed(cfg.seed)} "
+                             f"{side} params {checksum}\n")
+            sys.stdout.flush()
     final = distributed.on_main(dist, latest_checkpoint, phase_dir)  # after rank 0 wrote the last one
     if cfg.train.export and final is not None and dist.is_main:
         export_policies(runner.inference_policies(), final / "exported")
