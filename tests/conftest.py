@@ -13,6 +13,16 @@ CONF_DIR = str(Path(__file__).resolve().parents[1] / "conf")
 warnings.filterwarnings("ignore", message="Failed to find system libvulkan")
 
 
+def load_script(name: str):
+    """A module from scripts/ (not a package), e.g. ``load_script("config_reference")``."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name, Path(__file__).resolve().parents[1] / "scripts" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def compose_cfg(overrides=(), config_name="config"):
     with initialize_config_dir(config_dir=CONF_DIR, version_base="1.3"):
         return compose(config_name=config_name, overrides=list(overrides), return_hydra_config=False)

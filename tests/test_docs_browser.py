@@ -12,14 +12,13 @@ from pathlib import Path
 
 import pytest
 
+from tests.conftest import load_script
+
 REPO = Path(__file__).resolve().parents[1]
 
 
 def load_checker():
-    spec = importlib.util.spec_from_file_location("browser_check", REPO / "scripts" / "browser_check.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("browser_check")
 
 
 def build_site(out: Path) -> Path:

@@ -2,26 +2,20 @@
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
+
+from tests.conftest import load_script
 
 REPO = Path(__file__).resolve().parents[1]
 
 
-def load_script():
-    spec = importlib.util.spec_from_file_location("config_reference", REPO / "scripts" / "config_reference.py")
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
-    return script
-
-
 def test_the_committed_configuration_reference_equals_a_fresh_generation():
-    script = load_script()
+    script = load_script("config_reference")
     assert script.PAGE.read_text() == script.render(), "run: python scripts/config_reference.py"
 
 
 def test_the_reference_shows_every_option_file_with_its_comments():
-    script = load_script()
+    script = load_script("config_reference")
     page = script.render()
     for path in sorted((REPO / "conf").rglob("*.yaml")):
         rel = path.relative_to(REPO).as_posix()
@@ -31,16 +25,14 @@ def test_the_reference_shows_every_option_file_with_its_comments():
 
 
 def test_leading_comment_drops_the_package_line():
-    script = load_script()
+    script = load_script("config_reference")
     assert script.leading_comment("# @package _global_\n# Says what.\n# More.\nkey: 1\n# not this\n") == "Says what. More."
 
 
 def test_the_reproduce_pages_tables_are_laid_out_from_their_committed_metrics(tmp_path):
     """docs/data/<table>/table.md is what src.tables makes of docs/data/<table>/metrics/ (the page
     shows the committed results, not numbers typed in)."""
-    spec = importlib.util.spec_from_file_location("reproduce_table", REPO / "scripts" / "reproduce_table.py")
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
+    script = load_script("reproduce_table")
     for table in script.TABLES:
         data = REPO / "docs" / "data" / table
         fresh = tmp_path / table
