@@ -30,6 +30,7 @@ from src.envs.defaults import episode_length
 from src.envs.episodes import approach_pose
 from src.envs.hand_object import HandObjectEnv
 from src.envs.stages import Stage, interpolate_pose
+from src.envs.state import PART_TOP
 from src.envs.step_math import CONTROL_POLICY, CONTROL_SCRIPTED, CONTROL_SYNTHESIS
 from src.mdp.control import wrist_pose_to_joints
 from src.mdp.rotations import axis_rotation, mat_mul, mat_vec
@@ -102,6 +103,7 @@ class DynamicEnv(HandObjectEnv):
 
     def _allocate_sequence_tensors(self) -> None:
         n = self.num_envs
+        self.stage_lengths = torch.tensor([st.steps for st in self.stages]).clamp_min(1)  # per stage index
         self.articulation_reference = torch.zeros(n, dtype=torch.long)
         self.final_target_angle = torch.zeros(n)
         self.final_target_pos = torch.zeros(n, 3)
@@ -142,7 +144,7 @@ class DynamicEnv(HandObjectEnv):
             centre_w = base_pos + mat_vec(base_rot, self.object_centre_c[env_idx])
             for side in self.sides:
                 goal = ep.goals[side]
-                part_rot = torch.where((goal["part"][env_idx] == 0)[:, None, None], top_rot, base_rot)
+                part_rot = torch.where((goal["part"][env_idx] == PART_TOP)[:, None, None], top_rot, base_rot)
                 wrist_w = base_pos + mat_vec(part_rot, goal["wrist_pos_p"][env_idx])
                 pregrasp = approach_pose(wrist_w, centre_w, float(self.init_cfg["pregrasp_offset"]))
                 start = self._hand_now(side, env_idx)
@@ -175,8 +177,7 @@ class DynamicEnv(HandObjectEnv):
             return
         self._step_outputs()  # the joints now: the wrist angles are unwrapped to their branch
         stage = ep.stage[scripted]
-        steps = torch.tensor([st.steps for st in self.stages], device=self.device)[stage].clamp_min(1)
-        fraction = (ep.stage_steps[scripted] + 1).float() / steps
+        fraction = (ep.stage_steps[scripted] + 1).float() / self.stage_lengths[stage]
         lift = torch.where(stage == TRANSIT, float(self.sequence_cfg["transit_lift"]), 0.0)
         for side in self.sides:
             (p0, r0, f0), (p1, r1, f1) = ([t[scripted] for t in self.script_start[side]],

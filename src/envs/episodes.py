@@ -16,7 +16,7 @@ import torch
 
 from src.envs.references import ReferenceBank
 from src.mdp.kinematics import HandKinematics
-from src.mdp.rotations import mat_mul, mat_vec, quat_to_matrix, rotvec_to_matrix
+from src.mdp.rotations import mat_mul, mat_vec, matrix_to_quat, quat_to_matrix, rotvec_to_matrix
 
 #: Keys of a hand's goal row (``goals[side][key]``) and their trailing shapes.
 GOAL_SHAPES = {"finger_q": (45,), "wrist_pos_p": (3,), "wrist_rot_p": (3, 3), "keypoints_p": (21, 3),
@@ -41,9 +41,13 @@ class EpisodeTensors:
             self.init_angle = torch.zeros(n)
             self.base_pos_init = torch.zeros(n, 3)
             self.base_rot_init = torch.eye(3).repeat(n, 1, 1)
+            # The same orientations as quaternions (wxyz), written with them: info and observations
+            # report quaternions every step, and a matrix -> quaternion conversion costs ~150 us on CPU.
+            self.base_quat_init = torch.tensor([1.0, 0.0, 0.0, 0.0]).repeat(n, 1)
             self.base_pos_goal = torch.zeros(n, 3)  # where the base should be now (reward eq. 8)
             self.target_base_pos = torch.zeros(n, 3)
             self.target_base_rot = torch.eye(3).repeat(n, 1, 1)
+            self.target_base_quat = torch.tensor([1.0, 0.0, 0.0, 0.0]).repeat(n, 1)
             self.stage = torch.zeros(n, dtype=torch.long)
             self.stage_steps = torch.zeros(n, dtype=torch.long)  # control steps since the stage began
             self.control = torch.zeros(n, dtype=torch.long)  # CONTROL_* of src.envs.step_math
@@ -70,6 +74,7 @@ class EpisodeTensors:
     def set_base_start(self, env_idx: torch.Tensor, base_pos_w: torch.Tensor, base_rot_w: torch.Tensor) -> None:
         self.base_pos_init[env_idx] = base_pos_w
         self.base_rot_init[env_idx] = base_rot_w
+        self.base_quat_init[env_idx] = matrix_to_quat(base_rot_w)
         self.base_pos_goal[env_idx] = base_pos_w
 
     def set_targets(self, env_idx: torch.Tensor, target_angle: torch.Tensor | None = None,
@@ -81,6 +86,7 @@ class EpisodeTensors:
             self.target_base_pos[env_idx] = target_base_pos
         if target_base_rot is not None:
             self.target_base_rot[env_idx] = target_base_rot
+            self.target_base_quat[env_idx] = matrix_to_quat(target_base_rot)
 
     def set_stage(self, env_idx: torch.Tensor, stage: int, control: int) -> None:
         """Enter ``stage`` (driven by ``control``) in envs ``env_idx``; its clock starts at 0."""

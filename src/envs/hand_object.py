@@ -61,8 +61,7 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
 
     def __init__(self, *args, hands: Sequence[str] = ("right",), **kwargs):
         options = task_defaults(self.task_name)
-        env_keys = set(options) | {"objects"}
-        options.update({k: kwargs.pop(k) for k in list(kwargs) if k in env_keys})
+        options.update({k: kwargs.pop(k) for k in list(kwargs) if k in options})
         self.sides = tuple(check_side(s) for s in hands)
         if len(set(self.sides)) != len(self.sides) or not self.sides:
             raise ValueError(f"hands must be a non-empty list of distinct sides from ('right', 'left'), got {list(hands)}")
@@ -450,9 +449,9 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
             base_pos=out["base_pos_w"],
             base_quat=out["base_quat_w"],
             base_pos_init=ep.base_pos_init.clone(),
-            base_quat_init=matrix_to_quat(ep.base_rot_init),
+            base_quat_init=ep.base_quat_init.clone(),
             target_base_pos=ep.target_base_pos.clone(),
-            target_base_quat=matrix_to_quat(ep.target_base_rot),
+            target_base_quat=ep.target_base_quat.clone(),
             base_displacement=out["base_displacement"],
             lift_height=out["lift_height"],
             max_lift=self.max_lift.clone(),
@@ -477,7 +476,7 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
     def _get_obs_extra(self, info: dict):
         ep = self.episode
         targets = {"target_angle": ep.target_angle[:, None], "target_base_pos": ep.target_base_pos,
-                   "target_base_quat": matrix_to_quat(ep.target_base_rot), "stage": ep.stage[:, None].float()}
+                   "target_base_quat": ep.target_base_quat, "stage": ep.stage[:, None].float()}
         return {**self._step_outputs()["obs"], "targets": targets}
 
     def compute_dense_reward(self, obs, action, info: dict):

@@ -12,7 +12,7 @@ Two halves, so the math can be compiled (``sim.compile``) and runs the same on b
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -51,7 +51,6 @@ class EnvState:
     base_linvel_w: torch.Tensor  # (N, 3)
     base_angvel_w: torch.Tensor  # (N, 3)
     finite_check: torch.Tensor  # (N,) sum of everything read; NaN/inf marks a broken simulation
-    goal_errors: dict = field(default_factory=dict)  # side -> (rotation (N, 3), keypoint (N, 21, 3)) errors
 
 
 class CpuSimReader:

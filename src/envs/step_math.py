@@ -27,7 +27,7 @@ from src.envs.state import PART_TOP, EnvState, SimReadout, hand_goal, state_from
 from src.mdp import features as F
 from src.mdp.control import ActionScales, residual_to_targets, synthesis_wrist_targets, wrist_target_root
 from src.mdp.kinematics import HandKinematics
-from src.mdp.rotations import axis_rotation, mat_mul, matrix_to_euler_xyz, matrix_to_quat, matrix_to_rotvec
+from src.mdp.rotations import axis_rotation, mat_mul, matrix_to_euler_xyz
 from src.mdp.terms import RewardTerms
 
 #: ``episode["control"]`` values: who drives an env's hands in its current stage.
@@ -78,14 +78,14 @@ class StepMath:
                 torch.zeros_like(state.angle), {})
             hand_reward[side] = torch.nan_to_num(total, nan=0.0)
             reward_terms[side] = logs
-        base_quat = matrix_to_quat(state.base_rot_w)
         base_displacement = (state.base_pos_w - episode["base_pos_init"]).norm(dim=-1)
         exploded = base_displacement > self.workspace_radius
         for side in self.sides:
             q, kin = state.hands[side].q, self.kin[side]
             beyond = (q < kin.lower - self.joint_limit_margin) | (q > kin.upper + self.joint_limit_margin)
             exploded = exploded | beyond.any(-1)
-        rel_rot = mat_mul(episode["target_base_rot"].transpose(-1, -2), state.base_rot_w)
+        # Geodesic angle to the target orientation from trace(R̄ᵀR) = Σ R̄ ⊙ R (no matmul, no log map).
+        cos = (((episode["target_base_rot"] * state.base_rot_w).sum((-1, -2)) - 1) / 2).clamp(-1.0, 1.0)
         return dict(
             obs=obs,
             hand_reward=hand_reward,
@@ -95,12 +95,12 @@ class StepMath:
             exploded=exploded,
             lift_height=state.base_pos_w[:, 2] - episode["base_pos_init"][:, 2],
             position_error=(episode["target_base_pos"] - state.base_pos_w).norm(dim=-1),
-            orientation_error=matrix_to_rotvec(rel_rot).norm(dim=-1),
+            orientation_error=torch.acos(cos),
             nan=~torch.isfinite(state.finite_check),
             angle=state.angle,
             base_pos_w=state.base_pos_w,
             base_rot_w=state.base_rot_w,
-            base_quat_w=base_quat,
+            base_quat_w=readout.base_quat_w,
             part_pos_w={s: state.obj[s].part_pos_w for s in self.sides},
             part_rot_w={s: state.obj[s].part_rot_w for s in self.sides},
             wrist_pos_w={s: state.hands[s].wrist_pos_w for s in self.sides},
@@ -141,8 +141,9 @@ class ActionMath:
     motion synthesis module for the wrist, the policy for the fingers (CONTROL_SYNTHESIS, wrist
     targets from :func:`synthesis_wrist_targets`); or a scripted motion (CONTROL_SCRIPTED: the
     targets ``scripted_q[side]`` a stage machine wrote). Hands a reference does not use
-    (``goals[side]["active"]`` false) hold ``hold_q[side]`` unless scripted. ``synthesis_rates`` = (position, rotation) fraction per step, None
-    for a task without that stage (its step then skips the synthesis math).
+    (``goals[side]["active"]`` false) hold ``hold_q[side]`` unless scripted. ``synthesis_rates`` =
+    (position, rotation) fraction per step, None for a task without that stage (its step then skips
+    the synthesis math).
 
     The synthesis module has its own, stiffer wrist gains. They are applied through the same drives
     by scaling the wrist's target error by ``synthesis_gain_ratio`` (6,) = K_synthesis / K: a drive
@@ -159,12 +160,12 @@ class ActionMath:
                  synthesis_rates: tuple[float, float] | None = None, synthesis_gain_ratio: torch.Tensor | None = None,
                  wrist_angle_lead: float = 0.0):
         self.sides = tuple(sides)
-        self.wrist_angle_lead = float(wrist_angle_lead)
         self.kin = kin
         self.scales = scales
         self.residual_base = residual_base
         self.synthesis_rates = synthesis_rates
         self.synthesis_gain_ratio = synthesis_gain_ratio
+        self.wrist_angle_lead = float(wrist_angle_lead)
 
     def __call__(self, actions: dict[str, torch.Tensor], q: dict[str, torch.Tensor], step: dict,
                  episode: dict) -> dict[str, torch.Tensor]:
