@@ -17,7 +17,7 @@ generate:
   objects: [box, laptop]     # chained one after another (paper Fig. 8)
   grasp_reference: 0         # which of each object's grasp references (index, wraps around)
   articulation_reference: 0  # which of its articulation references
-  seed: 0                    # target poses and angles are drawn as in the dynamic protocol
+  seed: 0                    # seeds object i's reset (seed + i): the dynamic task draws its target pose and angle
   keyframes: 4               # frames side by side in <stem>_keyframes.png (matplotlib; 0: none)
   video: auto                # <stem>.mp4 via SAPIEN's renderer: auto (where Vulkan exists) | true | false
   fps: 25                    # video frames per second of motion time

@@ -30,27 +30,24 @@ from src.eval.motion import SIDES, Motion, save_motion
 from src.fileio import atomic_write_text
 
 
-def sequence_options(env, name: str, cfg: DictConfig, rng: np.random.Generator) -> dict:
-    """Reset options of one object's sequence: its references, a target base pose and angle as in
-    the dynamic protocol (``task.sequence``), and the object the scene is rebuilt with."""
+def sequence_options(env, name: str, cfg: DictConfig) -> dict:
+    """Reset options of one object's sequence: the object the scene is rebuilt with and its
+    references. The target base pose and angle are the dynamic task's own draw (``task.sequence``),
+    seeded by the reset."""
     g = cfg.generate
     grasps, arts = env.bank.indices("grasp", name), env.bank.indices("articulate", name)
     if not grasps or not arts:
         raise ValueError(f"generate.objects: {name!r} needs grasp and articulation references; "
                          f"found {len(grasps)} grasp and {len(arts)} articulation in {env.bank.files}")
-    seq = cfg.task.sequence
-    (xlo, xhi), (ylo, yhi), (zlo, zhi) = seq.target_base.position_range
-    offset = [rng.uniform(xlo, xhi), rng.uniform(ylo, yhi), rng.uniform(zlo, zhi), 0.0, 0.0,
-              rng.uniform(-seq.target_base.yaw_range, seq.target_base.yaw_range)]
     return {"object": name, "reconfigure": True, "noise": False,
             "reference_index": grasps[int(g.grasp_reference) % len(grasps)],
-            "articulation_reference_index": arts[int(g.articulation_reference) % len(arts)],
-            "target_base_offset": torch.tensor([offset]), "target_angle": float(rng.uniform(*seq.target_angle_range))}
+            "articulation_reference_index": arts[int(g.articulation_reference) % len(arts)]}
 
 
 def run_sequence(env, policy, options: dict, seed: int) -> dict:
     """One composed sequence in sub-scene 0 -> per-step arrays, stage times and final errors."""
     obs, info = env.reset(seed=seed, options=options)
+    target_angle = float(env.final_target_angle[0])  # the articulation's; info's is the grasp stage's (0)
     steps = {"base": [], "angle": [], "stage": [], **{f"q_{s}": [] for s in env.sides}}
 
     def record(info):
@@ -77,7 +74,7 @@ def run_sequence(env, policy, options: dict, seed: int) -> dict:
         steps=steps, first=first,
         stage_steps={st.name: int((stages == i).sum()) for i, st in enumerate(env.stages)},
         position_error=float(info["position_error"][0]), orientation_error=float(info["orientation_error"][0]),
-        angle_error=float(info["angle_error"][0]), success=bool(info["success"][0]), target_angle=float(options["target_angle"]),
+        angle_error=float(info["angle_error"][0]), success=bool(info["success"][0]), target_angle=target_angle,
     )
 
 
@@ -101,7 +98,6 @@ def generate(cfg: DictConfig, out_dir: Path) -> dict:
 
         checkpoint = resolve_checkpoint(checkpoint)
     policy = make_policy(cfg, checkpoint, env)
-    rng = np.random.default_rng(int(cfg.generate.seed))
     dt = float(env.control_timestep)
     segments, motions, t_start = [], [], 0.0
     print(f"[generate] {len(names)} object(s) {names}, hands {hands}, "
@@ -109,7 +105,7 @@ def generate(cfg: DictConfig, out_dir: Path) -> dict:
           f"{env.sequence_length} steps each", flush=True)
     for i, name in enumerate(names):
         t0 = time.time()
-        options = sequence_options(env, name, cfg, rng)
+        options = sequence_options(env, name, cfg)
         result = run_sequence(env, policy, options, seed=int(cfg.generate.seed) + i)
         ref = env.bank.references
         meta = {"protocol": "dynamic", "object": name, "method": str(cfg.method.name),
