@@ -87,7 +87,11 @@ class Progress:
     def write(self, line: str, stream: TextIO | None = None) -> None:
         """Print a log line above the bar (the bar is cleared first and redrawn after)."""
         self.clear()
-        print(line, file=stream or sys.stdout, flush=True)
+        out = stream or sys.stdout
+        # The text and its newline in one write: print() writes them apart, and unbuffered (CI's
+        # PYTHONUNBUFFERED=1) another process sharing the stream, a torchrun rank, can land between.
+        out.write(line + "\n")
+        out.flush()
         if self.bar and self.done > self.start:
             self._draw()
 

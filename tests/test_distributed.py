@@ -134,7 +134,9 @@ def test_rsl_rl_ppo_with_multi_gpu_cfg_runs_on_gloo(tmp_path):
 
 # ---------------------------------------------------------------------------------------- torchrun
 
-_DIST_LINE = re.compile(r"^\[dist\] rank (\d+)/(\d+) (\w+) seed (\d+) (\w+) params ([0-9a-f]+)$", re.MULTILINE)
+# Not anchored at the line start: a rank writes its line in one write, but the other rank's
+# print() may have written a line's text and not yet its newline (``... ETA 0:00[dist] rank 1/2 ...``).
+_DIST_LINE = re.compile(r"\[dist\] rank (\d+)/(\d+) (\w+) seed (\d+) (\w+) params ([0-9a-f]+)$", re.MULTILINE)
 
 
 def _torchrun(*overrides: str) -> str:
@@ -149,6 +151,12 @@ def _rank_checksums(out: str) -> dict[int, tuple[int, str]]:
     rows = _DIST_LINE.findall(out)
     assert len(rows) == 2, out[-3000:]
     return {int(rank): (int(seed), digest) for rank, world, _phase, seed, _side, digest in rows if world == "2"}
+
+
+def test_each_ranks_line_is_read_whatever_precedes_it():
+    out = ("[phase1] it 2/2 | 0:03 elapsed, ETA 0:00[dist] rank 1/2 phase1 seed 1000001 right params 0abc\n\n"
+           "[dist] rank 0/2 phase1 seed 0 right params 0abc\n[train] phase1: done in 3s -> run/phase1\n")
+    assert _rank_checksums(out) == {0: (0, "0abc"), 1: (1000001, "0abc")}
 
 
 def _checkpoint_checksum(ckpt: Path) -> tuple[str, dict]:

@@ -61,6 +61,27 @@ def test_a_bar_on_a_terminal_plain_lines_elsewhere(capsys):
     assert capsys.readouterr().out.splitlines()[-1] == "[eval] 4/4 | 0:04 elapsed, ETA 0:00"
 
 
+class Writes(io.StringIO):
+    """A stream that records each write call, as an unbuffered pipe sees them."""
+
+    def __init__(self):
+        super().__init__()
+        self.calls = []
+
+    def write(self, text):
+        self.calls.append(text)
+        return super().write(text)
+
+
+def test_a_log_line_ends_in_the_same_write_as_its_text():
+    # Another process sharing the stream (a torchrun rank) can only land between whole lines.
+    out = Writes()
+    p = Progress(total=2, stream=io.StringIO())
+    p.write("[phase1] it 1/2 | 0:01 elapsed, ETA 0:01", stream=out)
+    p.write("[phase1] it 2/2 | 0:02 elapsed, ETA 0:00", stream=out)
+    assert out.calls == ["[phase1] it 1/2 | 0:01 elapsed, ETA 0:01\n", "[phase1] it 2/2 | 0:02 elapsed, ETA 0:00\n"]
+
+
 def test_paper_settings_on_cpu_name_the_cpu_scale_preset():
     hint = cpu_scale_hint(compose_cfg(["task=articulate", "curriculum=phase1"]))
     assert hint and "experiment=learn_box" in hint and "300 transitions per update" in hint
