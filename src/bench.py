@@ -42,11 +42,10 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from src.cli import hydra_app
+from src.config_check import BENCH_MEASURES as MEASURES
 from src.envs.factory import configure_torch, make_batched_env
-from src.rl.multi_agent import MultiHandRunner
+from src.rl.multi_agent import MultiHandRunner, agent_train_cfg
 from src.rl.vecenv import HandGroupEnv
-
-MEASURES = ("env", "physx", "inference", "train")
 
 
 def time_env_steps(env, steps: int, seed: int) -> tuple[float, dict[str, float]]:
@@ -152,8 +151,6 @@ def measure_train(runner: MultiHandRunner, iterations: int) -> dict:
 
 def run_benchmark(cfg: DictConfig, num_envs: int | None = None) -> dict:
     """One row; ``num_envs`` overrides ``sim.num_envs`` (a ``bench.scaling`` entry)."""
-    from src.train import agent_train_cfg
-
     measures = list(cfg.bench.get("measure") or ["env"])
     unknown = sorted(set(measures) - set(MEASURES))
     if unknown:

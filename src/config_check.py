@@ -21,6 +21,8 @@ CUDA_BACKENDS = ("physx_cuda", "cuda", "gpu")
 LOGGERS = ("none", "tensorboard", "wandb")
 START_METHODS = ("forkserver", "spawn")
 RESIDUAL_BASES = ("current", "reference")
+CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
+BENCH_MEASURES = ("env", "physx", "inference", "train")  # what src.bench can time (bench.measure)
 
 
 class ConfigError(ValueError):
@@ -209,6 +211,7 @@ def check_train(cfg: DictConfig) -> None:
     check_curriculum(cfg)
     if _value(cfg, "eval.after_train"):
         check_eval_settings(cfg)
+        check_after_train_protocols(cfg)
 
 
 def check_eval_settings(cfg: DictConfig) -> None:
@@ -220,10 +223,29 @@ def check_eval_settings(cfg: DictConfig) -> None:
     if _value(cfg, "eval.max_references") is not None:
         _count(cfg, "eval.max_references")
     protocols = _value(cfg, "eval.protocols")
-    if protocols is not None and (not isinstance(protocols, (list, ListConfig))
-                                  or any(str(p) not in ("grasp", "articulate", "dynamic") for p in protocols)):
-        raise ConfigError(f"eval.protocols={protocols} must list protocols from grasp, articulate, dynamic, "
-                          "e.g. [grasp,articulate]")
+    if protocols is not None and (not isinstance(protocols, (list, ListConfig)) or not protocols):
+        raise ConfigError(f"eval.protocols={protocols} must list protocols, e.g. [grasp,articulate]")
+    _choice(cfg, "protocol", _protocols(), "src/eval/protocols.py registers them")
+
+
+def _protocols() -> list[str]:
+    from src.eval.protocols import PROTOCOLS
+
+    return list(PROTOCOLS)
+
+
+def check_after_train_protocols(cfg: DictConfig) -> None:
+    """The protocols ``eval.after_train`` will run (``eval.protocols``, else the task's own) are
+    registered and, where not the trained task, have the task config their trials run on."""
+    task = str(_value(cfg, "task.name"))
+    for protocol in [str(p) for p in (_value(cfg, "eval.protocols") or [task])]:
+        key = "eval.protocols" if _value(cfg, "eval.protocols") else f"task={task} (eval.after_train runs its protocol)"
+        if protocol not in _protocols():
+            raise ConfigError(f"{key}: protocol {protocol!r} is not registered; choose from {', '.join(_protocols())}, "
+                              "register it in src/eval/protocols.py (register_protocol), or set eval.after_train=false")
+        path = CONF_DIR / "task" / f"{protocol}.yaml"
+        if protocol != task and not path.is_file():
+            raise ConfigError(f"{key}: protocol {protocol!r} runs on the task config {path}, which does not exist")
 
 
 def check_evaluate(cfg: DictConfig) -> None:
@@ -252,16 +274,14 @@ def check_evaluate(cfg: DictConfig) -> None:
 
 
 def check_bench(cfg: DictConfig) -> None:
-    from src.bench import MEASURES
-
     check_sim(cfg)
     check_training_sizes(cfg)
     for key in ("bench.steps", "bench.repeats", "bench.rollout_steps", "bench.train_iterations"):
         _count(cfg, key)
     measures = [str(m) for m in (_value(cfg, "bench.measure") or [])]
-    unknown = [m for m in measures if m not in MEASURES]
+    unknown = [m for m in measures if m not in BENCH_MEASURES]
     if unknown:
-        raise ConfigError(f"bench.measure has unknown entries {unknown}; choose from {list(MEASURES)}")
+        raise ConfigError(f"bench.measure has unknown entries {unknown}; choose from {list(BENCH_MEASURES)}")
     for k in _value(cfg, "bench.scaling") or []:
         if isinstance(k, bool) or not isinstance(k, int) or k < 1:
             raise ConfigError(f"bench.scaling={list(cfg.bench.scaling)} must list integers >= 1 (sim.num_envs values)")

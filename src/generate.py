@@ -26,7 +26,10 @@ from tensordict import TensorDict
 
 from src.cli import hydra_app
 from src.envs.factory import configure_torch, make_env
-from src.eval.motion import SIDES, Motion, save_motion
+from src.eval.evaluation import protocol_config
+from src.eval.motion import SIDES, Motion, load_motion, save_motion
+from src.eval.policy import make_policy
+from src.eval.sources import with_run_config
 from src.fileio import atomic_write_text
 
 
@@ -87,8 +90,6 @@ def to_motion(result: dict, sides, dt: float, metadata: dict, t0: float = 0.0) -
 
 
 def generate(cfg: DictConfig, out_dir: Path) -> dict:
-    from src.evaluate import make_policy
-
     names = [str(n) for n in cfg.generate.objects]
     hands = list(cfg.task.hands)
     env = make_env(cfg, hands, fix_base=False, objects=tuple(dict.fromkeys(names)), num_envs=1)
@@ -179,8 +180,6 @@ def pictures(cfg: DictConfig, motion: Motion, out_dir: Path, stem: str, title: s
 
 def pictures_of_file(cfg: DictConfig, out_dir: Path) -> dict:
     """``motion=<file>``: the pictures of a saved motion, nothing simulated."""
-    from src.eval.motion import load_motion
-
     path = Path(str(cfg.motion)).expanduser()
     if not path.is_file():
         raise FileNotFoundError(f"motion={cfg.motion}: no such file; pass a motion file (.npz) written by "
@@ -194,11 +193,7 @@ def generation_config(cfg: DictConfig) -> DictConfig:
     composed sequence in every case (the command line's ``task.*`` keys kept)."""
     overrides = list(HydraConfig.get().overrides.task) if HydraConfig.initialized() else []
     if cfg.get("checkpoint"):
-        from src.eval.sources import with_run_config
-
         cfg = with_run_config(cfg, Path(str(cfg.checkpoint)), overrides)
-    from src.evaluate import protocol_config
-
     cfg = protocol_config(cfg, "dynamic", overrides)
     with open_dict(cfg):
         cfg.task.sequence.compose = True

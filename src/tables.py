@@ -17,6 +17,7 @@ import json
 from collections.abc import Sequence
 from pathlib import Path
 
+from src.eval.protocols import PROTOCOLS
 from src.fileio import atomic_write_text
 
 #: Published numbers (paper Tables I, II, V; ARCTIC references, RaiSim), m and rad.
@@ -66,7 +67,7 @@ def collect(dirs: Sequence[str | Path]) -> list[dict]:
         files = [d] if d.is_file() else sorted(d.rglob("metrics.json"))
         for path in sorted(files, key=lambda p: p.stat().st_mtime):
             doc = normalise(json.loads(path.read_text()))
-            if doc.get("protocol") not in ("grasp", "articulate", "dynamic"):
+            if doc.get("protocol") not in PROTOCOLS:
                 continue
             key = (doc["protocol"], doc.get("base"), doc.get("method"), doc["ablation"], doc.get("seed"),
                    doc.get("checkpoint"), tuple(doc.get("objects") or ()))

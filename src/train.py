@@ -23,23 +23,17 @@ from omegaconf import DictConfig, OmegaConf
 
 from src.cli import hydra_app
 from src.envs.factory import configure_torch, make_batched_env
+from src.eval.evaluation import evaluate_after_training
 from src.progress import cpu_scale_hint
 from src.rl import distributed
-from src.run_config import freeze_environment_values
 from src.rl.checkpoints import atomic_write_text, latest_checkpoint, list_checkpoints, load_hand_state, save_checkpoint
 from src.rl.curriculum import HANDOFF_LOAD_CFG, Phase, init_source, phases_from_config
 from src.rl.distributed import SINGLE, DistInfo
 from src.rl.export import export_policies
 from src.rl.logger import RunLogger
-from src.rl.multi_agent import MultiHandRunner
+from src.rl.multi_agent import MultiHandRunner, agent_train_cfg
 from src.rl.vecenv import HandGroupEnv
-
-
-def agent_train_cfg(cfg: DictConfig) -> dict:
-    train_cfg = OmegaConf.to_container(cfg.agent, resolve=True)
-    dist = train_cfg["actor"]["distribution_cfg"]
-    dist["std_range"] = tuple(dist["std_range"])
-    return train_cfg
+from src.run_config import freeze_environment_values
 
 
 def git_info() -> dict:
@@ -175,19 +169,7 @@ def train(cfg: DictConfig, dist: DistInfo = SINGLE) -> dict:
         final = run_phase(cfg, phases, i, run_dir, dist)
     result = {"run_dir": str(run_dir), "checkpoint": str(final)}
     if cfg.eval.after_train and dist.is_main:
-        from src.evaluate import evaluate_checkpoint
-
-        # eval.protocols: the protocols a table needs (Table I: grasp and articulate); the task's own
-        # writes run_dir/metrics.json, any other run_dir/eval_<protocol>/metrics.json
-        for protocol in [str(p) for p in (cfg.eval.get("protocols") or [cfg.task.name])]:
-            own = protocol == str(cfg.task.name)
-            out = run_dir / ("metrics.json" if own else f"eval_{protocol}/metrics.json")
-            # as src.evaluate: articulation in the last phase's setting, grasp and dynamic trials lift the base
-            fix_base = phases[-1].fix_base if protocol == "articulate" else False
-            result.setdefault("metrics", {})[protocol] = evaluate_checkpoint(cfg, final, out, fix_base=fix_base,
-                                                                             protocol=protocol)
-        if len(result["metrics"]) == 1:
-            result["metrics"] = next(iter(result["metrics"].values()))
+        result["metrics"] = evaluate_after_training(cfg, run_dir, final, trained_fix_base=phases[-1].fix_base)
     return result
 
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from src.eval.metrics import PROTOCOL_KEYS
+from src.eval.protocols import PROTOCOLS
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -27,7 +27,7 @@ def test_train_then_evaluate_cli_writes_metrics(tmp_path):
               "eval.target_angles=[0.5,1.0]", "eval.max_references=1", f"hydra.run.dir={run_dir}")
     assert "[eval]" in out
     metrics = json.loads((run_dir / "metrics.json").read_text())
-    assert set(PROTOCOL_KEYS["articulate"]) <= set(metrics) and metrics["n_trials"] == 2
+    assert set(PROTOCOLS["articulate"].metric_keys) <= set(metrics) and metrics["n_trials"] == 2
     assert 0.0 <= metrics["suc_a"] <= 1.0 and metrics["aae"] >= 0.0
     assert "suc_g" not in metrics  # not defined by the articulation protocol
     assert (run_dir / ".hydra" / "config.yaml").is_file() and (run_dir / "git.json").is_file()

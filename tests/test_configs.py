@@ -76,7 +76,7 @@ def test_paper_hyperparameters():
 
 
 def test_evaluation_takes_env_and_policy_settings_from_the_training_run(tmp_path):
-    from src.evaluate import with_run_config
+    from src.eval.sources import with_run_config
 
     train_cfg = compose_cfg(["experiment=learn_box"])
     (tmp_path / ".hydra").mkdir()

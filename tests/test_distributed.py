@@ -103,7 +103,7 @@ def test_rsl_rl_ppo_with_multi_gpu_cfg_runs_on_gloo(tmp_path):
     statistics, parameter broadcast) on CPU tensors, in a one-process gloo group."""
     from rsl_rl.algorithms import PPO
 
-    from src.train import agent_train_cfg
+    from src.rl.multi_agent import agent_train_cfg
 
     assert not dist.is_initialized()
     dist.init_process_group("gloo", init_method=f"file://{tmp_path / 'store'}", rank=0, world_size=1)

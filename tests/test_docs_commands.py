@@ -14,12 +14,15 @@ from pathlib import Path
 import pytest
 
 from src.cli import check_group_options, compose, parse_overrides
+from tests.test_new_task import example_commands
 from tests.test_readme_commands import HYDRA_APPS, concrete
 
 REPO = Path(__file__).resolve().parents[1]
 PAGES = sorted(p for p in (REPO / "docs").rglob("*.md") if "data" not in p.parts) + [REPO / "sweeps" / "README.md"]
 #: commands a page shows to demonstrate the error they give
 SHOWN_AS_ERRORS = {"python -m src.train task=foo"}
+#: commands of docs/architecture.md's worked example: they need its files, and tests/test_new_task.py runs them
+NEED_THE_WORKED_EXAMPLE = example_commands()
 #: modules that build assets when run: importable with a main() is what is checked
 BUILDERS = ("src.assets.hand", "src.assets.objects", "src.references.synthesize", "src.assets.mano_hand")
 
@@ -65,6 +68,8 @@ def test_a_documented_command_works_as_written(page, command, tmp_path, monkeypa
         module, args = words[2], words[3:]
     else:
         module, args = words[1], words[2:]
+    if command in NEED_THE_WORKED_EXAMPLE:
+        return
     if module in HYDRA_APPS and module not in BUILDERS:
         if command in SHOWN_AS_ERRORS:
             with pytest.raises(Exception, match="unknown"):

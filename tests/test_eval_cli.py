@@ -155,7 +155,7 @@ def test_the_results_page_evaluation_commands_compose(tmp_path):
 
 
 def test_grasp_trials_add_the_synthesis_steps_to_the_grasp_steps():
-    from src.evaluate import with_episode_length
+    from src.eval.evaluation import with_episode_length
 
     assert with_episode_length(compose_cfg(["task=grasp"]), "grasp").task.episode_length == 300 + 300  # a run's config
     shorter = compose_cfg(["task=grasp", "task.grasp_steps=10", "eval.synthesis_steps=5"], config_name="evaluate")

@@ -9,7 +9,7 @@ from types import SimpleNamespace
 import pytest
 import torch
 
-from src.eval.metrics import PROTOCOL_KEYS
+from src.eval.protocols import PROTOCOLS
 from src.eval.runner import run_trials, zero_policy
 from src.eval.trials import articulation_trials, grasp_trials
 from tests.conftest import compose_cfg
@@ -124,7 +124,7 @@ def test_grasp_targets_reach_the_env_and_the_metrics_on_the_fake_env():
 
 
 def test_evaluate_writes_metrics_trials_and_motions_that_score_the_same(tmp_path, monkeypatch):
-    import src.evaluate as evaluate
+    import src.eval.evaluation as evaluate
 
     built = []
 
@@ -142,12 +142,12 @@ def test_evaluate_writes_metrics_trials_and_motions_that_score_the_same(tmp_path
     assert written["n_trials"] == 20 and written["method"] == "pd_ik" and written["base"] == "free"
     assert written["suc_a"] == pytest.approx(0.5) and set(written["per_object"]) == {"box", "laptop"}
     assert {k for k in ("suc_g", "pe", "ae", "suc_t", "track_g") if k in written} == set()
-    assert set(PROTOCOL_KEYS["articulate"]) <= set(written)
+    assert set(PROTOCOLS["articulate"].metric_keys) <= set(written)
     assert len((tmp_path / "eval" / "trials.csv").read_text().splitlines()) == 21
     assert len(list((tmp_path / "eval" / "motions").glob("*.npz"))) == 20
     # The saved motions alone give the same numbers.
     rescored = evaluate.score(str(tmp_path / "eval" / "motions"), tmp_path / "rescored")
-    for key in PROTOCOL_KEYS["articulate"]:
+    for key in PROTOCOLS["articulate"].metric_keys:
         assert rescored[key] == pytest.approx(written[key])
     assert rescored["method"] == "pd_ik"
 
@@ -155,7 +155,7 @@ def test_evaluate_writes_metrics_trials_and_motions_that_score_the_same(tmp_path
 def test_articulation_protocol_on_the_real_env(tmp_path):
     """PD+IK on the procedural box: trials, metrics.json and valid motion files from the real env."""
     from src.eval.motion import load_motion
-    from src.evaluate import evaluate
+    from src.eval.evaluation import evaluate
 
     cfg = compose_cfg(["method=pd_ik", "task.hands=[right]", "objects.names=[box]", "task.episode_length=10",
                        "eval.target_angles=[0.5,1.0]", "eval.save_motions=true", "eval.max_references=1"],
@@ -175,7 +175,7 @@ def test_grasp_protocol_on_the_real_env(tmp_path):
     import numpy as np
 
     from src.eval.motion import load_motion
-    from src.evaluate import evaluate
+    from src.eval.evaluation import evaluate
     from src.envs.references import default_reference_dir, reference_file
 
     shipped = json.loads(reference_file(default_reference_dir(), "train", "box").read_text())
@@ -187,7 +187,7 @@ def test_grasp_protocol_on_the_real_env(tmp_path):
                        f"objects.reference_dir={tmp_path / 'refs'}", "task.grasp_steps=5", "eval.synthesis_steps=5",
                        "eval.grasp_poses=2", "eval.save_motions=true"], config_name="evaluate")
     doc = evaluate(cfg, None, tmp_path / "out", "grasp", fix_base=False)
-    assert doc["n_trials"] == 2 and doc["episode_steps"] == 10 and set(PROTOCOL_KEYS["grasp"]) <= set(doc)
+    assert doc["n_trials"] == 2 and doc["episode_steps"] == 10 and set(PROTOCOLS["grasp"].metric_keys) <= set(doc)
     for path in sorted((tmp_path / "out" / "motions").glob("*.npz")):
         motion = load_motion(path)
         initial, target = np.array(motion.metadata["initial_base_pose"]), np.array(motion.metadata["target_base_pose"])
@@ -201,7 +201,7 @@ def test_worker_processes_score_the_same_trials_as_one_env(tmp_path):
     """sim.num_envs=2 on the CPU backend: two worker processes, each given its own trials."""
     import csv
 
-    from src.evaluate import evaluate
+    from src.eval.evaluation import evaluate
 
     rows = {}
     for num_envs in (1, 2):
@@ -224,7 +224,7 @@ def test_dynamic_protocol_on_the_real_env(tmp_path):
     import math
 
     from src.envs.references import default_reference_dir, reference_file
-    from src.evaluate import evaluate
+    from src.eval.evaluation import evaluate
 
     shipped = json.loads(reference_file(default_reference_dir(), "train", "box").read_text())
     right = next(r for r in shipped["references"] if r["name"].startswith("box_articulate_right"))
@@ -235,7 +235,7 @@ def test_dynamic_protocol_on_the_real_env(tmp_path):
     cfg = compose_cfg(["method=pd_ik", "task=dynamic", "task.hands=[right]", "objects.names=[box]",
                        f"objects.reference_dir={tmp_path / 'refs'}", *stages], config_name="evaluate")
     doc = evaluate(cfg, None, tmp_path / "out", "dynamic", fix_base=False)
-    assert doc["n_trials"] == 1 and doc["episode_steps"] == 12 and set(PROTOCOL_KEYS["dynamic"]) <= set(doc)
+    assert doc["n_trials"] == 1 and doc["episode_steps"] == 12 and set(PROTOCOLS["dynamic"].metric_keys) <= set(doc)
     import csv
 
     (row,) = csv.DictReader((tmp_path / "out" / "trials.csv").open())

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from src.eval.metrics import (PROTOCOL_KEYS, aggregate, geodesic_angle, lifted_and_held, opened_without_slip,
-                              trial_metrics)
+from src.eval.metrics import geodesic_angle, lifted_and_held, opened_without_slip
+from src.eval.protocols import PROTOCOLS, aggregate, trial_metrics
 from src.eval.motion import Motion
 
 IDENTITY = [1.0, 0.0, 0.0, 0.0]
@@ -82,7 +82,7 @@ def test_articulation_trial_metrics_from_a_motion():
     assert m["track_a"] == 1.0  # within 0.1 rad of the target at the end
     off_target = trial_metrics(motion("articulate", pos, angle=[0, 0.3, 0.55, 0.55, 0.55], target_angle=1.5))
     assert off_target["suc_a"] == 1.0 and off_target["track_a"] == 0.0 and off_target["aae"] == pytest.approx(0.95)
-    assert set(PROTOCOL_KEYS["articulate"]) <= set(m) and "suc_g" not in m
+    assert set(PROTOCOLS["articulate"].metric_keys) <= set(m) and "suc_g" not in m
 
 
 def test_grasp_trial_metrics_from_a_motion():

@@ -63,7 +63,7 @@ def test_a_bad_motion_file_names_the_file_and_the_key(tmp_path, changes, key):
 
 
 def test_score_a_folder_of_motion_files(tmp_path):
-    from src.evaluate import score
+    from src.eval.evaluation import score
 
     folder = tmp_path / "motions"
     save_motion(folder / "a.npz", lid_motion(final_angle=0.95, target_angle=1.0))  # success, tracked

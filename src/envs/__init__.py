@@ -1,3 +1,12 @@
-"""ManiSkill tasks; importing this package registers their env ids with gymnasium."""
+"""ManiSkill tasks; importing this package registers their env ids with gymnasium.
 
-from src.envs import articulate, dynamic, grasp  # noqa: F401
+Every module of the package is imported here, so a task module (a ``HandObjectEnv`` subclass under
+``@register_env``, e.g. ``grasp.py``) registers its env id by being in this folder: adding a task
+touches no list (docs/architecture.md).
+"""
+
+import importlib
+import pkgutil
+
+for _module in pkgutil.iter_modules(__path__):
+    importlib.import_module(f"{__name__}.{_module.name}")

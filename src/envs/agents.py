@@ -93,7 +93,7 @@ class HandAgent(BaseAgent):
         names = [j.name for j in self.robot.get_active_joints()]
         if sorted(names) != sorted(joint_names(self.side)):
             raise RuntimeError(
-                f"hand URDF {self.urdf_path} does not have the expected joints; expected the 51 joints of "
+                f"hand URDF {self.urdf_path} does not have the expected joints; expected the {NUM_DOF} joints of "
                 f"src.assets.hand.joint_names({self.side!r}). Regenerate it with `python -m src.assets.hand`."
             )
         assert len(names) == NUM_DOF

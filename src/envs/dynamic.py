@@ -18,7 +18,7 @@ articulate policy    target angle ω̄; base goal = where the base now is; openi
 
 Success (Suc.T) at a step: PE < ``success.position_error``, AE < ``success.orientation_error`` and
 AAE < ``success.angle_error``; the protocol reads it at the end of the sequence. Chaining several
-objects is running this plan once per object (``src.eval.sequence``), the hands carried over.
+objects is running this plan once per object (``python -m src.generate``), the hands carried over.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Building the task envs from a Hydra config (the one place that maps config keys to env kwargs)."""
+"""Building the task envs from a Hydra config (its keys -> env kwargs: ``src.envs.defaults.env_kwargs``)."""
 
 from __future__ import annotations
 

@@ -2,8 +2,8 @@
 
 The shared base of the grasp, articulate and dynamic tasks (ManiSkill ``BaseEnv``). A task is a thin
 subclass: its ``task_name`` (whose ``conf/task/<name>.yaml`` holds its defaults), its success test
-(``_success``) and, where it has stages, ``_advance_stages``. Everything else — scene, references,
-episodes as per-env tensors (``src.envs.episodes``), residual actions, features and the reward
+(``_success``) and, where it has stages, ``_stage_plan`` and ``_on_enter_stage``. Everything else —
+scene, references, episodes as per-env tensors (``src.envs.episodes``), residual actions, features and the reward
 terms the task's config names — lives here or in ``src.mdp``. ``evaluate()`` feeds both the
 reward and the success flag.
 

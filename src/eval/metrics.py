@@ -4,32 +4,35 @@ Every metric is computed from a trial's motion (:class:`src.eval.motion.Motion`)
 the evaluation simulated and a motion file from elsewhere are scored by the same code. Where the
 official code computes something else, docs/evaluation.md says so.
 
-Per trial (:func:`trial_metrics`), then averaged over trials (:func:`aggregate`). Each protocol
-defines its own keys; metrics.json leaves the others out:
+A motion's quantities (:func:`trial_quantities`) feed each protocol's per-trial metrics; which
+function and which keys a protocol uses is its entry in :mod:`src.eval.protocols` (metrics.json
+leaves the other protocols' keys out):
 
-- grasp: ``suc_g`` (lifted > 0.1 m and never dropped after), ``pe`` (final position error),
-  ``ae`` (geodesic angle between final and target orientation), ``track_g`` (final PE < 0.05 m and
-  AE < 0.2 rad: reached the target pose).
-- articulate: ``suc_a`` (opened > 0.3 rad and still opened at the end, no slip), ``aae`` (final
-  |ω̄ − ω|), ``sd`` (mean over steps of the base displacement), ``track_a`` (final |ω̄ − ω| < 0.1 rad).
-- dynamic: ``suc_t`` (final PE < 0.05 m, AE < 0.2 rad and AAE < 0.5 rad), ``pe``, ``ae``, ``aae``.
+- grasp (:func:`grasp_metrics`): ``suc_g`` (lifted > 0.1 m and never dropped after), ``pe`` (final
+  position error), ``ae`` (geodesic angle between final and target orientation), ``track_g``
+  (final PE < 0.05 m and AE < 0.2 rad: reached the target pose).
+- articulate (:func:`articulation_metrics`): ``suc_a`` (opened > 0.3 rad and still opened at the
+  end, no slip), ``aae`` (final |ω̄ − ω|), ``sd`` (mean over steps of the base displacement),
+  ``track_a`` (final |ω̄ − ω| < 0.1 rad).
+- dynamic (:func:`dynamic_metrics`): ``suc_t`` (final PE < 0.05 m, AE < 0.2 rad and AAE < 0.5 rad),
+  ``pe``, ``ae``, ``aae``.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
-#: Every metric a metrics.json may hold (the paper's and the stricter tracking rates).
-METRIC_KEYS = ("suc_g", "pe", "ae", "suc_a", "aae", "sd", "suc_t", "track_g", "track_a")
-#: The keys each protocol defines (paper Table I: grasp and articulate columns; Table II: dynamic).
-PROTOCOL_KEYS = {
-    "grasp": ("suc_g", "pe", "ae", "track_g"),
-    "articulate": ("suc_a", "aae", "sd", "track_a"),
-    "dynamic": ("suc_t", "pe", "ae", "aae"),
-}
+#: Every metric a metrics.json may hold (the paper's and the stricter tracking rates), with the
+#: name the console summary prints.
+METRIC_NAMES = {"suc_g": "Suc.G", "pe": "PE", "ae": "AE", "suc_a": "Suc.A", "aae": "AAE", "sd": "SD",
+                "suc_t": "Suc.T", "track_g": "track.G", "track_a": "track.A"}
+METRIC_KEYS = tuple(METRIC_NAMES)
+#: The success and tracking rates: 0 for a trial whose simulation broke, whatever its motion shows.
+RATE_KEYS = ("suc_g", "suc_a", "suc_t", "track_g", "track_a")
 
 LIFT_THRESHOLD = 0.1  # m: Suc.G's lift height
 OPEN_THRESHOLD = 0.3  # rad: Suc.A's opening
@@ -72,50 +75,57 @@ def opened_without_slip(opening: np.ndarray, angle: np.ndarray, base_displacemen
                 and np.max(base_displacement) < SLIP_DISTANCE)
 
 
-def trial_metrics(motion) -> dict[str, float]:
-    """Per-trial metrics of one :class:`~src.eval.motion.Motion` under its ``metadata["protocol"]``.
+@dataclass(frozen=True)
+class TrialQuantities:
+    """What a trial's metrics are made of, from its motion: per step (T,) and final errors."""
 
-    Also returns the raw per-trial quantities the metrics are made of (``final_pe``, ``final_ae``,
-    ``final_aae``, ``mean_displacement``, ``max_lift``, ``max_opening``) for the per-trial CSV.
-    """
+    lift: np.ndarray  # (T,) m, base height above its start
+    opening: np.ndarray  # (T,) rad, angle − initial angle
+    angle: np.ndarray  # (T,) rad
+    displacement: np.ndarray  # (T,) m, base distance from its start
+    pe: float  # m, final position error to the target base pose
+    ae: float  # rad, final orientation error (geodesic)
+    aae: float  # rad, final |ω̄ − ω|
+
+    def raw(self) -> dict[str, float]:
+        """The per-trial CSV's raw columns."""
+        return {"final_pe": self.pe, "final_ae": self.ae, "final_aae": self.aae,
+                "mean_displacement": float(self.displacement.mean()), "max_lift": float(self.lift.max()),
+                "max_opening": float(self.opening.max())}
+
+
+def trial_quantities(motion) -> TrialQuantities:
+    """The quantities of one :class:`~src.eval.motion.Motion` (its metadata gives start and targets)."""
     meta = motion.metadata
-    protocol = meta["protocol"]
     pose = np.asarray(motion.object_base_pose, dtype=np.float64)
     init = np.asarray(meta["initial_base_pose"], dtype=np.float64)
     target = np.asarray(meta["target_base_pose"], dtype=np.float64)
     angle = np.asarray(motion.object_angle, dtype=np.float64)
-    displacement = np.linalg.norm(pose[:, :3] - init[:3], axis=-1)
-    lift = pose[:, 2] - init[2]
-    opening = angle - motion.initial_angle
-    pe = float(np.linalg.norm(target[:3] - pose[-1, :3]))
-    ae = float(geodesic_angle(pose[-1, 3:], target[3:]))
-    aae = float(abs(float(meta["target_angle"]) - angle[-1]))
-    raw = {"final_pe": pe, "final_ae": ae, "final_aae": aae, "mean_displacement": float(displacement.mean()),
-           "max_lift": float(lift.max()), "max_opening": float(opening.max())}
-    if protocol == "grasp":
-        per = {"suc_g": float(lifted_and_held(lift)), "pe": pe, "ae": ae,
-               "track_g": float(pe < PE_THRESHOLD and ae < AE_THRESHOLD)}
-    elif protocol == "articulate":
-        per = {"suc_a": float(opened_without_slip(opening, angle, displacement)), "aae": aae,
-               "sd": float(displacement.mean()), "track_a": float(aae < AAE_THRESHOLD_TRACK)}
-    elif protocol == "dynamic":
-        per = {"suc_t": float(pe < PE_THRESHOLD and ae < AE_THRESHOLD and aae < AAE_THRESHOLD_T),
-               "pe": pe, "ae": ae, "aae": aae}
-    else:
-        raise ValueError(f"protocol={protocol!r}: choose one of {sorted(PROTOCOL_KEYS)}")
-    return {**per, **raw}
+    return TrialQuantities(
+        lift=pose[:, 2] - init[2], opening=angle - motion.initial_angle, angle=angle,
+        displacement=np.linalg.norm(pose[:, :3] - init[:3], axis=-1),
+        pe=float(np.linalg.norm(target[:3] - pose[-1, :3])), ae=float(geodesic_angle(pose[-1, 3:], target[3:])),
+        aae=float(abs(float(meta["target_angle"]) - angle[-1])))
+
+
+def grasp_metrics(q: TrialQuantities) -> dict[str, float]:
+    return {"suc_g": float(lifted_and_held(q.lift)), "pe": q.pe, "ae": q.ae,
+            "track_g": float(q.pe < PE_THRESHOLD and q.ae < AE_THRESHOLD)}
+
+
+def articulation_metrics(q: TrialQuantities) -> dict[str, float]:
+    return {"suc_a": float(opened_without_slip(q.opening, q.angle, q.displacement)), "aae": q.aae,
+            "sd": float(q.displacement.mean()), "track_a": float(q.aae < AAE_THRESHOLD_TRACK)}
+
+
+def dynamic_metrics(q: TrialQuantities) -> dict[str, float]:
+    return {"suc_t": float(q.pe < PE_THRESHOLD and q.ae < AE_THRESHOLD and q.aae < AAE_THRESHOLD_T),
+            "pe": q.pe, "ae": q.ae, "aae": q.aae}
 
 
 def mean(values: Sequence[float]) -> float | None:
     values = [float(v) for v in values]
     return sum(values) / len(values) if values else None
-
-
-def aggregate(per_trial: Sequence[dict], protocol: str) -> dict[str, float | None]:
-    """Means over trials of the protocol's keys (:data:`PROTOCOL_KEYS`); None for no trials."""
-    if protocol not in PROTOCOL_KEYS:
-        raise ValueError(f"protocol={protocol!r}: choose one of {sorted(PROTOCOL_KEYS)}")
-    return {k: mean([t[k] for t in per_trial]) for k in PROTOCOL_KEYS[protocol]}
 
 
 def is_finite_metrics(metrics: dict) -> bool:

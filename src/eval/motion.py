@@ -25,12 +25,12 @@ from pathlib import Path
 
 import numpy as np
 
+from src.assets.mano_convention import NUM_DOF
+from src.eval.protocols import PROTOCOLS
 from src.fileio import atomic_write
 
 FORMAT_VERSION = 1
 SIDES = ("right", "left")
-NUM_HAND_DOF = 51
-PROTOCOLS = ("grasp", "articulate", "dynamic")
 #: metadata entries every file has, and the length of the list-valued ones (None: scalar or text)
 REQUIRED_METADATA = {"protocol": None, "object": None, "initial_base_pose": 7, "target_base_pose": 7,
                      "target_angle": None}
@@ -44,7 +44,7 @@ class MotionFormatError(ValueError):
 class Motion:
     """One trial. Shapes as in the module docstring; ``metadata`` as a dict."""
 
-    hand_qpos: dict[str, np.ndarray]  # side -> (T, 51)
+    hand_qpos: dict[str, np.ndarray]  # side -> (T, NUM_DOF = 51)
     active: dict[str, bool]  # side -> bool
     object_base_pose: np.ndarray  # (T, 7)
     object_angle: np.ndarray  # (T,)
@@ -72,7 +72,7 @@ def motion_arrays(motion: Motion) -> dict[str, np.ndarray]:
     steps = arrays["object_angle"].shape[0]
     for side in SIDES:
         qpos = motion.hand_qpos.get(side)
-        arrays[f"hand_qpos_{side}"] = (np.zeros((steps, NUM_HAND_DOF)) if qpos is None
+        arrays[f"hand_qpos_{side}"] = (np.zeros((steps, NUM_DOF)) if qpos is None
                                        else np.asarray(qpos, dtype=np.float64))
         arrays[f"active_{side}"] = np.array(bool(motion.active.get(side, False)))
     return arrays
@@ -146,7 +146,7 @@ def validate_arrays(arrays: dict, where: str) -> dict:
     if np.any(np.linalg.norm(pose[:, 3:], axis=-1) < 1e-6):
         raise MotionFormatError(f"{where}: key 'object_base_pose' has a zero quaternion (columns 3:7 are qw, qx, qy, qz)")
     for side in SIDES:
-        _check_numeric(_require(arrays, f"hand_qpos_{side}", where), f"hand_qpos_{side}", (steps, NUM_HAND_DOF), where)
+        _check_numeric(_require(arrays, f"hand_qpos_{side}", where), f"hand_qpos_{side}", (steps, NUM_DOF), where)
         active = _require(arrays, f"active_{side}", where)
         if active.shape != () or active.dtype != np.bool_:
             raise MotionFormatError(f"{where}: key 'active_{side}' must be a scalar bool, got {active.dtype} {active.shape}")
@@ -169,7 +169,8 @@ def parse_metadata(raw: np.ndarray, where: str) -> dict:
             if arr.shape != (length,) or not np.all(np.isfinite(arr)):
                 raise MotionFormatError(f"{where}: metadata {key!r} must be a list of {length} finite numbers, got {value!r}")
     if metadata["protocol"] not in PROTOCOLS:
-        raise MotionFormatError(f"{where}: metadata 'protocol' is {metadata['protocol']!r}; expected one of {PROTOCOLS}")
+        raise MotionFormatError(f"{where}: metadata 'protocol' is {metadata['protocol']!r}; expected one of "
+                                f"{list(PROTOCOLS)} (src/eval/protocols.py)")
     if not isinstance(metadata["target_angle"], (int, float)) or not np.isfinite(metadata["target_angle"]):
         raise MotionFormatError(f"{where}: metadata 'target_angle' must be a finite number (rad), got {metadata['target_angle']!r}")
     return metadata

@@ -9,8 +9,9 @@ import math
 from collections.abc import Sequence
 from pathlib import Path
 
-from src.eval.metrics import PROTOCOL_KEYS, aggregate, is_finite_metrics, trial_metrics
+from src.eval.metrics import METRIC_NAMES, RATE_KEYS, is_finite_metrics
 from src.eval.motion import Motion, save_motion
+from src.eval.protocols import aggregate, get_protocol, trial_metrics
 from src.fileio import atomic_write_text
 
 #: trials.csv columns before the per-trial metrics
@@ -28,7 +29,7 @@ def score_motion(index: int, motion: Motion, flags: dict | None = None, motion_f
     flags = flags or {}
     if flags.get("nan"):
         # The simulation broke: scored up to its last finite step, but never a success.
-        for key in ("suc_g", "suc_a", "suc_t", "track_g", "track_a"):
+        for key in RATE_KEYS:
             if key in row:
                 row[key] = 0.0
     row.update({k: flags[k] for k in ("env_success", "nan") if k in flags})
@@ -65,7 +66,7 @@ def metrics_document(rows: Sequence[dict], protocol: str, info: dict) -> dict:
     doc.setdefault("objects", objects)
     doc["nan_trials"] = sum(bool(r.get("nan")) for r in rows)
     if not is_finite_metrics(doc):
-        bad = [k for k in PROTOCOL_KEYS[protocol] if doc[k] is not None and not math.isfinite(doc[k])]
+        bad = [k for k in get_protocol(protocol).metric_keys if doc[k] is not None and not math.isfinite(doc[k])]
         raise ValueError(f"metrics {bad} are not finite; trials.csv rows hold the per-trial values")
     return doc
 
@@ -80,7 +81,6 @@ def write_results(out_dir: Path, rows: Sequence[dict], protocol: str, info: dict
 
 
 def summary_line(doc: dict) -> str:
-    names = {"suc_g": "Suc.G", "pe": "PE", "ae": "AE", "suc_a": "Suc.A", "aae": "AAE", "sd": "SD",
-             "suc_t": "Suc.T", "track_g": "track.G", "track_a": "track.A"}
-    values = "  ".join(f"{names[k]} " + ("–" if doc[k] is None else f"{doc[k]:.3f}") for k in PROTOCOL_KEYS[doc["protocol"]])
+    values = "  ".join(f"{METRIC_NAMES[k]} " + ("–" if doc[k] is None else f"{doc[k]:.3f}")
+                       for k in get_protocol(doc["protocol"]).metric_keys)
     return f"[eval] {doc['protocol']} ({doc.get('method', '?')}, {doc['n_trials']} trials): {values}"

@@ -19,6 +19,7 @@ import numpy as np
 import torch
 from tensordict import TensorDict
 
+from src.assets.mano_convention import NUM_DOF
 from src.eval.motion import SIDES, Motion
 from src.progress import Progress
 
@@ -33,7 +34,7 @@ TARGET_KEYS = ("target_base_pos", "target_base_quat", "target_angle")
 
 def zero_policy(num_envs: int, device="cpu") -> PolicyFn:
     """No learned policy: zero residuals (PD+IK with ``residual_base=reference``)."""
-    return lambda side, obs: torch.zeros(num_envs, 51, device=device)
+    return lambda side, obs: torch.zeros(num_envs, NUM_DOF, device=device)
 
 
 def batch_options(trials: Sequence[dict]) -> dict[str, torch.Tensor]:
@@ -100,7 +101,7 @@ class Recorder:
                 **extra_metadata,
             }
             motion = Motion(
-                hand_qpos={s: stacked[f"hand_qpos_{s}"][i, :end] if s in self.sides else np.zeros((end, 51)) for s in SIDES},
+                hand_qpos={s: stacked[f"hand_qpos_{s}"][i, :end] if s in self.sides else np.zeros((end, NUM_DOF)) for s in SIDES},
                 # A hand takes part if the env has it and the trial's references use it.
                 active={s: s in self.sides and s in (trial.get("hands") or self.sides) for s in SIDES},
                 object_base_pose=pose, object_angle=stacked["angle"][i, :end], time=np.arange(end) * dt,

@@ -2,8 +2,8 @@
 
 A term is registered where it is defined (``@reward_term`` in ``src.mdp.rewards``). Its argument
 names are the names of the per-step inputs the step math provides (``StepMath.term_inputs``), so
-adding a term is one function here plus one weight in ``conf/reward/*.yaml``; a task picks its
-terms by name (``task.reward_terms``).
+adding a term is one function in ``src.mdp.rewards`` plus its weight in ``conf/reward/*.yaml``; a
+task uses it once its name is in the task's ``reward_terms`` (docs/architecture.md's worked example).
 """
 
 from __future__ import annotations

@@ -19,9 +19,19 @@ from collections import defaultdict
 from collections.abc import Callable, Sequence
 
 import torch
+from omegaconf import DictConfig, OmegaConf
 from rsl_rl.algorithms import PPO
 
 from src.rl.vecenv import HandGroupEnv, HandView
+
+
+def agent_train_cfg(cfg: DictConfig) -> dict:
+    """rsl-rl's train config (a fresh plain dict) from the run config's ``agent`` group: what every
+    runner is built with, for training, evaluation and the benchmark alike."""
+    train_cfg = OmegaConf.to_container(cfg.agent, resolve=True)
+    dist = train_cfg["actor"]["distribution_cfg"]
+    dist["std_range"] = tuple(dist["std_range"])
+    return train_cfg
 
 
 def scale_actor_output(actor: torch.nn.Module, gain: float) -> None:

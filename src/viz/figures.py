@@ -9,6 +9,8 @@ figure comes from a simulation run here (CPU, no Vulkan): about two minutes on 2
 from __future__ import annotations
 
 import argparse
+import subprocess
+import sys
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path
@@ -55,14 +57,18 @@ def save(fig, path: Path, dpi: int = 80) -> Path:
     return small_png(path)
 
 
+def run_command(module: str, *args: str) -> None:
+    """``python -m <module> <args>`` from the repository root, as the docs show it: the figures run
+    the user's commands rather than import the entry points."""
+    subprocess.run([sys.executable, "-m", module, *args], cwd=REPO, check=True)
+
+
 def pd_ik_motion(protocol: str, work: Path, extra: Sequence[str] = ()) -> Path:
     """One PD+IK trial of ``protocol`` on the box (right hand) saved as a motion file."""
-    from src.evaluate import main as evaluate
-
     out = work / f"pd_ik_{protocol}"
-    evaluate(["method=pd_ik", f"protocol={protocol}", "task.hands=[right]", "objects.names=[box]",
-              "eval.max_references=1", "eval.target_angles=[1.0]", "eval.grasp_poses=1", "eval.save_motions=true",
-              *extra, f"hydra.run.dir={out}"])
+    run_command("src.evaluate", "method=pd_ik", f"protocol={protocol}", "task.hands=[right]", "objects.names=[box]",
+                "eval.max_references=1", "eval.target_angles=[1.0]", "eval.grasp_poses=1", "eval.save_motions=true",
+                *extra, f"hydra.run.dir={out}")
     return sorted((out / "motions").glob("*.npz"))[0]
 
 
@@ -164,22 +170,19 @@ def rewards_figure(terms: dict, dt: float, out: Path) -> Path:
 
 def curriculum_figure(work: Path, out: Path, iterations: int = 30) -> Path:
     """Training curves of a short phase 1 -> phase 2 run (the CPU-scale preset)."""
-    from src.train import main as train
-
     run = work / "curriculum_run"
-    train(["experiment=quickstart", "curriculum=full", f"train.iterations={iterations}", "train.save_interval=1000",
-           "eval.after_train=false", "train.export=false", "logger=none", f"hydra.run.dir={run}"])
+    run_command("src.train", "experiment=quickstart", "curriculum=full", f"train.iterations={iterations}",
+                "train.save_interval=1000", "eval.after_train=false", "train.export=false", "logger=none",
+                f"hydra.run.dir={run}")
     path = plot_curves(run, out / "curriculum.png")
     return small_png(path)
 
 
 def tasks_figure(work: Path, out: Path) -> Path:
     """The dynamic task's composed sequence on the box (PD+IK), one frame per stage."""
-    from src.generate import main as generate
-
     run = work / "sequence"
-    generate(["generate.objects=[box]", "task.hands=[right]", "generate.keyframes=0", "generate.video=false",
-              f"hydra.run.dir={run}"])
+    run_command("src.generate", "generate.objects=[box]", "task.hands=[right]", "generate.keyframes=0",
+                "generate.video=false", f"hydra.run.dir={run}")
     motion = load_motion(run / "chain.npz")
     cfg = compose("generate", ["task.hands=[right]"])
     return small_png(motion_keyframes(cfg, motion, out / "tasks.png", count=6))

@@ -1,0 +1,177 @@
+"""Evaluating a checkpoint (or no policy) under a protocol, and scoring saved motions.
+
+What ``python -m src.evaluate`` and a training run's ``eval.after_train`` share: the protocol's
+task config (:func:`protocol_config`), its episode (:func:`with_episode_length`), its trials on
+every object of ``objects.names`` (:func:`evaluate`) and its base (:func:`default_fix_base`);
+the protocol's parts come from its :mod:`src.eval.protocols` entry. Outputs are written by
+:mod:`src.eval.report`: ``metrics.json``, ``trials.csv`` and, with ``eval.save_motions=true``,
+``motions/``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from omegaconf import DictConfig, OmegaConf, open_dict
+
+from src.envs.factory import make_batched_env
+from src.eval.motion import load_motion, motion_files
+from src.eval.policy import make_policy
+from src.eval.protocols import get_protocol
+from src.eval.report import save_trial_motion, score_motion, summary_line, write_results
+from src.eval.runner import run_trials
+from src.eval.sources import CheckpointSource, explicit_keys, find_checkpoint, phase_fix_base, training_config
+
+CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
+#: stride between the seeds of consecutive objects' trials and episodes
+OBJECT_SEED_STRIDE = 100_003
+
+
+def protocol_config(cfg: DictConfig, protocol: str, overrides=()) -> DictConfig:
+    """``cfg`` with the task config of ``protocol`` (conf/task/<protocol>.yaml) when the run trained
+    another task; the run's hands and the command line's ``task.*`` keys are kept."""
+    get_protocol(protocol)
+    if str(cfg.task.name) == protocol:
+        return cfg
+    path = CONF_DIR / "task" / f"{protocol}.yaml"
+    if not path.is_file():
+        raise ValueError(f"protocol={protocol} needs the task config {path} (its env id and episode settings)")
+    given, cfg = cfg, cfg.copy()
+    with open_dict(cfg):
+        cfg.task = OmegaConf.load(path)
+        cfg.task.hands = list(given.task.hands)
+        for key in explicit_keys(overrides):
+            if key.startswith("task."):
+                OmegaConf.update(cfg, key, OmegaConf.select(given, key), force_add=True)
+    return cfg
+
+
+def with_episode_length(cfg: DictConfig, protocol: str) -> DictConfig:
+    """``cfg`` with the env's episode for a protocol's trials: the ``task.*`` keys its entry's
+    ``episode`` sets (grasp: grasp stage + motion synthesis; dynamic: the composed sequence)."""
+    settings = get_protocol(protocol).episode(cfg)
+    cfg = cfg.copy()
+    with open_dict(cfg):
+        for key, value in settings.items():
+            OmegaConf.update(cfg.task, key, value, force_add=True)
+    return cfg
+
+
+def env_attr(env, name: str):
+    """An attribute of the env, or of its first worker's env (CPU worker processes)."""
+    if hasattr(env, name):
+        return getattr(env, name)
+    return env.get_attr(name)[0]
+
+
+def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, protocol: str, fix_base: bool) -> dict:
+    """Run ``protocol`` on every object of ``cfg.objects.names`` with the checkpoint's policies
+    (``source`` None: zero residuals) and write metrics.json, trials.csv and motions into ``out_dir``."""
+    out_dir = Path(out_dir)
+    entry = get_protocol(protocol)
+    hands = list(cfg.task.hands)
+    method = str(cfg.method.name)
+    residual_base = str(cfg.method.get("residual_base") or cfg.hand.get("residual_base", "current"))
+    cfg = with_episode_length(cfg, protocol)
+    steps = int(cfg.task.episode_length)
+    save_motions = bool(cfg.eval.get("save_motions", False))
+    checkpoint = source.checkpoint if source is not None else None
+    print(f"[eval] protocol {protocol}, method {method}, base {'fixed' if fix_base else 'free'}, hands {hands}, "
+          f"{steps} steps per trial, " + (f"checkpoint {checkpoint}" + (f" ({source.phase})" if source.phase else "")
+                                           if checkpoint else "no checkpoint (zero residuals on the reference pose)"))
+    rows, reference_dirs, reference_files, n_references = [], [], [], 0
+    for oi, name in enumerate(cfg.objects.names):
+        seed = int(cfg.seed) + OBJECT_SEED_STRIDE * oi
+        env = make_batched_env(cfg, hands, fix_base, seed=seed, objects=(name,), residual_base=residual_base)
+        try:
+            bank = env_attr(env, "bank")
+            references = bank.references
+            # The files the bank read (a split folder, or a flat file serving every split).
+            files = [str(f) for f in getattr(bank, "files", [])]
+            reference_files += files
+            reference_dir = str(Path(files[0]).parent) if files else str(env_attr(env, "reference_dir"))
+            reference_dirs.append(reference_dir)
+            n_references += len(references)
+            trials = entry.trials(cfg, references, seed)
+            print(f"[eval] {name}: references {reference_dir} (split {cfg.objects.get('reference_split', 'n/a')}), "
+                  f"{len(references)} references -> {len(trials)} trials on {env.num_envs} envs", flush=True)
+            policy = make_policy(cfg, checkpoint, env)
+
+            def on_batch(batch):
+                for motion, flags in batch:
+                    index = len(rows)
+                    motion.metadata.update(method=method, seed=int(cfg.seed))
+                    path = save_trial_motion(out_dir, index, motion) if save_motions else ""
+                    rows.append(score_motion(index, motion, flags, path))
+
+            run_trials(env, trials, policy, steps, protocol, seed=seed, on_batch=on_batch)
+        finally:
+            env.close()
+    info = {
+        "method": method, "ablation": str(cfg.get("ablation_name") or "none"), "base": "fixed" if fix_base else "free",
+        "actions": "none" if checkpoint is None else ("stochastic" if cfg.eval.get("stochastic", False) else "deterministic"),
+        "objects": list(cfg.objects.names), "hands": hands, "seed": int(cfg.seed),
+        "checkpoint": str(checkpoint) if checkpoint else None, "phase": source.phase if source else None,
+        "reference_dir": sorted(set(reference_dirs)), "reference_split": cfg.objects.get("reference_split"),
+        "reference_files": reference_files,
+        "n_references": n_references, "episode_steps": steps,
+    }
+    doc = write_results(out_dir, rows, protocol, info)
+    print(summary_line(doc) + f" -> {out_dir / 'metrics.json'}", flush=True)
+    return doc
+
+
+def evaluate_checkpoint(cfg: DictConfig, checkpoint, out_path: Path, fix_base: bool = True,
+                        protocol: str | None = None) -> dict:
+    """Evaluate a checkpoint with its run's config ``cfg``; writes metrics.json at ``out_path``
+    (and trials.csv beside it)."""
+    source = find_checkpoint(checkpoint)
+    protocol = protocol or str(cfg.task.name)
+    return evaluate(protocol_config(cfg, protocol), source, Path(out_path).parent, protocol, bool(fix_base))
+
+
+def evaluate_after_training(cfg: DictConfig, run_dir: Path, checkpoint, trained_fix_base: bool) -> dict:
+    """A training run's own evaluation (``eval.after_train``) of its final ``checkpoint``: each of
+    ``eval.protocols`` (the protocols a table needs, e.g. Table I's grasp and articulate; null: the
+    task's own). The task's own writes run_dir/metrics.json, any other run_dir/eval_<protocol>/metrics.json;
+    the base is each protocol's rule, ``trained_fix_base`` being the last phase's setting.
+
+    Returns protocol -> metrics, or the one protocol's metrics when there is one."""
+    results = {}
+    for protocol in [str(p) for p in (cfg.eval.get("protocols") or [cfg.task.name])]:
+        own = protocol == str(cfg.task.name)
+        out = Path(run_dir) / ("metrics.json" if own else f"eval_{protocol}/metrics.json")
+        fix_base = get_protocol(protocol, "eval.protocols").fix_base(trained_fix_base)
+        results[protocol] = evaluate_checkpoint(cfg, checkpoint, out, fix_base=fix_base, protocol=protocol)
+    return next(iter(results.values())) if len(results) == 1 else results
+
+
+def default_fix_base(cfg: DictConfig, source: CheckpointSource | None, protocol: str) -> bool:
+    """``eval.fix_base`` if given; else the protocol's base rule (grasp and dynamic: free, the object
+    is lifted; articulate: the setting of the checkpoint's phase, phase 1 fixed and phase 2 free,
+    without a checkpoint the last phase of ``curriculum``)."""
+    if cfg.eval.get("fix_base") is not None:
+        return bool(cfg.eval.fix_base)
+    entry = get_protocol(protocol)
+    if entry.base != "trained":
+        return entry.fix_base()
+    run_cfg = training_config(source.checkpoint) if source else None
+    return entry.fix_base(phase_fix_base(run_cfg if run_cfg is not None else cfg, source.phase if source else None))
+
+
+def score(path: str, out_dir: Path) -> dict:
+    """metrics.json and trials.csv from motion files alone (one protocol per call)."""
+    files = motion_files(path)
+    motions = [load_motion(f) for f in files]
+    protocols = sorted({m.metadata["protocol"] for m in motions})
+    if len(protocols) > 1:
+        raise ValueError(f"score={path}: the motion files mix protocols {protocols}; score one protocol's files at a time")
+    rows = [score_motion(i, m, motion_file=str(f)) for i, (m, f) in enumerate(zip(motions, files))]
+    methods = sorted({str(m.metadata.get("method", "motion files")) for m in motions})
+    seeds = {m.metadata.get("seed") for m in motions}
+    info = {"method": methods[0] if len(methods) == 1 else "mixed", "ablation": "none", "source": str(path),
+            "objects": sorted({m.metadata["object"] for m in motions}), "seed": seeds.pop() if len(seeds) == 1 else None}
+    doc = write_results(out_dir, rows, protocols[0], info)
+    print(f"[eval] scored {len(files)} motion files from {path}")
+    print(summary_line(doc) + f" -> {Path(out_dir) / 'metrics.json'}", flush=True)
+    return doc
