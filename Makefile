@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 # torch 2.13 CPU: a wheel on this workplace's disk (else PyPI); any torch >= 2.6 works.
 TORCH_SPEC ?= torch==2.13.0
 
-.PHONY: setup quickstart test test-fast test-slow bench assets references docs clean
+.PHONY: setup quickstart test test-fast test-slow lint format bench assets references docs clean
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -26,6 +26,22 @@ test: setup
 
 test-fast: setup
 	$(PY) -m pytest -q
+
+# Lint (CI runs it before the tests): ruff's rules and mypy on src/mdp and src/eval, as configured
+# in pyproject.toml. The code is not yet in ruff format's layout: until the one-time `make format`
+# lands, the format check and the layout of import blocks (I001) run only with LINT_FORMAT=1.
+LINT_FORMAT ?= 0
+LINT_PATHS := src tests scripts
+
+lint: setup
+	$(VENV)/bin/ruff check $(if $(filter 1,$(LINT_FORMAT)),,--extend-ignore I001) $(LINT_PATHS)
+	$(if $(filter 1,$(LINT_FORMAT)),$(VENV)/bin/ruff format --check $(LINT_PATHS))
+	$(VENV)/bin/mypy
+
+# Rewrite the code into ruff format's layout (imports sorted and wrapped, then formatted).
+format: setup
+	$(VENV)/bin/ruff check --select I --fix $(LINT_PATHS)
+	$(VENV)/bin/ruff format $(LINT_PATHS)
 
 bench: setup
 	$(PY) -m src.bench

@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from src.fileio import atomic_write_text  # noqa: E402
+from src.fileio import atomic_write_text
 
 #: PhysX 5's GPU warnings: "Contact buffer overflow detected, please increase its size in the scene
 #: desc!", the same for the patch buffer and the collision stack, and "... needs to increase

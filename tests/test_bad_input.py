@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from tests.test_arctic_fixtures import write_arctic_object, write_mano_dir, write_mano_pkl
+from tests.test_arctic_fixtures import write_arctic_object, write_mano_pkl
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -3,17 +3,17 @@
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 import math
+from pathlib import Path
 
 import pytest
 import torch
 
 from src.assets.hand import joint_names, open_hand_geometry
 from src.mdp.control import ActionScales, residual_to_targets, wrist_target_root
+from src.mdp.rotations import axis_rotation, quat_to_matrix
 
 PAPER_SCALES = ActionScales(wrist_translation=0.001, wrist_rotation=0.01, fingers=0.015)  # SPEC §6
-from src.mdp.rotations import axis_rotation, quat_to_matrix
 
 WIDE = 100.0
 

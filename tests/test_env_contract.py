@@ -87,7 +87,7 @@ def test_an_object_flung_out_of_the_workspace_fails_and_only_that_episode_restar
         group.step({"right": torch.zeros(1, 51)})
     assert group.fault_resets == 0 and int(group.episode_length_buf[0]) == 3
     # Impulses: PhysX caps a body's speed, so kick the object again each step until it is out.
-    for kicks in range(1, 60):
+    for kicks in range(1, 60):  # noqa: B007  (read after the loop: how many kicks it took)
         env.obj.set_root_linear_velocity(torch.tensor([[0.0, 30.0, 30.0]]))
         _, rewards, dones, _ = group.step({"right": torch.zeros(1, 51)})
         if bool(dones[0]):

@@ -135,7 +135,7 @@ def test_evaluate_writes_metrics_trials_and_motions_that_score_the_same(tmp_path
     monkeypatch.setattr(evaluate, "make_batched_env", fake_env)
     cfg = compose_cfg(["method=pd_ik", "objects.names=[box,laptop]", "sim.num_envs=4", "eval.save_motions=true",
                        f"task.episode_length={STEPS}"], config_name="evaluate")
-    doc = evaluate.evaluate(cfg, None, tmp_path / "eval", "articulate", fix_base=False)
+    evaluate.evaluate(cfg, None, tmp_path / "eval", "articulate", fix_base=False)
     assert [b["objects"] for b in built] == [("box",), ("laptop",)]
     assert all(b["residual_base"] == "reference" and b["fix_base"] is False for b in built)  # PD+IK, free base
     written = json.loads((tmp_path / "eval" / "metrics.json").read_text())
@@ -154,8 +154,8 @@ def test_evaluate_writes_metrics_trials_and_motions_that_score_the_same(tmp_path
 
 def test_articulation_protocol_on_the_real_env(tmp_path):
     """PD+IK on the procedural box: trials, metrics.json and valid motion files from the real env."""
-    from src.eval.motion import load_motion
     from src.eval.evaluation import evaluate
+    from src.eval.motion import load_motion
 
     cfg = compose_cfg(["method=pd_ik", "task.hands=[right]", "objects.names=[box]", "task.episode_length=10",
                        "eval.target_angles=[0.5,1.0]", "eval.save_motions=true", "eval.max_references=1"],
@@ -174,9 +174,9 @@ def test_grasp_protocol_on_the_real_env(tmp_path):
     """PD+IK on the grasp env with a grasp reference: targets reach the env and the metrics agree."""
     import numpy as np
 
-    from src.eval.motion import load_motion
-    from src.eval.evaluation import evaluate
     from src.envs.references import default_reference_dir, reference_file
+    from src.eval.evaluation import evaluate
+    from src.eval.motion import load_motion
 
     shipped = json.loads(reference_file(default_reference_dir(), "train", "box").read_text())
     right = next(r for r in shipped["references"] if r["name"].startswith("box_articulate_right"))

@@ -130,8 +130,8 @@ def test_sapien_links_sit_on_the_regressed_joints(built, side):
 
 def test_left_hand_is_the_mirror_of_the_right(built):
     _, models = built
-    r, l = (load_hand_geometry(built[0] / f"mano_{s}.geometry.json") for s in SIDES)
-    np.testing.assert_allclose(l.finger_joint_offsets, r.finger_joint_offsets * [-1, 1, 1], atol=1e-12)
+    right, left = (load_hand_geometry(built[0] / f"mano_{s}.geometry.json") for s in SIDES)
+    np.testing.assert_allclose(left.finger_joint_offsets, right.finger_joint_offsets * [-1, 1, 1], atol=1e-12)
     np.testing.assert_allclose(models["left"].hands_mean.reshape(15, 3), models["right"].hands_mean.reshape(15, 3) * [1, -1, -1])
 
 

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from src.eval.metrics import geodesic_angle, lifted_and_held, opened_without_slip
-from src.eval.protocols import PROTOCOLS, aggregate, trial_metrics
 from src.eval.motion import Motion
+from src.eval.protocols import PROTOCOLS, aggregate, trial_metrics
 
 IDENTITY = [1.0, 0.0, 0.0, 0.0]
 

@@ -45,8 +45,8 @@ def test_phase2_starts_from_phase1_weights_and_optimizer(tmp_path):
     before = load_hand_state(p1, "right")
     with open_dict(cfg):
         cfg.train.iterations = 0  # hand-off only: phase 2 built, loaded and saved without updates
-    from src.train import build_runner
     from src.rl.curriculum import HANDOFF_LOAD_CFG, init_source
+    from src.train import build_runner
 
     runner = build_runner(cfg, phases[1])
     source = init_source(cfg, phases, 1, tmp_path)

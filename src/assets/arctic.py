@@ -231,7 +231,7 @@ def import_object(name: str, arctic_root, out_dir, cache_dir=None, masses: dict 
         if mass is None:
             mass = round(FALLBACK_DENSITY * sum(h.volume for h in hulls), 6)
             warnings.warn(f"{name}: no {part} mass in the ArtiGrasp table; using {mass} kg "
-                          f"({FALLBACK_DENSITY} kg/m^3); set arctic.masses.{name}.{part} to override")
+                          f"({FALLBACK_DENSITY} kg/m^3); set arctic.masses.{name}.{part} to override", stacklevel=2)
             settings[part] = mass
         hull_counts[part] = len(hulls)
         links[part] = (float(mass), *_hull_inertial(hulls, float(mass)), files)

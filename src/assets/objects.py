@@ -75,7 +75,7 @@ class Shape:
     center: tuple[float, float, float]
     wall: float = 0.0
     sections: int = 32
-    parts: tuple["Shape", ...] = ()
+    parts: tuple[Shape, ...] = ()
 
 
 def box(lo, hi) -> Shape:

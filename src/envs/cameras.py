@@ -95,11 +95,11 @@ class CameraMixin:
         pose = sapien_utils.look_at(eye=list(RENDER_EYE_W), target=list(TARGET_W))
         return CameraConfig("viewer", pose=pose, width=1280, height=960, fov=0.9, near=0.01, far=100.0)
 
-    def _reconfigure(self, options=dict()):
+    def _reconfigure(self, options=None):
         # SAPIEN creates the render system, lights, cameras and the viewer here; without Vulkan or a
         # display it fails deep inside with a C++ message that names neither cause nor fix.
         try:
-            return super()._reconfigure(options)
+            return super()._reconfigure({} if options is None else options)
         except RuntimeError as e:
             if getattr(self, "_render_device", None) is None or not _is_render_failure(e):
                 raise

@@ -39,8 +39,8 @@ from src.envs.gpu import apply_drive_targets, clear_sim_state
 from src.envs.references import ReferenceBank, default_reference_dir
 from src.envs.scene import (CpuContactReader, GpuContactReader, build_table, closed_centre, filter_hand_collisions,
                             load_objects)
-from src.envs.state import CpuSimReader, EnvState, read_sim_batched
 from src.envs.stages import Stage
+from src.envs.state import CpuSimReader, EnvState, read_sim_batched
 from src.envs.step_math import CONTROL_POLICY, CONTROL_SYNTHESIS, ActionMath, StepMath, episode_state
 from src.mdp.control import ActionScales
 from src.mdp.kinematics import HandKinematics

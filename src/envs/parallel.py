@@ -212,7 +212,7 @@ class ParallelHandObjectEnv:
 
     # ------------------------------------------------------------------ plumbing
     @property
-    def unwrapped(self) -> "ParallelHandObjectEnv":
+    def unwrapped(self) -> ParallelHandObjectEnv:
         return self
 
     @property

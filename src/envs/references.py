@@ -111,7 +111,7 @@ class ReferenceBank:
         u = torch.rand(len(object_index), generator=generator)
         return table[object_index, (u * count).long().clamp_max(count - 1)]
 
-    def to(self, device) -> "ReferenceBank":
+    def to(self, device) -> ReferenceBank:
         for table in (self.finger_q, self.wrist_pos_p, self.wrist_rot_p, self.contacts, self.active, self.part,
                       self.contact_parts):
             for side in table:

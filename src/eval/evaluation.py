@@ -76,10 +76,14 @@ def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, pr
     steps = int(cfg.task.episode_length)
     save_motions = bool(cfg.eval.get("save_motions", False))
     checkpoint = source.checkpoint if source is not None else None
+    policy_from = ("no checkpoint (zero residuals on the reference pose)" if source is None
+                   else f"checkpoint {source.checkpoint}" + (f" ({source.phase})" if source.phase else ""))
     print(f"[eval] protocol {protocol}, method {method}, base {'fixed' if fix_base else 'free'}, hands {hands}, "
-          f"{steps} steps per trial, " + (f"checkpoint {checkpoint}" + (f" ({source.phase})" if source.phase else "")
-                                           if checkpoint else "no checkpoint (zero residuals on the reference pose)"))
-    rows, reference_dirs, reference_files, n_references = [], [], [], 0
+          f"{steps} steps per trial, {policy_from}")
+    rows: list[dict] = []
+    reference_dirs: list[str] = []
+    reference_files: list[str] = []
+    n_references = 0
     for oi, name in enumerate(cfg.objects.names):
         seed = int(cfg.seed) + OBJECT_SEED_STRIDE * oi
         env = make_batched_env(cfg, hands, fix_base, seed=seed, objects=(name,), residual_base=residual_base)

@@ -22,6 +22,7 @@ import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -80,7 +81,7 @@ def motion_arrays(motion: Motion) -> dict[str, np.ndarray]:
 
 def save_motion(path: str | os.PathLike, motion: Motion) -> Path:
     """Validate and write one motion file atomically (compressed npz)."""
-    arrays = motion_arrays(motion)
+    arrays: dict[str, Any] = motion_arrays(motion)  # Any: numpy's stubs type savez's **kwds as its own flags
     validate_arrays(arrays, str(path))
 
     def write(tmp: str) -> None:

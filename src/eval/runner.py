@@ -79,6 +79,8 @@ class Recorder:
 
     def motions(self, trials: Sequence[dict], protocol: str, dt: float, extra_metadata: dict) -> list[tuple[Motion, dict]]:
         """(motion, flags) per trial: flags ``env_success`` (the env's success at the last step), ``nan``."""
+        if self.first is None:
+            raise ValueError("Recorder.motions() before any add(): record the reset's info first")
         stacked = {k: torch.stack([s[k] for s in self.steps], 1).numpy() for k in self.steps[0]}  # (K, T, ...)
         first = {k: v.numpy() for k, v in self.first.items()}
         last = {k: v.numpy() for k, v in self.last.items()}

@@ -31,7 +31,10 @@ def training_config(path: Path) -> DictConfig | None:
     for d in (path, *path.parents):
         cfg_path = d / ".hydra" / "config.yaml"
         if cfg_path.is_file():
-            return OmegaConf.load(cfg_path)
+            cfg = OmegaConf.load(cfg_path)
+            if not isinstance(cfg, DictConfig):
+                raise ValueError(f"{cfg_path}: a run config is a mapping of config keys, not a list")
+            return cfg
     return None
 
 

@@ -13,6 +13,7 @@ trial's ``reference_index`` is the reference's position in the list it was drawn
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Protocol
 
 import numpy as np
 
@@ -31,7 +32,15 @@ DYNAMIC_YAW_RANGE = (-0.4, 0.4)
 DYNAMIC_ANGLE_RANGE = (0.5, 0.6)
 
 
-def reference_label(ref, index: int) -> str:
+class Reference(Protocol):
+    """What a trial list reads of a reference (``src.references.schema.Reference`` has it)."""
+
+    kind: str
+    object: str
+    name: str
+
+
+def reference_label(ref: Reference, index: int) -> str:
     return ref.name or f"{ref.object}[{index}]"
 
 
@@ -41,10 +50,10 @@ def reference_hands(*refs) -> list[str]:
     return [s for s in ("right", "left") if s in used]
 
 
-def _capped(references: Sequence, kind: str, max_per_object: int | None) -> list[tuple[int, object]]:
+def _capped(references: Sequence[Reference], kind: str, max_per_object: int | None) -> list[tuple[int, Reference]]:
     """(index, reference) of ``kind``, at most ``max_per_object`` per object (None: all), in list order."""
     seen: dict[str, int] = {}
-    out = []
+    out: list[tuple[int, Reference]] = []
     for index, ref in enumerate(references):
         if ref.kind != kind:
             continue

@@ -9,7 +9,7 @@ task uses it once its name is in the task's ``reward_terms`` (docs/architecture.
 from __future__ import annotations
 
 import inspect
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import torch
@@ -22,7 +22,7 @@ class RewardTerm:
     inputs: tuple[str, ...]  # argument names = step-math input names
     needs_free_base: bool = False  # skipped while the object base is fixed to the table
 
-    def __call__(self, inputs: dict) -> torch.Tensor:
+    def __call__(self, inputs: Mapping[str, torch.Tensor]) -> torch.Tensor:
         missing = [a for a in self.inputs if a not in inputs]
         if missing:
             raise KeyError(f"reward term {self.name!r} needs inputs {missing}, which the step math does not provide "

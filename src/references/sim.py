@@ -22,7 +22,7 @@ import sapien
 import yaml
 from sapien import physx
 
-from src.assets.hand import open_hand_geometry, contact_link_names, sapien_to_canonical_index
+from src.assets.hand import contact_link_names, open_hand_geometry, sapien_to_canonical_index
 from src.assets.registry import REPO_ROOT, ObjectAsset
 
 HAND_URDF = {side: REPO_ROOT / "assets" / "hands" / f"open_{side}.urdf" for side in ("right", "left")}
@@ -187,7 +187,7 @@ class HandObjectSim:
         return float(self.obj.get_qpos()[0])
 
     # ------------------------------------------------------------------ stepping and contacts
-    def step(self, n_control: int = 1) -> "ContactSummary":
+    def step(self, n_control: int = 1) -> ContactSummary:
         """Advance ``n_control`` control steps; contacts after the last, deepest penetration after any.
 
         Contacts are read once per control step (what the environment sees), not per substep:
@@ -202,7 +202,7 @@ class HandObjectSim:
         summary.penetration = deepest
         return summary
 
-    def contacts(self) -> "ContactSummary":
+    def contacts(self) -> ContactSummary:
         touching = {side: np.zeros(16, dtype=bool) for side in self.hands}
         parts_touched = {side: set() for side in self.hands}
         hand_hand = False

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import torch
 
-from src.fileio import atomic_write, atomic_write_text  # noqa: F401  (atomic_write_text re-exported)
+from src.fileio import atomic_write, atomic_write_text
 
 CHECKPOINT_DIR = "checkpoints"
 _PATTERN = re.compile(r"^model_(\d+)$")

@@ -18,19 +18,19 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-from mani_skill.utils.structs.pose import Pose  # noqa: E402
-from PIL import Image  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import torch
+from mani_skill.utils.structs.pose import Pose
+from PIL import Image
 
-from src.cli import compose  # noqa: E402
-from src.envs.factory import make_env  # noqa: E402
-from src.eval.motion import load_motion  # noqa: E402
-from src.viz.curves import plot_curves  # noqa: E402
-from src.viz.geometry import scene_meshes  # noqa: E402
-from src.viz.keyframes import draw_meshes, keyframe_figure  # noqa: E402
-from src.viz.motion_figures import motion_keyframes  # noqa: E402
+from src.cli import compose
+from src.envs.factory import make_env
+from src.eval.motion import load_motion
+from src.viz.curves import plot_curves
+from src.viz.geometry import scene_meshes
+from src.viz.keyframes import draw_meshes, keyframe_figure
+from src.viz.motion_figures import motion_keyframes
 
 REPO = Path(__file__).resolve().parents[2]
 FIGURES = ("home", "hand", "objects", "references", "features", "rewards", "curriculum", "tasks")

@@ -14,12 +14,12 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")  # files only: no display needed
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-from src.envs.cameras import RENDER_EYE_W, TARGET_W  # noqa: E402
-from src.viz.geometry import Mesh  # noqa: E402
+from src.envs.cameras import RENDER_EYE_W, TARGET_W
+from src.viz.geometry import Mesh
 
 COLOURS = {"hand": (0.93, 0.72, 0.58), "top": (0.30, 0.55, 0.85), "bottom": (0.55, 0.62, 0.70), "table": (0.85, 0.85, 0.82)}
 LIGHT_W = np.array([0.4, -0.3, 0.85]) / np.linalg.norm([0.4, -0.3, 0.85])
