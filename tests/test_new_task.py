@@ -66,7 +66,8 @@ def test_the_example_is_the_term_the_task_and_one_registry_line():
     registry = [body for _, path, body in steps if path == "src/eval/protocols.py"]
     assert len(registry) == 1 and len(registry[0].strip().splitlines()) == 1
     commands = example_commands()
-    assert any(c.startswith("python -m src.train task=lift") for c in commands)
+    assert any(c.startswith("python -m src.train task=lift") for c in commands)  # the task
+    assert any("base_height" in c and "task=grasp" in c for c in commands)  # the term in an existing task
 
 
 @pytest.mark.slow
@@ -102,6 +103,8 @@ def test_the_worked_example_trains_and_evaluates_a_new_task(tmp_path):
     metrics = json.loads(runs[0].read_text())
     assert metrics["protocol"] == "lift" and metrics["n_trials"] >= 1
     assert {"suc_g", "pe", "ae", "track_g"} <= set(metrics) and "suc_a" not in metrics  # scored as grasp
-    header = (run / "progress_phase2.csv").read_text().splitlines()[0].split(",")
-    assert "right/reward/base_height" in header  # the new term, weighted and logged
     assert (run / "phase2" / "checkpoints" / "model_000002" / "DONE").is_file()
+    # The new term, weighted and logged: in the new task, and in an existing one that names it.
+    for task in ("lift", "grasp"):
+        logs = sorted((root / "outputs" / task / "none").glob("*/progress_phase2.csv"))
+        assert len(logs) == 1 and "right/reward/base_height" in logs[0].read_text().splitlines()[0].split(",")
