@@ -238,8 +238,9 @@ def check_after_train_protocols(cfg: DictConfig) -> None:
     """The protocols ``eval.after_train`` will run (``eval.protocols``, else the task's own) are
     registered and, where not the trained task, have the task config their trials run on."""
     task = str(_value(cfg, "task.name"))
-    for protocol in [str(p) for p in (_value(cfg, "eval.protocols") or [task])]:
-        key = "eval.protocols" if _value(cfg, "eval.protocols") else f"task={task} (eval.after_train runs its protocol)"
+    listed = _value(cfg, "eval.protocols")
+    key = "eval.protocols" if listed else f"task={task} (eval.after_train runs its protocol)"
+    for protocol in [str(p) for p in (listed or [task])]:
         if protocol not in _protocols():
             raise ConfigError(f"{key}: protocol {protocol!r} is not registered; choose from {', '.join(_protocols())}, "
                               "register it in src/eval/protocols.py (register_protocol), or set eval.after_train=false")

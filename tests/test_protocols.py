@@ -81,6 +81,12 @@ def test_an_unregistered_protocol_is_refused_before_anything_runs():
     with pytest.raises(ConfigError, match="eval.protocols: protocol 'lift' is not registered; choose from grasp, "
                                           "articulate, dynamic, register it in src/eval/protocols.py"):
         check_config(cfg, "train")
+    # The task's own protocol, when eval.protocols is not given: a new task with no registry entry.
+    own = compose_cfg(["experiment=smoke", "task=grasp", "eval.after_train=true"])
+    own.task.name = "lift"
+    with pytest.raises(ConfigError, match=r"task=lift \(eval.after_train runs its protocol\): protocol 'lift' is not "
+                                          "registered"):
+        check_config(own, "train")
     evaluate_cfg = compose_cfg(["method=pd_ik", "protocol=lift"], config_name="evaluate")
     with pytest.raises(ConfigError, match="protocol=lift is unknown; choose one of grasp, articulate, dynamic"):
         check_config(evaluate_cfg, "evaluate")
