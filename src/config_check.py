@@ -231,13 +231,15 @@ def check_evaluate(cfg: DictConfig) -> None:
 
     if _value(cfg, "score"):
         return  # motion files are checked as they are read (src/eval/motion.py)
-    if not _value(cfg, "checkpoint") and _value(cfg, "method.name") == "pd_ik":
-        check_sim(cfg)  # the PD+IK baseline has no policy: nothing to load
+    from src.eval.methods import POLICY_FREE_METHODS
+
+    if not _value(cfg, "checkpoint") and _value(cfg, "method.name") in POLICY_FREE_METHODS:
+        check_sim(cfg)  # PD+IK and the scripted controller have no policy: nothing to load
         check_eval_settings(cfg)
         return
     if not _value(cfg, "checkpoint"):
         raise ConfigError("checkpoint is not set: pass checkpoint=<training run dir, phase dir or checkpoint dir>, "
-                          "or method=pd_ik (the baseline without a policy), or score=<motion file or folder>")
+                          "or method=pd_ik / method=scripted (no learned policy), or score=<motion file or folder>")
     try:
         check_checkpoint(Path(str(cfg.checkpoint)).expanduser())
     except (OSError, ValueError) as e:

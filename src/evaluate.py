@@ -21,7 +21,8 @@ from src.cli import hydra_app
 from src.envs.factory import configure_torch, make_batched_env
 from src.eval.motion import load_motion, motion_files
 from src.eval.report import save_trial_motion, score_motion, summary_line, write_results
-from src.eval.runner import run_trials, zero_policy
+from src.eval.methods import POLICY_FREE_METHODS, policy_free_policy
+from src.eval.runner import run_trials
 from src.eval.sources import (CheckpointSource, explicit_keys, find_checkpoint, phase_fix_base, training_config,
                               with_run_config)
 from src.eval.trials import (ARTICULATION_TARGET_ANGLES, GRASP_POSES_PER_REFERENCE, GRASP_SYNTHESIS_STEPS, articulation_trials,
@@ -30,8 +31,6 @@ from src.rl.checkpoints import load_hand_state
 
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 PROTOCOLS = ("grasp", "articulate", "dynamic")
-#: methods without a learned policy (zero residuals on the reference pose)
-POLICY_FREE_METHODS = ("pd_ik",)
 #: stride between the seeds of consecutive objects' trials and episodes
 OBJECT_SEED_STRIDE = 100_003
 
@@ -51,7 +50,7 @@ def load_policies(cfg: DictConfig, checkpoint: Path, env) -> dict:
 
 def make_policy(cfg: DictConfig, checkpoint: Path | None, env):
     if checkpoint is None:
-        return zero_policy(env.num_envs, env.device)
+        return policy_free_policy(cfg, env)
     policies = load_policies(cfg, checkpoint, env)
     stochastic = bool(cfg.eval.get("stochastic", False))
     torch.manual_seed(int(cfg.seed))  # the policy samples with torch's global generator
@@ -137,7 +136,7 @@ def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, pr
     checkpoint = source.checkpoint if source is not None else None
     print(f"[eval] protocol {protocol}, method {method}, base {'fixed' if fix_base else 'free'}, hands {hands}, "
           f"{steps} steps per trial, " + (f"checkpoint {checkpoint}" + (f" ({source.phase})" if source.phase else "")
-                                           if checkpoint else "no checkpoint (zero residuals on the reference pose)"))
+                                           if checkpoint else f"no checkpoint ({method}: no learned policy, residuals on the reference pose)"))
     rows, reference_dirs, reference_files, n_references = [], [], [], 0
     for oi, name in enumerate(cfg.objects.names):
         seed = int(cfg.seed) + OBJECT_SEED_STRIDE * oi
@@ -223,7 +222,7 @@ def main(cfg: DictConfig) -> dict:
             cfg = with_run_config(cfg, source.checkpoint, overrides)
     elif method not in POLICY_FREE_METHODS:
         raise ValueError("pass checkpoint=<training run dir, phase dir or checkpoint dir>, "
-                         f"or method=pd_ik to evaluate the baseline without a policy (method is {method})")
+                         f"or method=pd_ik / method=scripted to evaluate a method without a policy (method is {method})")
     protocol = str(cfg.get("protocol") or cfg.task.name)
     cfg = protocol_config(cfg, protocol, overrides)
     configure_torch(cfg)

@@ -7,9 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from src.eval.metrics import (PROTOCOL_KEYS, aggregate, geodesic_angle, lifted_and_held, opened_without_slip,
+from src.eval.metrics import (PROTOCOL_KEYS, aggregate, angle_slope, geodesic_angle, lifted_and_held, opened_without_slip,
                               trial_metrics)
 from src.eval.motion import Motion
+from src.eval.report import metrics_document
 
 IDENTITY = [1.0, 0.0, 0.0, 0.0]
 
@@ -118,3 +119,23 @@ def test_aggregate_defines_only_its_protocols_keys():
     assert out == pytest.approx({"suc_a": 0.5, "aae": 0.3, "sd": 0.01, "track_a": 0.5})
     with pytest.raises(ValueError, match="protocol"):
         aggregate(rows, "articulation")
+
+
+def test_angle_slope_separates_tracking_from_opening_by_a_fixed_amount():
+    targets = [0.5, 1.0, 1.5]
+    assert angle_slope(targets, [0.45, 0.95, 1.45]) == pytest.approx(1.0)  # tracks, 0.05 short
+    assert angle_slope(targets, [0.8, 0.8, 0.8]) == pytest.approx(0.0)  # opens the same whatever the target
+    assert angle_slope(targets, [0.6, 0.8, 1.0]) == pytest.approx(0.4)  # (0.4 per 1 rad of target)
+    assert angle_slope([1.0, 1.0], [0.2, 0.9]) is None  # one target: no slope
+
+
+def test_the_articulation_metrics_document_holds_the_slope_overall_and_per_object():
+    rows = [{"object": obj, "target_angle": t, "final_angle": 2 * t if obj == "box" else 0.7, "suc_a": 1.0,
+             "aae": abs(t - (2 * t if obj == "box" else 0.7)), "sd": 0.0, "track_a": 0.0}
+            for obj in ("box", "laptop") for t in (0.5, 1.0)]
+    doc = metrics_document(rows, "articulate", {"method": "scripted"})
+    assert doc["per_object"]["box"]["angle_slope"] == pytest.approx(2.0)
+    assert doc["per_object"]["laptop"]["angle_slope"] == pytest.approx(0.0)
+    assert doc["angle_slope"] == pytest.approx(1.0)  # pooled: (1.0 + 0.7 vs 2.0 + 0.7) over 0.5 rad
+    assert "angle_slope" not in metrics_document([{**rows[0], "suc_g": 1.0, "pe": 0.0, "ae": 0.0, "track_g": 1.0}],
+                                                 "grasp", {})

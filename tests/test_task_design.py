@@ -13,7 +13,7 @@ from src.assets.hand import open_hand_geometry
 from src.envs.references import default_reference_dir, reference_file
 from src.envs.state import PART_BASE, PART_TOP, SimReadout
 from src.envs.step_math import STAGE_GRASP, STAGE_SYNTHESIS, StepMath
-from src.mdp.control import synthesis_wrist_targets
+from src.mdp.control import carried_wrist_pose, minimum_jerk, synthesis_profile_pose, synthesis_wrist_targets
 from src.mdp.kinematics import HandKinematics
 from src.mdp.rotations import euler_xyz_to_matrix, geodesic_angle, mat_mul, mat_vec, rotvec_to_matrix
 from src.mdp.terms import RewardTerms
@@ -163,7 +163,9 @@ def test_synthesis_carries_a_rigidly_held_object_to_its_target():
 
 
 def test_the_grasp_stage_hands_over_to_synthesis_and_the_wrist_heads_for_the_target(tmp_path):
-    env = make(reference_dir=str(grasp_reference_dir(tmp_path)), fix_base=False, grasp_steps=5, synthesis_steps=60)
+    # The profile schedule's path takes 30 steps here: it is done before the 35 synthesis steps end.
+    env = make(reference_dir=str(grasp_reference_dir(tmp_path)), fix_base=False, grasp_steps=5, synthesis_steps=60,
+               synthesis_duration_steps=30)
     offset = torch.tensor([[0.0, 0.0, 0.3, 0.0, 0.0, 0.0]])
     _, info = env.reset(seed=0, options={"target_base_offset": offset, "noise": False})
     torch.testing.assert_close(info["target_base_pos"], info["base_pos_init"] + offset[:, :3])
@@ -175,7 +177,33 @@ def test_the_grasp_stage_hands_over_to_synthesis_and_the_wrist_heads_for_the_tar
     env.close()
     assert stages[:4] == [STAGE_GRASP] * 4 and stages[5:] == [STAGE_SYNTHESIS] * 35
     torch.testing.assert_close(env.episode.base_pos_goal, info["target_base_pos"])  # reward's base goal handed over
-    assert wrist_z[-1] > wrist_z[5] + 0.05  # the synthesis lifts the wrist toward the raised target
+    assert wrist_z[-1] > wrist_z[5] + 0.2  # the synthesis lifts the wrist toward the raised target (0.3 m)
+
+
+def test_the_profile_schedule_starts_and_ends_at_rest_and_carries_the_wrist_to_the_target_offset():
+    n = 4
+    gen = torch.Generator().manual_seed(1)
+    start_pos, start_rot = torch.randn(n, 3, generator=gen) * 0.1, rotvec_to_matrix(torch.randn(n, 3, generator=gen) * 0.5)
+    target_pos = start_pos + torch.tensor([0.1, -0.05, 0.3])
+    target_rot = mat_mul(rotvec_to_matrix(torch.tensor([[0.2, -0.3, 0.1]]).expand(n, 3)), start_rot)
+    wrist_pos = start_pos + torch.tensor([0.05, -0.08, 0.02])
+    wrist_rot = rotvec_to_matrix(torch.tensor([[0.3, 0.1, -1.0]]).expand(n, 3))
+    t = torch.linspace(0, 1, 101)
+    s = minimum_jerk(t)
+    assert float(s[0]) == 0.0 and float(s[-1]) == pytest.approx(1.0)
+    speed = s.diff()
+    assert float(speed[0]) < 1e-4 and float(speed[-1]) < 1e-4 and bool((speed >= 0).all())  # at rest at both ends
+    for progress, (want_pos, want_rot) in ((0.0, (start_pos, start_rot)), (1.0, (target_pos, target_rot)),
+                                           (1.5, (target_pos, target_rot))):  # and it stays there
+        pos, rot = synthesis_profile_pose(start_pos, start_rot, target_pos, target_rot, torch.full((n,), progress))
+        torch.testing.assert_close(pos, want_pos, atol=1e-5, rtol=0)
+        assert float(geodesic_angle(rot, want_rot).max()) < 1e-3  # float32 acos near 1
+        carried_pos, carried_rot = carried_wrist_pose(pos, rot, start_pos, start_rot, wrist_pos, wrist_rot)
+        # the wrist keeps its pose in the base frame
+        torch.testing.assert_close(mat_vec(rot.transpose(-1, -2), carried_pos - pos),
+                                   mat_vec(start_rot.transpose(-1, -2), wrist_pos - start_pos), atol=1e-5, rtol=0)
+        torch.testing.assert_close(mat_mul(rot.transpose(-1, -2), carried_rot),
+                                   mat_mul(start_rot.transpose(-1, -2), wrist_rot), atol=1e-5, rtol=0)
 
 
 def test_the_composed_dynamic_sequence_visits_its_stages_in_order_and_hands_goals_over(tmp_path):

@@ -14,7 +14,9 @@ gains:                       # PD gains (SAPIEN drives; ManiSkill turns off grav
   force_limit: 1000.0
 synthesis_gains:             # wrist stiffness during motion synthesis (see hand/open.yaml)
   wrist_translation_p: 1000.0
-  wrist_rotation_p: 1000.0
+  wrist_rotation_p: 50.0     # = gains.wrist_rotation_p: a scaled rotation error diverges (hand/open.yaml)
+wrist_action_frame: root     # wrist-translation residual: root (paper: the hand's root frame) | opening (the
+                             # part's opening frame at the reference wrist: +x opens the part; CPU presets)
 residual_base: current       # fingers/wrist rotation: residual on the current joints (paper) | reference
 action_scales:               # residual action scales (SPEC §6)
   wrist_translation: 0.001

@@ -12,7 +12,13 @@ gains:                       # PD gains (SAPIEN drives; ManiSkill turns off grav
   force_limit: 1000.0
 synthesis_gains:             # wrist stiffness while motion synthesis carries the object (SPEC §2: P 1000);
   wrist_translation_p: 1000.0  # applied through the drives above by scaling the target error, so
-  wrist_rotation_p: 1000.0     # the switch is per env at run time on both backends; damping stays
+  # the switch is per env at run time on both backends; damping stays. The scaling is a feedback at
+  # the 100 Hz control rate: the rotation drives (P 50, D 0.5) settle within one control step, so
+  # scaling their error by 1000/50 = 20 diverges (the wrist spins, the object is dropped). They keep
+  # their own stiffness: ratio 1. The translation drives (time constant ~5 steps) take 2.5x stably.
+  wrist_rotation_p: 50.0
+wrist_action_frame: root     # wrist-translation residual: root (paper: the hand's root frame) | opening (the
+                             # part's opening frame at the reference wrist: +x opens the part; CPU presets)
 residual_base: current       # fingers/wrist rotation: residual on the current joints (paper) | reference
 action_scales:               # residual action scales (SPEC §6)
   wrist_translation: 0.001

@@ -10,11 +10,16 @@ terminate_on_success: false  # gym.make's `terminated`: fail only (true: success
 reward_terms: [keypoint_position, pose_error, contact_fraction, contact_impulse, wrist_velocity,
                object_velocity, angle_error, base_displacement]
 target_angle_range: [0.5, 1.5]  # rad, ω̄ ~ U(lo, hi) per episode
+retarget_steps: null           # draw a new target every this many steps (null: one per episode; pinned targets stay)
 target_base:                  # target 6-DoF base pose, relative to its initial pose: stay put
   position_range: [[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]  # m, x, y, z offsets ~ U(lo, hi)
   rotation_noise: 0.0         # rad per axis ~ U(-r, r)
 synthesis:                    # motion synthesis (unused here; see task/grasp.yaml)
-  position_rate: 0.001
+  schedule: profile            # profile: a minimum-jerk path of the base from where the stage found it to the
+  duration: 1.5                #   target in `duration` s, wrists carried at their start offset (ours) |
+                               # ramp: min(1, rate x k) of the remaining error per step (official), which
+                               #   tosses the object out of the hand near the target (docs/differences.md)
+  position_rate: 0.001         # ramp only
   rotation_rate: 0.0005
 success:
   open_threshold: 0.3         # rad opened (Suc.A, SPEC §10) ...

@@ -13,11 +13,16 @@ terminate_on_success: false  # gym.make's `terminated`: fail only (true: success
 reward_terms: [keypoint_position, pose_error, contact_fraction, contact_impulse, wrist_velocity,
                object_velocity, angle_error, base_displacement]
 target_angle_range: [0.0, 0.0]  # keep the part closed
+retarget_steps: null           # draw a new target every this many steps (null: one per episode; pinned targets stay)
 target_base:                  # target base pose relative to the initial one (SPEC §10 grasp protocol)
   position_range: [[-0.15, 0.15], [-0.15, 0.15], [0.15, 0.45]]
   rotation_noise: 0.3
 synthesis:                    # fraction of the remaining object-pose error per step: min(1, rate x k)
-  position_rate: 0.001
+  schedule: profile            # profile: a minimum-jerk path of the base from where the stage found it to the
+  duration: 1.5                #   target in `duration` s, wrists carried at their start offset (ours) |
+                               # ramp: min(1, rate x k) of the remaining error per step (official), which
+                               #   tosses the object out of the hand near the target (docs/differences.md)
+  position_rate: 0.001         # ramp only
   rotation_rate: 0.0005
 success:
   lift_height: 0.1            # m above its start (Suc.G); the protocol also asks it to hold to the end

@@ -29,6 +29,22 @@ def reward_weights(cfg: DictConfig) -> dict[str, float]:
     return {n: float(cfg.reward.weights[n]) for n in names}
 
 
+def synthesis_duration_steps(synthesis: DictConfig) -> int | None:
+    """Control steps of the ``profile`` schedule's path (``task.synthesis.duration`` s at 100 Hz), or
+    None for the official ``ramp``."""
+    schedule = str(synthesis.get("schedule", "ramp"))
+    if schedule == "ramp":
+        return None
+    if schedule != "profile":
+        raise ValueError(f"task.synthesis.schedule={schedule!r}: choose 'ramp' (official: min(1, rate·k) of the "
+                         "remaining error per step) or 'profile' (a minimum-jerk path over task.synthesis.duration s)")
+    duration = float(synthesis.get("duration") or 0.0)
+    if duration <= 0:
+        raise ValueError(f"task.synthesis.duration={synthesis.get('duration')!r}: the profile schedule needs a "
+                         "positive duration in seconds")
+    return max(1, round(duration * 100))
+
+
 def env_kwargs(cfg: DictConfig, hands: Sequence[str], fix_base: bool) -> dict:
     """Keyword arguments of ``gym.make(cfg.task.env_id, **kwargs)`` for one env (``max_episode_steps``
     is gym's, not the env's)."""
@@ -66,6 +82,7 @@ def env_kwargs(cfg: DictConfig, hands: Sequence[str], fix_base: bool) -> dict:
         synthesis_gains=OmegaConf.to_container(hand.synthesis_gains),
         action_scales=OmegaConf.to_container(hand.action_scales),
         residual_base=str(hand.residual_base),
+        wrist_action_frame=str(hand.wrist_action_frame),
         reward_weights=reward_weights(cfg),
         reward_clip=cfg.reward.clip,
         impulse_cap_per_kg=float(cfg.reward.impulse_cap_per_kg),
@@ -74,11 +91,13 @@ def env_kwargs(cfg: DictConfig, hands: Sequence[str], fix_base: bool) -> dict:
         wrist_angle_lead=float(cfg.method.get("wrist_angle_lead", 0.0)),
         init=OmegaConf.to_container(task.init),
         target_angle_range=tuple(task.target_angle_range),
+        retarget_steps=task.retarget_steps,
         target_base=OmegaConf.to_container(task.target_base),
         success=OmegaConf.to_container(task.success),
         grasp_steps=grasp_steps,
         synthesis_steps=episode_length - grasp_steps,
         synthesis_rates=(float(task.synthesis.position_rate), float(task.synthesis.rotation_rate)),
+        synthesis_duration_steps=synthesis_duration_steps(task.synthesis),
         sequence=OmegaConf.to_container(task.sequence) if task.get("sequence") is not None else None,
         terminate_on_success=bool(task.get("terminate_on_success", False)),
         fault_checks=dict(joint_limit_margin=float(cfg.faults.joint_limit_margin),

@@ -48,6 +48,11 @@ class EpisodeTensors:
             self.target_base_pos = torch.zeros(n, 3)
             self.target_base_rot = torch.eye(3).repeat(n, 1, 1)
             self.target_base_quat = torch.tensor([1.0, 0.0, 0.0, 0.0]).repeat(n, 1)
+            # The base pose when the current synthesis stage began (the ``profile`` schedule's start).
+            self.synthesis_start_pos = torch.zeros(n, 3)
+            self.synthesis_start_rot = torch.eye(3).repeat(n, 1, 1)
+            self.synthesis_wrist_pos = {s: torch.zeros(n, 3) for s in sides}  # ... and each wrist's (world)
+            self.synthesis_wrist_rot = {s: torch.eye(3).repeat(n, 1, 1) for s in sides}
             self.stage = torch.zeros(n, dtype=torch.long)
             self.stage_steps = torch.zeros(n, dtype=torch.long)  # control steps since the stage began
             self.control = torch.zeros(n, dtype=torch.long)  # CONTROL_* of src.envs.step_math
@@ -99,7 +104,9 @@ class EpisodeTensors:
         return dict(goals=self.goals, root_pos=self.root_pos, root_rot=self.root_rot, target_angle=self.target_angle,
                     init_angle=self.init_angle, base_pos_init=self.base_pos_init, base_rot_init=self.base_rot_init,
                     base_pos_goal=self.base_pos_goal, target_base_pos=self.target_base_pos,
-                    target_base_rot=self.target_base_rot, stage=self.stage, stage_steps=self.stage_steps,
+                    target_base_rot=self.target_base_rot, synthesis_start_pos=self.synthesis_start_pos,
+                    synthesis_start_rot=self.synthesis_start_rot, synthesis_wrist_pos=self.synthesis_wrist_pos,
+                    synthesis_wrist_rot=self.synthesis_wrist_rot, stage=self.stage, stage_steps=self.stage_steps,
                     control=self.control, mass_top=self.mass_top, mass_bottom=self.mass_bottom, hold_q=self.hold_q,
                     scripted_q=self.scripted_q)
 

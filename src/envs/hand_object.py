@@ -83,6 +83,7 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
             raise ValueError(f"residual_base={options['residual_base']!r}: choose 'current' (paper: residuals on the "
                              "current joints) or 'reference' (residuals on the reference pose)")
         self.residual_base = options["residual_base"]
+        self.wrist_action_frame = str(options["wrist_action_frame"])
         self.reward_terms = RewardTerms(options["reward_weights"], clip=options["reward_clip"])
         self.impulse_cap_per_kg = float(options["impulse_cap_per_kg"])
         self.keypoint_tip_ratio = float(options["keypoint_tip_ratio"])
@@ -92,11 +93,17 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         if unknown or missing:
             raise ValueError(f"init options: unknown {sorted(unknown)}, missing {sorted(missing)}; expected {list(INIT_KEYS)}")
         self.target_angle_range = tuple(float(x) for x in options["target_angle_range"])
+        retarget = options["retarget_steps"]
+        if retarget is not None and int(retarget) < 1:
+            raise ValueError(f"task.retarget_steps={retarget!r}: a positive number of control steps, or null (one "
+                             "target per episode)")
+        self.retarget_steps = None if retarget is None else int(retarget)
         self.target_base_cfg = dict(options["target_base"])
         self.success_cfg = dict(options["success"])
         self.grasp_steps = int(options["grasp_steps"])
         self.synthesis_steps = int(options["synthesis_steps"])
         self.synthesis_rates = tuple(options["synthesis_rates"])
+        self.synthesis_duration_steps = options["synthesis_duration_steps"]
         self.sequence_cfg = dict(options["sequence"] or {})
         self.friction = float(options["friction"])
         self.solver_position_iterations = int(options["solver_position_iterations"])
@@ -189,6 +196,7 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         keypoint_scale[list(TIP_KEYPOINT_INDICES)] = self.keypoint_tip_ratio
         self.keypoint_scale = keypoint_scale
         self.max_opening = torch.zeros(n, device=dev)
+        self._retarget = torch.zeros(n, dtype=torch.bool, device=dev)  # envs whose target the env draws anew
         self.max_lift = torch.zeros(n, device=dev)
         links = [self.hand_agents[s].robot.links_map[name] for s in self.sides for name in contact_link_names(s)]
         parts = [self.obj.links_map["top"], self.obj.links_map["bottom"]]
@@ -213,7 +221,8 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
                              + [self.synthesis_gains["wrist_rotation_p"] / gains.wrist_rotation_p] * 3, device=dev)
         self.action_math = ActionMath(self.sides, self.kin, self.action_scales, self.residual_base,
                                       self.synthesis_rates if any(st.control == CONTROL_SYNTHESIS for st in self.stages)
-                                      else None, ratio, self.wrist_angle_lead)
+                                      else None, ratio, self.wrist_angle_lead, self.synthesis_duration_steps,
+                                      self.wrist_action_frame)
         self._step_fn = self.step_math
         if self.compile_step_math:
             # On CPU the kernels are cheap and the Python wrapper around them is not (a hundred
@@ -273,10 +282,10 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
             ref = ref.long().to(self.device)
             ep.assign_reference(env_idx, self.bank, ref, self.kin)
             angle = self._option(options, "target_angle", b)
+            # Pinned targets (evaluation) stay; drawn ones are drawn again every retarget_steps.
+            self._retarget[env_idx] = angle is None
             if angle is None:
-                lo, hi = self.target_angle_range
-                # A grasp keeps the part closed; articulation targets are drawn from the task's range.
-                angle = torch.where(self.bank.is_grasp[ref], 0.0, lo + (hi - lo) * self._uniform(b))
+                angle = self._draw_target_angle(ref)
             ep.set_targets(env_idx, target_angle=angle)
             self._noise_scale = 0.0 if options.get("noise") is False else 1.0
             ep.init_angle[env_idx] = 0.0
@@ -297,6 +306,12 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
             for side in self.sides:
                 # At reset the part is closed (angle 0), so every part's frame is the base frame.
                 self._initialize_hand(side, env_idx, base_pos, base_rot, centre_w)
+
+    def _draw_target_angle(self, ref: torch.Tensor) -> torch.Tensor:
+        """ω̄ per env of references ``ref`` (b,): a grasp keeps the part closed (0); articulation
+        targets ~ U(task.target_angle_range)."""
+        lo, hi = self.target_angle_range
+        return torch.where(self.bank.is_grasp[ref], 0.0, lo + (hi - lo) * self._uniform(len(ref)))
 
     def _target_base_pose(self, options: dict, base_pos: torch.Tensor, base_rot: torch.Tensor):
         b = len(base_pos)
@@ -361,8 +376,21 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         for i in range(len(self.stages) - 1):
             ending = torch.nonzero((ep.stage == i) & (ep.stage_steps >= self.stages[i].steps)).flatten()
             if len(ending):
+                if self.stages[i + 1].control == CONTROL_SYNTHESIS:  # where the profile schedule starts from
+                    out = self._step_outputs()
+                    ep.synthesis_start_pos[ending] = out["base_pos_w"][ending]
+                    ep.synthesis_start_rot[ending] = out["base_rot_w"][ending]
+                    for side in self.sides:
+                        ep.synthesis_wrist_pos[side][ending] = out["wrist_pos_w"][side][ending]
+                        ep.synthesis_wrist_rot[side][ending] = out["wrist_rot_w"][side][ending]
                 ep.set_stage(ending, i + 1, self.stages[i + 1].control)
                 self._on_enter_stage(ending, i + 1)
+        if self.retarget_steps is not None:
+            # Several targets per episode (task.retarget_steps): each update sees more of them.
+            due = self._retarget & (ep.stage_steps > 0) & (ep.stage_steps % self.retarget_steps == 0)
+            idx = torch.nonzero(due).flatten()
+            if len(idx):
+                ep.set_targets(idx, target_angle=self._draw_target_angle(ep.reference_index[idx]))
         self._update_scripted_targets()
 
     # ------------------------------------------------------------------ actions

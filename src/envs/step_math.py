@@ -23,11 +23,13 @@ from collections.abc import Sequence
 
 import torch
 
-from src.envs.state import PART_TOP, EnvState, SimReadout, hand_goal, state_from_readout
+from src.envs.state import HINGE_AXIS_C, PART_TOP, EnvState, SimReadout, hand_goal, state_from_readout
 from src.mdp import features as F
-from src.mdp.control import ActionScales, residual_to_targets, synthesis_wrist_targets, wrist_target_root
+from src.mdp.control import (ActionScales, carried_wrist_pose, residual_to_targets, synthesis_profile_pose,
+                              opening_frame_w, synthesis_wrist_targets, wrist_pose_to_joints,
+                              wrist_target_root)
 from src.mdp.kinematics import HandKinematics
-from src.mdp.rotations import axis_rotation, mat_mul, matrix_to_euler_xyz
+from src.mdp.rotations import axis_rotation, mat_mul, mat_vec, matrix_to_euler_xyz, vec_mat
 from src.mdp.terms import RewardTerms
 
 #: ``episode["control"]`` values: who drives an env's hands in its current stage.
@@ -151,6 +153,17 @@ class ActionMath:
     switch is per env and at run time on both backends without touching PhysX drive properties;
     the damping stays the policy stage's.
 
+    ``synthesis_duration_steps`` (task ``synthesis.schedule: profile``) moves the object along a
+    minimum-jerk path from its pose at the stage's start to the target in that many steps
+    (:func:`src.mdp.control.synthesis_profile_pose`), the wrists keeping their pose relative to
+    that path (:func:`src.mdp.control.carried_wrist_pose`); None keeps the official ramp of
+    ``synthesis_rates``, recomputed from the object's pose each step.
+
+    ``wrist_action_frame="opening"`` reads a hand's wrist-translation residual in the opening frame
+    of the part it acts on (:func:`src.mdp.control.opening_frame_w` at the reference wrist: +x opens,
+    then radial, hinge axis) rather than in its root frame (the paper's); hands on the base keep
+    the root frame.
+
     ``wrist_angle_lead`` > 0 (rad per step; method config) places the wrist on the articulated part
     turned that much further toward the target angle: the IK wrist of the baselines. 0 (ArtiGrasp)
     attaches it to the part as it is (SPEC §6).
@@ -158,7 +171,12 @@ class ActionMath:
 
     def __init__(self, sides: Sequence[str], kin: dict[str, HandKinematics], scales: ActionScales, residual_base: str,
                  synthesis_rates: tuple[float, float] | None = None, synthesis_gain_ratio: torch.Tensor | None = None,
-                 wrist_angle_lead: float = 0.0):
+                 wrist_angle_lead: float = 0.0, synthesis_duration_steps: int | None = None,
+                 wrist_action_frame: str = "root"):
+        if wrist_action_frame not in ("root", "opening"):
+            raise ValueError(f"wrist_action_frame={wrist_action_frame!r}: choose 'root' (paper: the hand's root "
+                             "frame) or 'opening' (along the part's opening direction, radial, hinge axis)")
+        self.wrist_action_frame = wrist_action_frame
         self.sides = tuple(sides)
         self.kin = kin
         self.scales = scales
@@ -166,6 +184,7 @@ class ActionMath:
         self.synthesis_rates = synthesis_rates
         self.synthesis_gain_ratio = synthesis_gain_ratio
         self.wrist_angle_lead = float(wrist_angle_lead)
+        self.synthesis_duration_steps = synthesis_duration_steps
 
     def __call__(self, actions: dict[str, torch.Tensor], q: dict[str, torch.Tensor], step: dict,
                  episode: dict) -> dict[str, torch.Tensor]:
@@ -174,8 +193,13 @@ class ActionMath:
         if self.synthesis_rates is not None:
             synthesis = episode["control"] == CONTROL_SYNTHESIS
             k = episode["stage_steps"].float()
-            frac_pos = (self.synthesis_rates[0] * k).clamp(max=1.0)
-            frac_rot = (self.synthesis_rates[1] * k).clamp(max=1.0)
+            if self.synthesis_duration_steps is None:  # the official ramp: a growing share of the remaining error
+                frac_pos = (self.synthesis_rates[0] * k).clamp(max=1.0)
+                frac_rot = (self.synthesis_rates[1] * k).clamp(max=1.0)
+            else:  # the profile schedule: where the minimum-jerk path of the base stands now
+                path_pos, path_rot = synthesis_profile_pose(episode["synthesis_start_pos"], episode["synthesis_start_rot"],
+                                                            episode["target_base_pos"], episode["target_base_rot"],
+                                                            k / self.synthesis_duration_steps)
         for side in self.sides:
             goal, root_pos, root_rot = episode["goals"][side], episode["root_pos"][side], episode["root_rot"][side]
             part_pos_w, part_rot_w = step["part_pos_w"][side], step["part_rot_w"][side]
@@ -192,11 +216,28 @@ class ActionMath:
                 rot_root = mat_mul(mat_mul(root_rot.transpose(-1, -2), part_rot_w), goal["wrist_rot_p"])
                 base = torch.cat((q[side][:, :3], matrix_to_euler_xyz(rot_root), goal["finger_q"]), -1)
             kin = self.kin[side]
-            t = residual_to_targets(actions[side], base, wrist_target, kin.lower, kin.upper, self.scales)
+            action = actions[side]
+            if self.wrist_action_frame == "opening":
+                # Hands on the moving part push in its opening frame at the reference wrist; the others
+                # (a grasp, a hand holding the base) keep the root frame.
+                axis_w = step["base_rot_w"][:, :, 2] * HINGE_AXIS_C[2]
+                frame_w = opening_frame_w(part_pos_w + mat_vec(part_rot_w, goal["wrist_pos_p"]), step["base_pos_w"], axis_w)
+                push_root = vec_mat(mat_vec(frame_w, action[:, :3]), root_rot)
+                on_top = (goal["part"] == PART_TOP)[:, None]
+                action = torch.cat((torch.where(on_top, push_root, action[:, :3]), action[:, 3:]), -1)
+            t = residual_to_targets(action, base, wrist_target, kin.lower, kin.upper, self.scales)
             if self.synthesis_rates is not None:
-                wrist = synthesis_wrist_targets(step["wrist_pos_w"][side], step["wrist_rot_w"][side],
-                                                step["base_pos_w"], step["base_rot_w"], episode["target_base_pos"],
-                                                episode["target_base_rot"], root_pos, root_rot, q[side], frac_pos, frac_rot)
+                if self.synthesis_duration_steps is None:
+                    wrist = synthesis_wrist_targets(step["wrist_pos_w"][side], step["wrist_rot_w"][side],
+                                                    step["base_pos_w"], step["base_rot_w"], episode["target_base_pos"],
+                                                    episode["target_base_rot"], root_pos, root_rot, q[side], frac_pos,
+                                                    frac_rot)
+                else:
+                    wrist_pos_w, wrist_rot_w = carried_wrist_pose(path_pos, path_rot, episode["synthesis_start_pos"],
+                                                                  episode["synthesis_start_rot"],
+                                                                  episode["synthesis_wrist_pos"][side],
+                                                                  episode["synthesis_wrist_rot"][side])
+                    wrist = wrist_pose_to_joints(wrist_pos_w, wrist_rot_w, root_pos, root_rot, q[side])
                 if self.synthesis_gain_ratio is not None:
                     wrist = q[side][:, :6] + self.synthesis_gain_ratio * (wrist - q[side][:, :6])
                 wrist = torch.maximum(torch.minimum(wrist, kin.upper[:6]), kin.lower[:6])

@@ -90,7 +90,7 @@ def trial_metrics(motion) -> dict[str, float]:
     pe = float(np.linalg.norm(target[:3] - pose[-1, :3]))
     ae = float(geodesic_angle(pose[-1, 3:], target[3:]))
     aae = float(abs(float(meta["target_angle"]) - angle[-1]))
-    raw = {"final_pe": pe, "final_ae": ae, "final_aae": aae, "mean_displacement": float(displacement.mean()),
+    raw = {"final_pe": pe, "final_ae": ae, "final_aae": aae, "final_angle": float(angle[-1]), "mean_displacement": float(displacement.mean()),
            "max_lift": float(lift.max()), "max_opening": float(opening.max())}
     if protocol == "grasp":
         per = {"suc_g": float(lifted_and_held(lift)), "pe": pe, "ae": ae,
@@ -116,6 +116,23 @@ def aggregate(per_trial: Sequence[dict], protocol: str) -> dict[str, float | Non
     if protocol not in PROTOCOL_KEYS:
         raise ValueError(f"protocol={protocol!r}: choose one of {sorted(PROTOCOL_KEYS)}")
     return {k: mean([t[k] for t in per_trial]) for k in PROTOCOL_KEYS[protocol]}
+
+
+def angle_slope(target_angles: Sequence[float], final_angles: Sequence[float]) -> float | None:
+    """Least-squares slope of the final angle on the target angle over trials: 1 tracks the target,
+    0 opens by the same amount whatever is asked. None with fewer than two distinct targets."""
+    x, y = np.asarray(target_angles, dtype=np.float64), np.asarray(final_angles, dtype=np.float64)
+    if x.size < 2 or np.ptp(x) == 0:
+        return None
+    dx = x - x.mean()
+    return float((dx * (y - y.mean())).sum() / (dx * dx).sum())
+
+
+def tracking_summary(per_trial: Sequence[dict], protocol: str) -> dict[str, float | None]:
+    """Aggregates that are not means: the articulation protocol's ``angle_slope`` (others: none)."""
+    if protocol != "articulate":
+        return {}
+    return {"angle_slope": angle_slope([t["target_angle"] for t in per_trial], [t["final_angle"] for t in per_trial])}
 
 
 def is_finite_metrics(metrics: dict) -> bool:

@@ -9,7 +9,7 @@ import math
 from collections.abc import Sequence
 from pathlib import Path
 
-from src.eval.metrics import PROTOCOL_KEYS, aggregate, is_finite_metrics, trial_metrics
+from src.eval.metrics import PROTOCOL_KEYS, aggregate, is_finite_metrics, tracking_summary, trial_metrics
 from src.eval.motion import Motion, save_motion
 from src.fileio import atomic_write_text
 
@@ -58,9 +58,12 @@ def metrics_document(rows: Sequence[dict], protocol: str, info: dict) -> dict:
     """metrics.json: the protocol's metrics (other protocols' keys absent), ``n_trials``, the run's
     identity (``info``: method, objects, seed, ...) and the same metrics per object."""
     objects = list(dict.fromkeys(r["object"] for r in rows))
-    doc = {**aggregate(rows, protocol), "n_trials": len(rows), "protocol": protocol, **info,
+    def summary(subset):
+        return {**aggregate(subset, protocol), **tracking_summary(subset, protocol)}
+
+    doc = {**summary(rows), "n_trials": len(rows), "protocol": protocol, **info,
            "units": "m, rad",
-           "per_object": {o: {**aggregate([r for r in rows if r["object"] == o], protocol),
+           "per_object": {o: {**summary([r for r in rows if r["object"] == o]),
                               "n_trials": sum(r["object"] == o for r in rows)} for o in objects}}
     doc.setdefault("objects", objects)
     doc["nan_trials"] = sum(bool(r.get("nan")) for r in rows)
@@ -82,5 +85,7 @@ def write_results(out_dir: Path, rows: Sequence[dict], protocol: str, info: dict
 def summary_line(doc: dict) -> str:
     names = {"suc_g": "Suc.G", "pe": "PE", "ae": "AE", "suc_a": "Suc.A", "aae": "AAE", "sd": "SD",
              "suc_t": "Suc.T", "track_g": "track.G", "track_a": "track.A"}
-    values = "  ".join(f"{names[k]} " + ("–" if doc[k] is None else f"{doc[k]:.3f}") for k in PROTOCOL_KEYS[doc["protocol"]])
+    keys = list(PROTOCOL_KEYS[doc["protocol"]]) + [k for k in ("angle_slope",) if k in doc]
+    names["angle_slope"] = "slope"
+    values = "  ".join(f"{names[k]} " + ("–" if doc[k] is None else f"{doc[k]:.3f}") for k in keys)
     return f"[eval] {doc['protocol']} ({doc.get('method', '?')}, {doc['n_trials']} trials): {values}"

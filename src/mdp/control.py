@@ -28,6 +28,21 @@ def wrist_target_root(wrist_pos_p: torch.Tensor, part_pos_w: torch.Tensor, part_
     return vec_mat(wrist_w - root_pos_w, root_rot_w)
 
 
+def opening_frame_w(point_w: torch.Tensor, axis_point_w: torch.Tensor, axis_dir_w: torch.Tensor) -> torch.Tensor:
+    """(N, 3, 3) world frame at ``point_w`` (N, 3) whose columns are the direction the point moves when
+    the part turns positively about the hinge (``axis_dir_w`` (N, 3) through ``axis_point_w``), the
+    radial direction out of the hinge, and the hinge axis.
+
+    The articulation-frame wrist action (``hand.wrist_action_frame: opening``) acts in it: +x opens
+    the part, whatever the object, the reference or how far the part is open.
+    """
+    rel = point_w - axis_point_w
+    radial = rel - (rel * axis_dir_w).sum(-1, keepdim=True) * axis_dir_w
+    radial = radial / radial.norm(dim=-1, keepdim=True).clamp_min(1e-9)
+    tangent = torch.linalg.cross(axis_dir_w, radial)
+    return torch.stack((tangent, radial, axis_dir_w), -1)
+
+
 def residual_to_targets(action: torch.Tensor, q: torch.Tensor, wrist_target: torch.Tensor,
                         lower: torch.Tensor, upper: torch.Tensor, scales: ActionScales) -> torch.Tensor:
     """action (N, 51) unclipped, q (N, 51), wrist_target (N, 3) -> PD targets (N, 51) clipped to limits.
@@ -67,6 +82,43 @@ def synthesis_wrist_targets(wrist_pos_w: torch.Tensor, wrist_rot_w: torch.Tensor
                      + mat_vec(step_rot, wrist_pos_w - base_pos_w))
     wrist_rot_new = mat_mul(step_rot, wrist_rot_w)
     return wrist_pose_to_joints(wrist_pos_new, wrist_rot_new, root_pos_w, root_rot_w, wrist_q)
+
+
+def minimum_jerk(t: torch.Tensor) -> torch.Tensor:
+    """The minimum-jerk time scaling s(t) = 10t³ − 15t⁴ + 6t⁵ of t (N,), clamped to [0, 1]: starts and
+    ends at rest with zero acceleration."""
+    t = t.clamp(0.0, 1.0)
+    return t * t * t * (10.0 + t * (-15.0 + 6.0 * t))
+
+
+def synthesis_profile_pose(start_pos_w: torch.Tensor, start_rot_w: torch.Tensor, target_pos_w: torch.Tensor,
+                           target_rot_w: torch.Tensor, progress: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Where motion synthesis wants the base now (``profile`` schedule): the pose ``minimum_jerk(progress)``
+    (progress (N,) = stage time / duration) of the way from its pose at the stage's start (N, 3) /
+    (N, 3, 3) to the target, along the straight line and the geodesic -> (N, 3), (N, 3, 3).
+
+    With :func:`carried_wrist_pose` the carried object accelerates, cruises and brakes along a
+    fixed path (peak acceleration 5.77 d / T² over a distance d in T), where the official ramp asks
+    for a share of the remaining error that grows to all of it: a jump at the end that tosses a
+    held object out of the hand.
+    """
+    s = minimum_jerk(progress)
+    err_rot = mat_mul(target_rot_w, start_rot_w.transpose(-1, -2))
+    rot = mat_mul(rotvec_to_matrix(s[:, None] * matrix_to_rotvec(err_rot)), start_rot_w)
+    return start_pos_w + s[:, None] * (target_pos_w - start_pos_w), rot
+
+
+def carried_wrist_pose(base_pos_w: torch.Tensor, base_rot_w: torch.Tensor, start_base_pos_w: torch.Tensor,
+                       start_base_rot_w: torch.Tensor, start_wrist_pos_w: torch.Tensor,
+                       start_wrist_rot_w: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The wrist pose (N, 3) / (N, 3, 3) that keeps the wrist where it stood relative to the base at the
+    stage's start (``start_*``) when the base is at ``base_*`` (e.g. a :func:`synthesis_profile_pose`).
+
+    Open loop in the object's actual pose: a held object that tilts or slips in the hand does not
+    swing the wrist around it (a 1° tilt of the box under a 0.25 m lever would be a 4 mm lurch).
+    """
+    moved = mat_mul(base_rot_w, start_base_rot_w.transpose(-1, -2))
+    return base_pos_w + mat_vec(moved, start_wrist_pos_w - start_base_pos_w), mat_mul(moved, start_wrist_rot_w)
 
 
 def wrist_pose_to_joints(wrist_pos_w: torch.Tensor, wrist_rot_w: torch.Tensor, root_pos_w: torch.Tensor,

@@ -35,6 +35,27 @@ FEATURE_DIM = 276
 ARTICULATION_FEATURE_DIM = 9
 
 
+def _layout(articulation: bool) -> dict[str, slice]:
+    sizes = [("finger_q", 45), ("finger_qd", 45), ("contact_impulse", 16), ("wrist_linvel_p", 3),
+             ("wrist_angvel_p", 3), ("part_pos_h", 3), ("part_linvel_h", 3), ("part_angvel_h", 3)]
+    if articulation:
+        sizes += [("axis_dir_h", 3), ("wrist_to_axis_h", 3), ("axis_distance", 1), ("mass_part", 1), ("mass_base", 1)]
+    sizes += [("angle", 1), ("angle_vel", 1), ("wrist_rotation_error_h", 3), ("finger_q_error", 45),
+              ("keypoint_error_h", 63), ("target_contacts", 16), ("contact_error", 16), ("angle_error", 1)]
+    out, start = {}, 0
+    for name, size in sizes:
+        out[name] = slice(start, start + size)
+        start += size
+    return out
+
+
+#: Where each named block of Φ sits in the feature vector (the table above), with and without I_art:
+#: ``obs[:, FEATURE_SLICES["angle_error"]]`` is ω̄ − ω. Controllers that read the observation
+#: (``src.eval.scripted``) and tests use these instead of literal indices.
+FEATURE_SLICES = _layout(True)
+FEATURE_SLICES_NO_ART = _layout(False)
+
+
 @dataclass
 class HandState:
     """Simulated state of one hand, batched over N envs."""
