@@ -22,8 +22,8 @@ from src.envs.factory import configure_torch, make_batched_env
 from src.eval.motion import load_motion, motion_files
 from src.eval.report import save_trial_motion, score_motion, summary_line, write_results
 from src.eval.runner import run_trials, zero_policy
-from src.eval.sources import (CheckpointSource, explicit_keys, find_checkpoint, phase_fix_base, training_config,
-                              with_run_config)
+from src.eval.sources import (CheckpointSource, curriculum_completed, explicit_keys, find_checkpoint, phase_fix_base,
+                              training_config, with_run_config)
 from src.eval.trials import (ARTICULATION_TARGET_ANGLES, GRASP_POSES_PER_REFERENCE, GRASP_SYNTHESIS_STEPS, articulation_trials,
                              dynamic_trials, grasp_trials)
 from src.rl.checkpoints import load_hand_state
@@ -117,6 +117,12 @@ def make_trials(cfg: DictConfig, protocol: str, references, seed: int) -> list[d
     return dynamic_trials(references, seed, max_refs)
 
 
+def ablation_composed(cfg: DictConfig) -> str | None:
+    """The ablation config (conf/ablation/) the run composed, by the name it sets; None without one."""
+    name = cfg.get("ablation_name")
+    return None if name is None else str(name)
+
+
 def env_attr(env, name: str):
     """An attribute of the env, or of its first worker's env (CPU worker processes)."""
     if hasattr(env, name):
@@ -167,7 +173,10 @@ def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, pr
         finally:
             env.close()
     info = {
-        "method": method, "ablation": str(cfg.get("ablation_name") or "none"), "base": "fixed" if fix_base else "free",
+        # What ran, not a preset's name: the ablation config composed (None: none was) and the
+        # curriculum phases that trained the policies to their end.
+        "method": method, "ablation": ablation_composed(cfg), "curriculum_completed": curriculum_completed(source),
+        "base": "fixed" if fix_base else "free",
         "actions": "none" if checkpoint is None else ("stochastic" if cfg.eval.get("stochastic", False) else "deterministic"),
         "objects": list(cfg.objects.names), "hands": hands, "seed": int(cfg.seed),
         "checkpoint": str(checkpoint) if checkpoint else None, "phase": source.phase if source else None,
@@ -199,7 +208,9 @@ def score(path: str, out_dir: Path) -> dict:
     rows = [score_motion(i, m, motion_file=str(f)) for i, (m, f) in enumerate(zip(motions, files))]
     methods = sorted({str(m.metadata.get("method", "motion files")) for m in motions})
     seeds = {m.metadata.get("seed") for m in motions}
-    info = {"method": methods[0] if len(methods) == 1 else "mixed", "ablation": "none", "source": str(path),
+    # Motion files do not say how their policies were trained: ablation and curriculum unknown.
+    info = {"method": methods[0] if len(methods) == 1 else "mixed", "ablation": None, "curriculum_completed": None,
+            "source": str(path),
             "objects": sorted({m.metadata["object"] for m in motions}), "seed": seeds.pop() if len(seeds) == 1 else None}
     doc = write_results(out_dir, rows, protocols[0], info)
     print(f"[eval] scored {len(files)} motion files from {path}")

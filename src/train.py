@@ -82,6 +82,23 @@ def phase_start(cfg: DictConfig, phases: list[Phase], index: int, run_dir: Path)
     return {"init": init_source(cfg, phases, index, run_dir)}
 
 
+def phases_before(cfg: DictConfig, phases: list[Phase], index: int, run_dir: Path, start: dict) -> list[str] | None:
+    """The phases that trained to their end into the policies this phase starts from: those its
+    hand-off source records (or a resumed checkpoint; None: not recorded there)."""
+    from src.eval.sources import CheckpointSource, curriculum_completed
+
+    name = phases[index].name
+    source = start.get("init")
+    if start.get("resume") is not None:
+        resumed = curriculum_completed(CheckpointSource(start["resume"], run_dir, name))
+        if resumed is not None:
+            return [p for p in resumed if p != name]
+        source = init_source(cfg, phases, index, run_dir)
+    if source is None:
+        return []
+    return curriculum_completed(CheckpointSource(source, None, source.parent.parent.name))
+
+
 def run_phase(cfg: DictConfig, phases: list[Phase], index: int, run_dir: Path, dist: DistInfo = SINGLE) -> Path:
     phase = phases[index]
     phase_dir = run_dir / phase.name
@@ -110,13 +127,19 @@ def run_phase(cfg: DictConfig, phases: list[Phase], index: int, run_dir: Path, d
                            wandb_cfg=OmegaConf.to_container(cfg.logger) if cfg.logger.name == "wandb" else None)
     save_every = max(1, int(cfg.train.save_interval))
     meta = {"phase": phase.name, "task": str(cfg.task.name)}
+    # Each checkpoint records the phases that trained to their end into it (metrics.json's
+    # curriculum_completed): this one's only from its last iteration on.
+    before = phases_before(cfg, phases, index, run_dir, start) if dist.is_main else None
 
     def on_iteration(it: int, stats: dict) -> None:
         if logger is None:
             return
         logger.log(it, stats)
         if it % save_every == 0 or it == target:
-            save_checkpoint(phase_dir, it, runner.state_dicts(meta), meta)
+            record = dict(meta)
+            if before is not None:
+                record["curriculum_completed"] = before + ([phase.name] if it >= target else [])
+            save_checkpoint(phase_dir, it, runner.state_dicts(record), record)
 
     remaining = target - runner.iteration
     say(f"[train] {phase.name}: {remaining} iterations x {runner.num_steps_per_env} steps, hands "

@@ -8,6 +8,7 @@ line names a key: an explicit override always wins.
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -92,6 +93,50 @@ def phase_fix_base(run_cfg: DictConfig | None, phase: str | None) -> bool | None
         if str(p.name) == phase:
             return bool(p.fix_base)
     return bool(phases[-1].fix_base) if phases else None
+
+
+def checkpoint_record(checkpoint: Path) -> dict:
+    """The checkpoint's ``DONE`` record (iteration, hands, phase, ...); {} where it holds none."""
+    try:
+        record = json.loads((Path(checkpoint) / "DONE").read_text())
+    except (OSError, json.JSONDecodeError):
+        return {}
+    return record if isinstance(record, dict) else {}
+
+
+def curriculum_completed(source: CheckpointSource | None) -> list[str] | None:
+    """The curriculum phases that trained to their end into the checkpoint's policies, in order.
+
+    [] without a checkpoint (nothing was trained). The trainer records the list in every
+    checkpoint's ``DONE`` (src.train); a checkpoint written before it did gets the list from its
+    run's config: the phases of its curriculum up to its own, its own only where the checkpoint
+    reached ``train.iterations``. None where neither says (a run that started from another run's
+    policies, ``train.init_from``, without the record).
+    """
+    if source is None:
+        return []
+    record = checkpoint_record(source.checkpoint)
+    if isinstance(record.get("curriculum_completed"), list):
+        return [str(p) for p in record["curriculum_completed"]]
+    run_cfg = training_config(source.checkpoint)
+    if run_cfg is None or "curriculum" not in run_cfg or source.phase is None:
+        return None
+    phases = list(run_cfg.curriculum.phases)
+    names = [str(p.name) for p in phases]
+    if source.phase not in names:
+        return None
+    index = first = names.index(source.phase)
+    while first > 0 and bool(phases[first].init_from_previous):
+        first -= 1
+    if bool(phases[first].init_from_previous):  # from another run's policies: not recorded here
+        return None
+    iteration = record.get("iteration")
+    if iteration is None and source.checkpoint.name.startswith("model_"):
+        iteration = int(source.checkpoint.name.split("_")[-1])
+    target = run_cfg.get("train", {}).get("iterations")
+    finished = iteration is not None and target is not None and int(iteration) >= int(target)
+    # A later phase starts only after the earlier ones reached their end.
+    return names[first:index] + ([source.phase] if finished else [])
 
 
 def explicit_keys(overrides) -> list[str]:
