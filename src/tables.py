@@ -2,46 +2,180 @@
 
 Collects every ``metrics.json`` under the given dirs and lays them out as the paper's Table I
 (grasp and articulation per method), Table II (dynamic grasping and articulation) and Table V
-(ablations), with the published numbers (SPEC §10) beside ours and the trials and seeds behind
-each row. Rows are identified by the metrics' ``method``, ``ablation`` and ``protocol`` fields;
-several files of one row (seeds) are averaged. Writes ``tables.md``, ``tables.csv`` and
-``tables.tex`` into ``--out`` and prints the Markdown.
+(ablations), our numbers beside the published ones (SPEC §10). Each paper row states the setting
+its numbers were made in (:data:`PAPER_TABLES`): the method, the ablation config, the curriculum
+phases trained, the reference split, the object base at evaluation and the protocol with its
+actions. A file joins a paper row only when every one of those matches the file's own record;
+any other file goes to the "other settings" table under the paper table nearest to it, one row
+per setting, named by what differs from the paper's row (``ArtiGrasp — phase 1 only, train
+split, fixed base``). Several files of one row (seeds) are averaged. Writes ``tables.md``,
+``tables.csv`` and ``tables.tex`` into ``--out`` and prints the Markdown.
+
+Adding a paper table is one more :class:`PaperTable` in :data:`PAPER_TABLES`. Adding a setting
+field (e.g. where a table's references come from) is one more field of :class:`Setting`, with the
+value of the existing rows as its default, and its reader and wording in :data:`FIELDS`.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import io
 import json
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 from src.fileio import atomic_write_text
 
-#: Published numbers (paper Tables I, II, V; ARCTIC references, RaiSim), m and rad.
-PAPER_TABLE1 = {
-    "pd_ik": dict(suc_g=0.13, pe=1.20, ae=1.50, suc_a=0.28, aae=0.80, sd=0.39),
-    "dgrasp": dict(suc_g=0.72, pe=0.12, ae=0.62, suc_a=0.22, aae=0.93, sd=0.49),
-    "artigrasp": dict(suc_g=0.71, pe=0.13, ae=0.69, suc_a=0.55, aae=0.57, sd=0.01),
-}
-PAPER_TABLE2 = {
-    "dgrasp": dict(suc_t=0.11, pe=0.05, ae=0.15, aae=0.66),
-    "artigrasp": dict(suc_t=0.50, pe=0.03, ae=0.10, aae=0.41),
-}
-PAPER_TABLE5 = {
-    "none": PAPER_TABLE1["artigrasp"],
-    "no_curriculum": dict(suc_g=0.74, pe=0.13, ae=0.65, suc_a=0.36, aae=0.77, sd=0.02),
-    "no_cooperation": dict(suc_g=0.21, pe=0.32, ae=1.43, suc_a=0.48, aae=0.65, sd=0.02),
-    "no_art_features": dict(suc_g=0.67, pe=0.15, ae=0.73, suc_a=0.48, aae=0.67, sd=0.01),
-}
-METHOD_NAMES = {"pd_ik": "PD+IK", "dgrasp": "D-Grasp", "artigrasp": "ArtiGrasp"}
-ABLATION_NAMES = {"none": "ArtiGrasp (full)", "no_curriculum": "w/o curriculum", "no_cooperation": "w/o cooperation",
-                  "no_art_features": "w/o art. features"}
-GRASP_COLS = ("suc_g", "pe", "ae")
-ARTICULATE_COLS = ("suc_a", "aae", "sd")
-DYNAMIC_COLS = ("suc_t", "pe", "ae", "aae")
+#: A protocol's metrics (metrics.json keys), in the paper's column order.
+PROTOCOL_COLUMNS = {"grasp": ("suc_g", "pe", "ae"), "articulate": ("suc_a", "aae", "sd"),
+                    "dynamic": ("suc_t", "pe", "ae", "aae")}
 HEADERS = {"suc_g": "Suc.G", "pe": "PE", "ae": "AE", "suc_a": "Suc.A", "aae": "AAE", "sd": "SD", "suc_t": "Suc.T"}
+METHOD_NAMES = {"pd_ik": "PD+IK", "dgrasp": "D-Grasp", "artigrasp": "ArtiGrasp"}
+#: The curriculum phases trained to their end, in order (metrics.json's ``curriculum_completed``).
+FULL_CURRICULUM = ("phase1", "phase2")
+GRASP_AND_ARTICULATE = ("grasp", "articulate")
+
+
+@dataclass(frozen=True)
+class Setting:
+    """What a paper row's numbers were made with. A metrics.json joins the row when its protocol is
+    one of ``protocols`` and every other field equals the file's own (read by :data:`FIELDS`)."""
+
+    method: str
+    ablation: str | None  # the ablation config composed (conf/ablation/<name>.yaml); None: none was
+    curriculum: tuple[str, ...]  # the phases that trained the policies to their end; (): no training
+    split: str  # the reference split the trials were drawn from
+    base: str  # the object's base during the trials: free | fixed
+    actions: str  # deterministic (the policy's mean action) | stochastic | none (no policy: zero residuals)
+    protocols: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class PaperRow:
+    name: str
+    numbers: dict[str, float]
+    setting: Setting
+
+
+@dataclass(frozen=True)
+class PaperTable:
+    title: str
+    rows: tuple[PaperRow, ...]
+    source: str = "the paper's published numbers (ARCTIC objects and references, RaiSim, both hands)"
+
+    @property
+    def protocols(self) -> tuple[str, ...]:
+        return tuple(dict.fromkeys(p for row in self.rows for p in row.setting.protocols))
+
+    @property
+    def metric_columns(self) -> tuple[str, ...]:
+        return tuple(c for p in self.protocols for c in PROTOCOL_COLUMNS[p])
+
+    def __post_init__(self):
+        columns = [c for p in self.protocols for c in PROTOCOL_COLUMNS[p]]
+        if len(columns) != len(set(columns)):  # e.g. grasp and dynamic both have PE: one column cannot hold both
+            raise ValueError(f"{self.title}: its protocols {self.protocols} share metric names {columns}")
+
+
+# The published numbers (m, rad), each with the setting it was made in.
+TABLE_I = PaperTable("Table I: grasping and articulation", (
+    PaperRow("PD+IK", dict(suc_g=0.13, pe=1.20, ae=1.50, suc_a=0.28, aae=0.80, sd=0.39),
+             Setting(method="pd_ik", ablation=None, curriculum=(), split="test", base="free", actions="none",
+                     protocols=GRASP_AND_ARTICULATE)),
+    PaperRow("D-Grasp", dict(suc_g=0.72, pe=0.12, ae=0.62, suc_a=0.22, aae=0.93, sd=0.49),
+             Setting(method="dgrasp", ablation=None, curriculum=("phase2",), split="test", base="free",
+                     actions="deterministic", protocols=GRASP_AND_ARTICULATE)),
+    PaperRow("ArtiGrasp", dict(suc_g=0.71, pe=0.13, ae=0.69, suc_a=0.55, aae=0.57, sd=0.01),
+             Setting(method="artigrasp", ablation=None, curriculum=FULL_CURRICULUM, split="test", base="free",
+                     actions="deterministic", protocols=GRASP_AND_ARTICULATE)),
+))
+TABLE_II = PaperTable("Table II: dynamic grasping and articulation", (
+    PaperRow("D-Grasp", dict(suc_t=0.11, pe=0.05, ae=0.15, aae=0.66),
+             Setting(method="dgrasp", ablation=None, curriculum=("phase2",), split="test", base="free",
+                     actions="deterministic", protocols=("dynamic",))),
+    PaperRow("ArtiGrasp", dict(suc_t=0.50, pe=0.03, ae=0.10, aae=0.41),
+             Setting(method="artigrasp", ablation=None, curriculum=FULL_CURRICULUM, split="test", base="free",
+                     actions="deterministic", protocols=("dynamic",))),
+))
+TABLE_V = PaperTable("Table V: ablations", (
+    PaperRow("ArtiGrasp (full)", dict(suc_g=0.71, pe=0.13, ae=0.69, suc_a=0.55, aae=0.57, sd=0.01),
+             Setting(method="artigrasp", ablation="none", curriculum=FULL_CURRICULUM, split="test", base="free",
+                     actions="deterministic", protocols=GRASP_AND_ARTICULATE)),
+    PaperRow("w/o curriculum", dict(suc_g=0.74, pe=0.13, ae=0.65, suc_a=0.36, aae=0.77, sd=0.02),
+             Setting(method="artigrasp", ablation="no_curriculum", curriculum=("phase2",), split="test", base="free",
+                     actions="deterministic", protocols=GRASP_AND_ARTICULATE)),
+    PaperRow("w/o cooperation", dict(suc_g=0.21, pe=0.32, ae=1.43, suc_a=0.48, aae=0.65, sd=0.02),
+             Setting(method="artigrasp", ablation="no_cooperation", curriculum=("phase1",), split="test", base="free",
+                     actions="deterministic", protocols=GRASP_AND_ARTICULATE)),
+    PaperRow("w/o art. features", dict(suc_g=0.67, pe=0.15, ae=0.73, suc_a=0.48, aae=0.67, sd=0.01),
+             Setting(method="artigrasp", ablation="no_art_features", curriculum=FULL_CURRICULUM, split="test",
+                     base="free", actions="deterministic", protocols=GRASP_AND_ARTICULATE)),
+))
+PAPER_TABLES = (TABLE_I, TABLE_II, TABLE_V)
+
+
+def read_curriculum(doc: dict) -> tuple[str, ...] | None:
+    """The phases that trained the evaluated policies to their end, then the checkpoint's own phase
+    if it stopped before its end; None where the file does not record them (written before
+    ``curriculum_completed`` was)."""
+    completed = doc.get("curriculum_completed")
+    if completed is None:
+        return None
+    phase = doc.get("phase")
+    return tuple(completed) + ((f"{phase} unfinished",) if phase and phase not in completed else ())
+
+
+def describe_curriculum(phases: tuple[str, ...] | None) -> str:
+    if phases is None:
+        return "phases trained not recorded"
+    if not phases:
+        return "no training"
+    named = [p.replace("phase", "phase ", 1).replace(" unfinished", " (unfinished)") for p in phases]
+    return " → ".join(named) + (" only" if len(named) == 1 else "")
+
+
+@dataclass(frozen=True)
+class Field:
+    read: Callable[[dict], object]  # the value a (normalised) metrics.json records
+    describe: Callable[[object], str]  # the value in words, as "other settings" names it
+
+
+ACTIONS = {"deterministic": "mean actions", "stochastic": "sampled actions", "none": "no policy"}
+#: How each :class:`Setting` field is read from a metrics.json and named; in the order the
+#: "other settings" rows name them.
+FIELDS: dict[str, Field] = {
+    "method": Field(lambda d: d.get("method"), lambda v: f"method {METHOD_NAMES.get(v, v)}"),
+    "ablation": Field(lambda d: d.get("ablation"), lambda v: "no ablation config" if v is None else f"ablation={v}"),
+    "curriculum": Field(read_curriculum, describe_curriculum),
+    "split": Field(lambda d: d.get("reference_split"), lambda v: f"{v} split" if v else "split not recorded"),
+    "base": Field(lambda d: d.get("base"), lambda v: f"{v} base" if v else "base not recorded"),
+    "actions": Field(lambda d: d.get("actions"), lambda v: ACTIONS.get(v, f"actions {v}")),
+}
+_compared = [f.name for f in dataclasses.fields(Setting) if f.name != "protocols"]
+if sorted(FIELDS) != sorted(_compared):  # a new Setting field needs its reader and wording
+    raise RuntimeError(f"src.tables: FIELDS {sorted(FIELDS)} and Setting's fields {sorted(_compared)} differ")
+
+
+def setting_of(doc: dict) -> dict:
+    """A metrics.json's own setting: field -> value, as :data:`FIELDS` reads it."""
+    return {name: field.read(doc) for name, field in FIELDS.items()}
+
+
+def row_setting(row: PaperRow) -> dict:
+    return {name: getattr(row.setting, name) for name in FIELDS}
+
+
+def matches(doc: dict, row: PaperRow) -> bool:
+    return doc["protocol"] in row.setting.protocols and setting_of(doc) == row_setting(row)
+
+
+def describe_setting(setting: dict, skip=("method",)) -> str:
+    """A setting in words (``phase 1 → phase 2, test split, free base, mean actions``)."""
+    return ", ".join(FIELDS[name].describe(value) for name, value in setting.items()
+                     if name not in skip and not (name == "ablation" and value is None))
 
 
 def normalise(doc: dict) -> dict:
@@ -51,13 +185,12 @@ def normalise(doc: dict) -> dict:
     for base in ("fixed", "free"):
         if protocol.endswith(f"_{base}_base"):
             doc["protocol"], doc["base"] = protocol[: -len(f"_{base}_base")], base
-    doc.setdefault("ablation", "none")
     return doc
 
 
 def collect(dirs: Sequence[str | Path]) -> list[dict]:
     """Every metrics.json under ``dirs`` (a dir or a metrics.json itself), with ``_path``; one per
-    (protocol, base, method, ablation, seed, checkpoint, objects), the newest file winning."""
+    evaluation (protocol, setting, seed, checkpoint, objects, references), the newest file winning."""
     found: dict[tuple, dict] = {}
     for d in dirs:
         d = Path(d)
@@ -66,78 +199,123 @@ def collect(dirs: Sequence[str | Path]) -> list[dict]:
         files = [d] if d.is_file() else sorted(d.rglob("metrics.json"))
         for path in sorted(files, key=lambda p: p.stat().st_mtime):
             doc = normalise(json.loads(path.read_text()))
-            if doc.get("protocol") not in ("grasp", "articulate", "dynamic"):
+            if doc.get("protocol") not in PROTOCOL_COLUMNS:
                 continue
-            key = (doc["protocol"], doc.get("base"), doc.get("method"), doc["ablation"], doc.get("seed"),
-                   doc.get("checkpoint"), tuple(doc.get("objects") or ()))
+            key = (doc["protocol"], tuple(setting_of(doc).items()), doc.get("seed"), doc.get("checkpoint"),
+                   tuple(doc.get("objects") or ()), tuple(doc.get("reference_dir") or ()))
             found[key] = {**doc, "_path": str(path)}
     return list(found.values())
 
 
-def combine(docs: Sequence[dict], cols: Sequence[str]) -> dict:
-    """Means over files (seeds) of ``cols``, with the trials and seeds behind them."""
-    out = {}
-    for col in cols:
-        values = [d[col] for d in docs if d.get(col) is not None]
-        out[col] = sum(values) / len(values) if values else None
-    out["trials"] = sum(int(d.get("n_trials", 0)) for d in docs)
-    out["seeds"] = len({d["seed"] for d in docs if d.get("seed") is not None})
-    out["base"] = "/".join(sorted({str(d.get("base")) for d in docs if d.get("base")}))
+def nearest_row(doc: dict, tables: Sequence[PaperTable]) -> tuple[PaperTable, PaperRow] | None:
+    """The paper row a file is closest to among those of its protocol: same method first, then same
+    ablation (or at least an ablation where it has one), then the fewest other differing fields
+    (ties: the earlier table and row)."""
+    own = setting_of(doc)
+
+    def distance(pair):
+        theirs = row_setting(pair[1])
+        # An ablation the paper lacks sits with the paper's ablations, not with its methods.
+        return (own["method"] != theirs["method"], own["ablation"] != theirs["ablation"],
+                (own["ablation"] is None) != (theirs["ablation"] is None),
+                sum(own[f] != theirs[f] for f in FIELDS if f not in ("method", "ablation")))
+
+    candidates = [(t, r) for t in tables for r in t.rows if doc["protocol"] in r.setting.protocols]
+    return min(candidates, key=distance) if candidates else None
+
+
+def other_label(setting: dict, table: PaperTable, row: PaperRow) -> tuple[str, list[str]]:
+    """The name and the differing fields of an "other settings" row: against the paper's row of the
+    same method, else against what every row of the table shares."""
+    theirs = row_setting(row)
+    if setting["method"] == theirs["method"]:
+        name = row.name if setting["ablation"] == theirs["ablation"] else METHOD_NAMES.get(setting["method"],
+                                                                                          str(setting["method"]))
+        return name, [FIELDS[f].describe(v) for f, v in setting.items() if f != "method" and v != theirs[f]]
+    shared = {f: row_setting(table.rows[0])[f] for f in FIELDS
+              if len({repr(row_setting(r)[f]) for r in table.rows}) == 1}
+    differing = [FIELDS[f].describe(v) for f, v in setting.items() if f in shared and f != "method" and v != shared[f]]
+    return METHOD_NAMES.get(setting["method"], str(setting["method"])), ["not in the paper's table", *differing]
+
+
+def combine(docs: Sequence[dict], protocols: Sequence[str]) -> dict:
+    """Means over files (seeds) of each protocol's metrics, with the trials and seeds behind them
+    (per protocol present: ``G 60 / A 10``)."""
+    out, trials, seeds = {}, [], []
+    for protocol in protocols:
+        mine = [d for d in docs if d["protocol"] == protocol]
+        for col in PROTOCOL_COLUMNS[protocol]:
+            values = [d[col] for d in mine if d.get(col) is not None]
+            out[col] = sum(values) / len(values) if values else None
+        if mine:
+            trials.append(f"{protocol[0].upper()} {sum(int(d.get('n_trials', 0)) for d in mine)}")
+            seeds.append(f"{protocol[0].upper()} {len({d['seed'] for d in mine if d.get('seed') is not None})}")
+    out["trials"], out["seeds"] = " / ".join(trials), " / ".join(seeds)
     return out
 
 
-def articulation_docs(docs: Sequence[dict]) -> list[dict]:
-    """Articulation results of one row: free base (the paper's setting) where there are any."""
-    art = [d for d in docs if d["protocol"] == "articulate"]
-    free = [d for d in art if d.get("base") == "free"]
-    return free or art
+@dataclass
+class TableLayout:
+    """One paper table as laid out: its rows (ours, then the paper's, per paper row) and the
+    "other settings" rows under it; each of our rows keeps the files behind it in ``paths``."""
+
+    table: PaperTable
+    rows: list[dict]
+    other_rows: list[dict]
+
+    @property
+    def columns(self) -> list[str]:
+        return ["model", "source", *self.table.metric_columns, "trials", "seeds"]
+
+    @property
+    def other_columns(self) -> list[str]:
+        return ["run", *self.table.metric_columns, "trials", "seeds"]
+
+    def setting_note(self) -> str:
+        return "; ".join(f"{r.name} — {describe_setting(row_setting(r))}" for r in self.table.rows)
 
 
-def table_rows(entries: Sequence[dict], key: str, keys: Sequence[str], paper: dict, names: dict,
-               protocols: dict[str, Sequence[str]]) -> list[dict]:
-    """One "ours" row per value of ``entries[key]`` (in ``keys`` order, then any others) and one
-    "paper" row per published value; ``protocols`` maps protocol -> its columns."""
-    rows = []
-    present = list(dict.fromkeys(str(e.get(key)) for e in entries))
-    for value in [k for k in keys if k in present or k in paper] + [k for k in present if k not in keys]:
-        mine = [e for e in entries if str(e.get(key)) == value]
-        row = {"model": names.get(value, value), "source": "ours"}
-        trials, seeds = [], []
-        for protocol, cols in protocols.items():
-            docs = articulation_docs(mine) if protocol == "articulate" else [e for e in mine if e["protocol"] == protocol]
-            part = combine(docs, cols)
-            row.update({c: part[c] for c in cols})
-            trials.append(f"{protocol[0].upper()} {part['trials']}")
-            seeds.append(f"{protocol[0].upper()} {part['seeds'] if docs else 0}")
-            if protocol == "articulate":
-                row["art. base"] = part["base"]
-        row["trials"], row["seeds"] = " / ".join(trials), " / ".join(seeds)
-        if mine:
-            rows.append(row)
-        if value in paper:
-            rows.append({"model": names.get(value, value), "source": "paper", **paper[value],
-                         "trials": "", "seeds": "", **({"art. base": "free"} if "articulate" in protocols else {})})
-    return rows
-
-
-def build_tables(entries: Sequence[dict]) -> dict[str, tuple[list[str], list[dict]]]:
-    """Table name -> (columns, rows)."""
-    full = [e for e in entries if e.get("ablation", "none") == "none"]
-    t1_cols = ["model", "source", *GRASP_COLS, *ARTICULATE_COLS, "art. base", "trials", "seeds"]
-    t2_cols = ["model", "source", *DYNAMIC_COLS, "trials", "seeds"]
-    both = {"grasp": GRASP_COLS, "articulate": ARTICULATE_COLS}
-    ablations = [e for e in entries if e.get("method") == "artigrasp"]
-    return {
-        "Table I: grasping and articulation": (
-            t1_cols, table_rows([e for e in full if e["protocol"] != "dynamic"], "method", list(PAPER_TABLE1),
-                                PAPER_TABLE1, METHOD_NAMES, both)),
-        "Table II: dynamic grasping and articulation": (
-            t2_cols, table_rows([e for e in full if e["protocol"] == "dynamic"], "method", list(PAPER_TABLE2),
-                                PAPER_TABLE2, METHOD_NAMES, {"dynamic": DYNAMIC_COLS})),
-        "Table V: ablations": (
-            t1_cols, table_rows([e for e in ablations if e["protocol"] != "dynamic"], "ablation", list(PAPER_TABLE5),
-                                PAPER_TABLE5, ABLATION_NAMES, both)),
-    }
+def build_tables(entries: Sequence[dict], tables: Sequence[PaperTable] = PAPER_TABLES) -> dict[str, TableLayout]:
+    """Table title -> its layout. A file goes into every paper row whose setting it matches, else
+    into the "other settings" of the paper table nearest to it."""
+    in_row: dict[tuple[str, str], list[dict]] = {}
+    others: dict[str, dict[tuple, dict]] = {t.title: {} for t in tables}
+    for doc in entries:
+        placed = [(t, r) for t in tables for r in t.rows if matches(doc, r)]
+        for table, row in placed:
+            in_row.setdefault((table.title, row.name), []).append(doc)
+        if placed:
+            continue
+        nearest = nearest_row(doc, tables)
+        if nearest is None:
+            continue
+        table, row = nearest
+        setting = setting_of(doc)
+        group = others[table.title].setdefault(tuple(setting.items()), {"setting": setting, "near": row, "docs": []})
+        group["docs"].append(doc)
+    layouts = {}
+    for table in tables:
+        rows = []
+        for paper in table.rows:
+            described = describe_setting(row_setting(paper))
+            mine = in_row.get((table.title, paper.name), [])
+            if mine:
+                rows.append({"model": paper.name, "source": "ours", "setting": described,
+                             **combine(mine, table.protocols), "paths": sorted(d["_path"] for d in mine)})
+            rows.append({"model": paper.name, "source": "paper", "setting": described, **paper.numbers,
+                         "trials": "", "seeds": ""})
+        order = {r.name: i for i, r in enumerate(table.rows)}
+        other_rows = []
+        for group in others[table.title].values():
+            name, differing = other_label(group["setting"], table, group["near"])
+            row = {"run": f"{name} — {', '.join(differing)}" if differing else name, "model": name,
+                   "source": "ours", "setting": describe_setting(group["setting"]),
+                   **combine(group["docs"], table.protocols), "paths": sorted(d["_path"] for d in group["docs"])}
+            other_rows.append((order[group["near"].name], row))
+        # Under the paper row each is nearest to, in the paper's order.
+        other_rows = [row for _, row in sorted(other_rows, key=lambda pair: (pair[0], pair[1]["run"]))]
+        layouts[table.title] = TableLayout(table, rows, other_rows)
+    return layouts
 
 
 def cell(value) -> str:
@@ -152,45 +330,61 @@ def header(col: str) -> str:
     return HEADERS.get(col, col)
 
 
-def to_markdown(tables: dict) -> str:
+def markdown_table(cols: Sequence[str], rows: Sequence[dict]) -> list[str]:
+    return ["| " + " | ".join(header(c) for c in cols) + " |", "|" + "---|" * len(cols),
+            *("| " + " | ".join(cell(r.get(c)) for c in cols) + " |" for r in rows)]
+
+
+def to_markdown(tables: dict[str, TableLayout]) -> str:
     parts = []
-    for title, (cols, rows) in tables.items():
-        parts.append(f"### {title}\n")
-        parts.append("| " + " | ".join(header(c) for c in cols) + " |")
-        parts.append("|" + "---|" * len(cols))
-        parts += ["| " + " | ".join(cell(r.get(c)) for c in cols) + " |" for r in rows]
-        if not rows:
-            parts.append("| " + " | ".join(["(no results)"] + [""] * (len(cols) - 1)) + " |")
-        parts.append("")
+    for title, layout in tables.items():
+        short = title.split(":")[0]
+        parts += [f"### {title}", "", *markdown_table(layout.columns, layout.rows), "",
+                  f"Our row stands beside a paper row only when its runs were made in that row's setting: "
+                  f"{layout.setting_note()}. Paper rows: {layout.table.source}.", ""]
+        if layout.other_rows:
+            parts += [f"#### {short}: other settings", "",
+                      "Our runs in any other setting, one row per setting, named by how it differs from the "
+                      "paper's row:", "", *markdown_table(layout.other_columns, layout.other_rows), ""]
     return "\n".join(parts)
 
 
-def to_csv(tables: dict) -> str:
-    cols = ["table", "model", "source", "suc_g", "pe", "ae", "suc_a", "aae", "sd", "suc_t", "art. base", "trials", "seeds"]
+def to_csv(tables: dict[str, TableLayout]) -> str:
+    metric_cols = list(dict.fromkeys(c for cols in PROTOCOL_COLUMNS.values() for c in cols))
+    cols = ["table", "model", "source", "setting", *metric_cols, "trials", "seeds"]
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=cols, extrasaction="ignore")
     writer.writeheader()
-    for title, (_, rows) in tables.items():
-        for r in rows:
-            writer.writerow({"table": title.split(":")[0], **{k: ("" if v is None else v) for k, v in r.items()}})
+    for title, layout in tables.items():
+        short = title.split(":")[0]
+        for r in layout.rows:
+            writer.writerow({"table": short, **{k: ("" if v is None else v) for k, v in r.items()}})
+        for r in layout.other_rows:
+            writer.writerow({"table": f"{short} (other settings)",
+                             **{k: ("" if v is None else v) for k, v in r.items()}, "model": r["run"]})
     return buf.getvalue()
 
 
 def _tex(text: str) -> str:
-    return str(text).replace("_", r"\_").replace("&", r"\&").replace("%", r"\%")
+    return str(text).replace("_", r"\_").replace("&", r"\&").replace("%", r"\%").replace("→", r"$\to$")
 
 
-def to_latex(tables: dict) -> str:
+def latex_table(caption: str, cols: Sequence[str], rows: Sequence[dict], text_cols: int) -> list[str]:
+    return [f"% {caption}", r"\begin{tabular}{" + "l" * text_cols + "r" * (len(cols) - text_cols) + "}", r"\toprule",
+            " & ".join(_tex(header(c)) for c in cols) + r" \\", r"\midrule",
+            *(" & ".join(_tex(cell(r.get(c))) for c in cols) + r" \\" for r in rows), r"\bottomrule", r"\end{tabular}", ""]
+
+
+def to_latex(tables: dict[str, TableLayout]) -> str:
     parts = [r"% tables from python -m src.tables; \toprule etc. need \usepackage{booktabs}", ""]
-    for title, (cols, rows) in tables.items():
-        parts += [f"% {title}", r"\begin{tabular}{" + "l" * 2 + "r" * (len(cols) - 2) + "}", r"\toprule",
-                  " & ".join(_tex(header(c)) for c in cols) + r" \\", r"\midrule"]
-        parts += [" & ".join(_tex(cell(r.get(c))) for c in cols) + r" \\" for r in rows]
-        parts += [r"\bottomrule", r"\end{tabular}", ""]
+    for title, layout in tables.items():
+        parts += latex_table(f"{title}; {layout.setting_note()}", layout.columns, layout.rows, 2)
+        if layout.other_rows:
+            parts += latex_table(f"{title.split(':')[0]}: other settings", layout.other_columns, layout.other_rows, 1)
     return "\n".join(parts)
 
 
-def write_tables(dirs: Sequence[str | Path], out: str | Path) -> dict:
+def write_tables(dirs: Sequence[str | Path], out: str | Path) -> dict[str, TableLayout]:
     entries = collect(dirs)
     if not entries:
         raise FileNotFoundError(f"no metrics.json with a protocol under {[str(d) for d in dirs]}; "
@@ -210,7 +404,10 @@ def main(argv: Sequence[str] | None = None) -> None:
     args = parser.parse_args(argv)
     tables = write_tables(args.dirs, args.out)
     print(to_markdown(tables))
-    print(f"[tables] {sum(len(r) for _, r in tables.values())} rows -> {args.out}/tables.{{md,csv,tex}}")
+    ours = sum(r["source"] == "ours" for t in tables.values() for r in t.rows)
+    other = sum(len(t.other_rows) for t in tables.values())
+    print(f"[tables] {ours} of our rows in the paper's settings, {other} in other settings "
+          f"-> {args.out}/tables.{{md,csv,tex}}")
 
 
 if __name__ == "__main__":

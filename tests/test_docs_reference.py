@@ -40,6 +40,12 @@ def test_the_reproduce_pages_tables_are_laid_out_from_their_committed_metrics(tm
         (fresh / "metrics").symlink_to(data / "metrics")
         script.write_table(table, fresh)
         assert (fresh / "table.md").read_text() == (data / "table.md").read_text(), f"rerun scripts/reproduce_table.py {table}"
-        assert "| ours |" in (data / "table.md").read_text() and "| paper |" in (data / "table.md").read_text()
+        assert "| paper |" in (data / "table.md").read_text()
+        # Every committed result is on the page: beside a paper row (its setting) or under "other settings".
+        from src.tables import build_tables, collect
+
+        layout = build_tables(collect([data / "metrics"]))[script.TABLES[table][0]]
+        shown = {p for row in [*layout.rows, *layout.other_rows] for p in row.get("paths", [])}
+        assert shown == {str(p) for p in (data / "metrics").rglob("metrics.json")}, table
         page = (REPO / "docs" / "reproduce" / f"{table}.md").read_text()
         assert f'--8<-- "docs/data/{table}/table.md"' in page and f'--8<-- "docs/data/{table}/run.md"' in page

@@ -86,11 +86,16 @@ def test_every_sweep_runs_at_smoke_scale_into_the_tables(tmp_path):
             assert doc["protocol"] == protocol and doc["n_trials"] == 1
     assert (tmp_path / "seeds" / "scale=smoke,seed=0" / "metrics.json").is_file()
     tables = build_tables(collect([tmp_path / d for d in ("table1", "table1_pd_ik", "table2", "table5_ablations")]))
-    ours = {title: [r for r in rows if r["source"] == "ours"] for title, (_, rows) in tables.items()}
-    assert [r["model"] for r in ours["Table I: grasping and articulation"]] == ["PD+IK", "D-Grasp", "ArtiGrasp"]
-    for row in ours["Table I: grasping and articulation"]:
+    # The jobs score the references they trained on (the train split): never the paper's setting,
+    # so every row is under "other settings", named by that and by anything else that differs.
+    assert not [r for t in tables.values() for r in t.rows if r["source"] == "ours"]
+    other = {title.split(":")[0]: {r["run"]: r for r in t.other_rows} for title, t in tables.items()}
+    assert list(other["Table I"]) == ["PD+IK — train split", "D-Grasp — train split", "ArtiGrasp — train split"]
+    for row in other["Table I"].values():
         assert row["suc_g"] is not None and row["suc_a"] is not None  # both protocols ran for every row
-    assert [r["model"] for r in ours["Table II: dynamic grasping and articulation"]] == ["D-Grasp", "ArtiGrasp"]
-    assert all(r["suc_t"] is not None for r in ours["Table II: dynamic grasping and articulation"])
-    assert len(ours["Table V: ablations"]) == 4
-    assert all(r["suc_g"] is not None and r["suc_a"] is not None for r in ours["Table V: ablations"])
+    assert list(other["Table II"]) == ["D-Grasp — train split", "ArtiGrasp — train split"]
+    assert all(r["suc_t"] is not None for r in other["Table II"].values())
+    # w/o cooperation ends in phase 1, so its articulation trials keep that phase's fixed base.
+    assert list(other["Table V"]) == ["ArtiGrasp (full) — train split", "w/o curriculum — train split",
+                                      "w/o cooperation — train split", "w/o cooperation — train split, fixed base",
+                                      "w/o art. features — train split"]
