@@ -26,6 +26,8 @@ train:
   export: true              # write TorchScript/ONNX policies at the end of each phase
   torch_threads: 1          # torch intra-op threads (null: torch's default)
   actor_output_gain: 0.01   # scale of the actor's last layer at init (null: rsl-rl's default init)
+  action_std: null          # initial std per action group {wrist_translation, wrist_rotation, fingers}
+                            # (null: agent.actor.distribution_cfg.init_std for every action)
 
 faults:                     # per-env checks for an exploded simulation: the env fails (info["fail"]),
   joint_limit_margin: 0.5   # the trainer resets it alone and counts it (faults/resets in the logs):

@@ -68,7 +68,8 @@ def build_runner(cfg: DictConfig, phase: Phase, dist: DistInfo = SINGLE) -> Mult
             raise
     torch.manual_seed(dist.seed(cfg.seed))  # action noise differs per rank; the weights are rank 0's (learn)
     return MultiHandRunner(groups, agent_train_cfg(cfg), device=str(cfg.sim.device),
-                           actor_output_gain=cfg.train.get("actor_output_gain"), multi_gpu_cfg=dist.multi_gpu_cfg())
+                           actor_output_gain=cfg.train.actor_output_gain, multi_gpu_cfg=dist.multi_gpu_cfg(),
+                           action_std=OmegaConf.to_container(cfg.train.action_std) if cfg.train.action_std else None)
 
 
 def phase_start(cfg: DictConfig, phases: list[Phase], index: int, run_dir: Path) -> dict[str, Path | None]:

@@ -17,6 +17,10 @@ synthesis_gains:             # wrist stiffness during motion synthesis (see hand
   wrist_rotation_p: 50.0     # = gains.wrist_rotation_p: a scaled rotation error diverges (hand/open.yaml)
 wrist_action_frame: root     # wrist-translation residual: root (paper: the hand's root frame) | opening (the
                              # part's opening frame at the reference wrist: +x opens the part; CPU presets)
+wrist_action_mode:           # how a wrist-translation action becomes the push
+  mode: absolute             # absolute (paper: the action is the push) | integrated (push += rate x action)
+  rate: 0.1                  # integrated: action units of push per unit action and step
+  limit: 4.0                 # integrated: |push| cap, action units
 residual_base: current       # fingers/wrist rotation: residual on the current joints (paper) | reference
 action_scales:               # residual action scales (SPEC §6)
   wrist_translation: 0.001

@@ -83,6 +83,7 @@ def env_kwargs(cfg: DictConfig, hands: Sequence[str], fix_base: bool) -> dict:
         action_scales=OmegaConf.to_container(hand.action_scales),
         residual_base=str(hand.residual_base),
         wrist_action_frame=str(hand.wrist_action_frame),
+        wrist_action_mode=OmegaConf.to_container(hand.wrist_action_mode),
         reward_weights=reward_weights(cfg),
         reward_clip=cfg.reward.clip,
         impulse_cap_per_kg=float(cfg.reward.impulse_cap_per_kg),

@@ -57,6 +57,8 @@ class EpisodeTensors:
             self.stage_steps = torch.zeros(n, dtype=torch.long)  # control steps since the stage began
             self.control = torch.zeros(n, dtype=torch.long)  # CONTROL_* of src.envs.step_math
             self.scripted_q = {s: torch.zeros(n, 51) for s in sides}  # targets of scripted stages
+            # hand.wrist_action_mode=integrated: the wrist push the actions have summed up (action units)
+            self.wrist_push = {s: torch.zeros(n, 3) for s in sides}
         self.mass_top = self.mass_bottom = None  # per env, set by the env with its objects
 
     def assign_reference(self, env_idx: torch.Tensor, bank: ReferenceBank, ref: torch.Tensor,

@@ -84,6 +84,11 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
                              "current joints) or 'reference' (residuals on the reference pose)")
         self.residual_base = options["residual_base"]
         self.wrist_action_frame = str(options["wrist_action_frame"])
+        mode = dict(options["wrist_action_mode"])
+        if mode.get("mode") not in ("absolute", "integrated"):
+            raise ValueError(f"hand.wrist_action_mode.mode={mode.get('mode')!r}: choose 'absolute' (paper: each "
+                             "action is the push) or 'integrated' (each action adds rate x action to a held push)")
+        self.wrist_action_mode = mode
         self.reward_terms = RewardTerms(options["reward_weights"], clip=options["reward_clip"])
         self.impulse_cap_per_kg = float(options["impulse_cap_per_kg"])
         self.keypoint_tip_ratio = float(options["keypoint_tip_ratio"])
@@ -345,6 +350,7 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         q = torch.where(active[:, None], kin.clip(q), torch.zeros_like(q))
         self.episode.root_pos[side][env_idx], self.episode.root_rot[side][env_idx] = root_pos, root_rot
         self.episode.hold_q[side][env_idx] = q
+        self.episode.wrist_push[side][env_idx] = 0.0
         robot = self.hand_agents[side].robot
         robot.set_root_pose(Pose.create_from_pq(root_pos, matrix_to_quat(root_rot)))
         robot.set_qpos(q[:, self.to_sapien[side]])
@@ -407,6 +413,19 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         action = torch.as_tensor(action, device=self.device, dtype=torch.float32).reshape(self.num_envs, 51 * len(self.sides))
         return {s: action[:, 51 * i: 51 * (i + 1)] for i, s in enumerate(self.sides)}
 
+    def _integrate_wrist_push(self, actions: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """``hand.wrist_action_mode=integrated``: each wrist-translation action adds ``rate`` × itself to
+        a push held over the episode (clipped to ``±limit`` action units), which then acts as the
+        absolute push would. White exploration noise on a held push random-walks, as the paper's
+        residuals on the current joints do, instead of averaging out on an integrating lid."""
+        rate, limit = float(self.wrist_action_mode["rate"]), float(self.wrist_action_mode["limit"])
+        out = {}
+        for side, a in actions.items():
+            push = (self.episode.wrist_push[side] + rate * a[:, :3]).clamp(-limit, limit)
+            self.episode.wrist_push[side] = push
+            out[side] = torch.cat((push, a[:, 3:]), -1)
+        return out
+
     @property
     def sim_seconds(self) -> float:
         """Wall seconds inside PhysX so far: the benchmark's "raw simulation of the same trajectory"."""
@@ -417,7 +436,10 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         if action is not None:
             out = self._step_outputs()
             t0 = time.perf_counter()
-            targets = self.action_math(self._split_action(action), self._readout.q, out, self.episode.as_dict())
+            actions = self._split_action(action)
+            if self.wrist_action_mode["mode"] == "integrated":
+                actions = self._integrate_wrist_push(actions)
+            targets = self.action_math(actions, self._readout.q, out, self.episode.as_dict())
             t1 = time.perf_counter()
             for side, t in targets.items():
                 self._set_drive_targets(side, t)

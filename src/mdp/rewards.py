@@ -58,6 +58,17 @@ def angle_error(target_angle: torch.Tensor, angle: torch.Tensor) -> torch.Tensor
     return -(target_angle - angle).abs()
 
 
+#: rad: the width of the precision bonus (exp(−(ω̄ − ω)² / w²))
+ANGLE_PRECISION_WIDTH = 0.1
+
+
+@reward_term
+def angle_precision(target_angle: torch.Tensor, angle: torch.Tensor) -> torch.Tensor:
+    """exp(−(ω̄ − ω)² / w²) (N,), w = 0.1 rad: a bonus that only pays within a few tenths of a radian of
+    the target, where −|ω̄ − ω| has the same slope as far away (not in the paper; weight 0 there)."""
+    return torch.exp(-((target_angle - angle) / ANGLE_PRECISION_WIDTH).square())
+
+
 @reward_term(needs_free_base=True)
 def base_displacement(base_pos_goal_w: torch.Tensor, base_pos_w: torch.Tensor) -> torch.Tensor:
     """−‖p̄ − p‖² of the object base, (N, 3) -> (N,).

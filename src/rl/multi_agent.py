@@ -37,9 +37,30 @@ def scale_actor_output(actor: torch.nn.Module, gain: float) -> None:
         last.bias.zero_()
 
 
+#: Action dims of each group of the 51-dim residual (SPEC §6): wrist translation, wrist rotation, fingers.
+ACTION_GROUPS = {"wrist_translation": slice(0, 3), "wrist_rotation": slice(3, 6), "fingers": slice(6, 51)}
+
+
+def set_action_std(actor: torch.nn.Module, std_by_group: dict[str, float]) -> None:
+    """Initial exploration std per action group (``train.action_std``), e.g. a wide wrist push and
+    quiet fingers: on a reference-pose residual, finger noise moves the grip and only adds variance
+    to the wrist's policy gradient. Needs rsl-rl's scalar std; ``agent.actor.distribution_cfg.std_range``
+    still clamps it."""
+    unknown = set(std_by_group) - set(ACTION_GROUPS)
+    if unknown:
+        raise ValueError(f"train.action_std has unknown groups {sorted(unknown)}; groups: {list(ACTION_GROUPS)}")
+    std = getattr(actor.distribution, "std_param", None)
+    if std is None:
+        raise ValueError("train.action_std needs agent.actor.distribution_cfg.std_type=scalar")
+    with torch.no_grad():
+        for group, value in std_by_group.items():
+            std[ACTION_GROUPS[group]] = float(value)
+
+
 class MultiHandRunner:
     def __init__(self, groups: Sequence[HandGroupEnv], train_cfg: dict, device: str = "cpu",
-                 actor_output_gain: float | None = None, multi_gpu_cfg: dict | None = None):
+                 actor_output_gain: float | None = None, multi_gpu_cfg: dict | None = None,
+                 action_std: dict[str, float] | None = None):
         self.groups = list(groups)
         self.cfg = train_cfg
         self.device = device
@@ -59,6 +80,8 @@ class MultiHandRunner:
                 self.group_of[side] = group
                 if actor_output_gain is not None:
                     scale_actor_output(self.learners[side].actor, actor_output_gain)
+                if action_std:
+                    set_action_std(self.learners[side].actor, action_std)
         self.iteration = 0  # number of completed iterations
         self.total_steps = 0
 

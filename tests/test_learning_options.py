@@ -1,0 +1,96 @@
+"""Options that make target tracking learnable at CPU scale (experiment=learn_track): each does what
+its config comment says, and the paper's settings stay the default."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import pytest
+import torch
+
+import src.envs  # noqa: F401
+from src.rl.multi_agent import ACTION_GROUPS, set_action_std
+from tests.conftest import compose_cfg
+
+SCALES = {"wrist_translation": 0.005, "wrist_rotation": 0.01, "fingers": 0.015}
+
+
+def articulate(**kw):
+    return gym.make("ArtiGrasp-Articulate-v1", hands=("right",), objects=("box",), num_envs=1,
+                    sim_backend="physx_cpu", residual_base="reference", action_scales=SCALES, **kw).unwrapped
+
+
+def final_angle(env, push: torch.Tensor, steps: int) -> float:
+    env.reset(seed=0, options={"target_angle": 1.0, "noise": False})
+    action = torch.zeros(1, 51)
+    action[:, :3] = push
+    for _ in range(steps):
+        _, _, _, _, info = env.step({"right": action})
+    return float(info["angle"][0])
+
+
+def test_in_the_opening_frame_plus_x_opens_the_lid_and_minus_x_does_not():
+    env = articulate(wrist_action_frame="opening")
+    try:
+        opened = final_angle(env, torch.tensor([2.0, 0.0, 0.0]), 150)
+        closed = final_angle(env, torch.tensor([-2.0, 0.0, 0.0]), 150)
+    finally:
+        env.close()
+    assert opened > 0.4 and abs(closed) < 0.02
+
+
+def test_the_paper_default_reads_the_wrist_push_in_the_root_frame():
+    assert compose_cfg([]).hand.wrist_action_frame == "root"
+    env = articulate()  # the same push in the root frame is not the opening direction of this grasp
+    try:
+        assert env.wrist_action_frame == "root"
+        assert final_angle(env, torch.tensor([2.0, 0.0, 0.0]), 150) < 0.1
+    finally:
+        env.close()
+
+
+def test_drawn_targets_are_drawn_again_every_retarget_steps_and_pinned_ones_stay():
+    env = articulate(retarget_steps=4)
+    try:
+        env.reset(seed=0)
+        targets = []
+        for _ in range(9):
+            _, _, _, _, info = env.step({"right": torch.zeros(1, 51)})
+            targets.append(float(info["target_angle"][0]))
+        lo, hi = env.target_angle_range
+        assert len(set(targets[0:3])) == 1 and targets[3] != targets[2] and targets[7] != targets[6]
+        assert all(lo <= t <= hi for t in targets)
+        env.reset(seed=0, options={"target_angle": 0.9})  # evaluation pins its target
+        for _ in range(9):
+            _, _, _, _, info = env.step({"right": torch.zeros(1, 51)})
+        assert float(info["target_angle"][0]) == pytest.approx(0.9)
+    finally:
+        env.close()
+
+
+def test_a_bad_retarget_interval_names_the_key():
+    with pytest.raises(ValueError, match="task.retarget_steps"):
+        articulate(retarget_steps=0)
+
+
+def test_action_std_sets_each_group_and_rejects_unknown_groups():
+    class Distribution(torch.nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.std_param = torch.nn.Parameter(torch.ones(51))
+
+    actor = torch.nn.Module()
+    actor.distribution = Distribution()
+    set_action_std(actor, {"wrist_translation": 0.5, "fingers": 0.05})
+    std = actor.distribution.std_param.detach()
+    assert torch.all(std[ACTION_GROUPS["wrist_translation"]] == 0.5)
+    assert torch.all(std[ACTION_GROUPS["wrist_rotation"]] == 1.0)  # not named: unchanged
+    assert torch.allclose(std[ACTION_GROUPS["fingers"]], torch.tensor(0.05))
+    with pytest.raises(ValueError, match="unknown groups \\['thumb'\\]"):
+        set_action_std(actor, {"thumb": 0.1})
+
+
+@pytest.mark.parametrize("experiment", ["learn_track", "learn_lift"])
+def test_the_cpu_learning_presets_compose(experiment):
+    cfg = compose_cfg([f"experiment={experiment}"])
+    assert cfg.hand.residual_base == "reference" and cfg.train.action_std is not None
+    assert cfg.task.name == ("articulate" if experiment == "learn_track" else "grasp")
