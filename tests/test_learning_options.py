@@ -94,3 +94,23 @@ def test_the_cpu_learning_presets_compose(experiment):
     cfg = compose_cfg([f"experiment={experiment}"])
     assert cfg.hand.residual_base == "reference" and cfg.train.action_std is not None
     assert cfg.task.name == ("articulate" if experiment == "learn_track" else "grasp")
+
+
+def test_an_integrated_push_sums_rate_times_the_actions_up_to_its_limit_and_resets_with_the_episode():
+    env = articulate(wrist_action_frame="opening", wrist_action_mode={"mode": "integrated", "rate": 0.1, "limit": 0.7})
+    try:
+        env.reset(seed=0, options={"target_angle": 1.0, "noise": False})
+        action = torch.zeros(1, 51)
+        action[:, 0], action[:, 1] = 1.0, -2.0
+        for k in range(1, 4):
+            env.step({"right": action})
+            torch.testing.assert_close(env.episode.wrist_push["right"][0, :2], torch.tensor([0.1 * k, -0.2 * k]))
+        for _ in range(5):
+            env.step({"right": action})
+        torch.testing.assert_close(env.episode.wrist_push["right"][0, :2], torch.tensor([0.7, -0.7]))  # clipped
+        env.reset(seed=0, options={"target_angle": 1.0, "noise": False})
+        assert float(env.episode.wrist_push["right"].abs().max()) == 0.0
+    finally:
+        env.close()
+    with pytest.raises(ValueError, match="wrist_action_mode.mode='velocity'"):
+        articulate(wrist_action_mode={"mode": "velocity", "rate": 0.1, "limit": 1.0})
