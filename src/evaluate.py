@@ -19,10 +19,8 @@ from omegaconf import DictConfig
 from src.cli import hydra_app
 from src.envs.factory import configure_torch
 from src.eval.evaluation import default_fix_base, evaluate, protocol_config, score
+from src.eval.methods import POLICY_FREE_METHODS
 from src.eval.sources import explicit_keys, find_checkpoint, with_run_config
-
-#: methods without a learned policy (zero residuals on the reference pose)
-POLICY_FREE_METHODS = ("pd_ik",)
 
 
 @hydra_app("evaluate", "evaluate")
@@ -41,7 +39,7 @@ def main(cfg: DictConfig) -> dict:
             cfg = with_run_config(cfg, source.checkpoint, overrides)
     elif method not in POLICY_FREE_METHODS:
         raise ValueError("pass checkpoint=<training run dir, phase dir or checkpoint dir>, "
-                         f"or method=pd_ik to evaluate the baseline without a policy (method is {method})")
+                         f"or method=pd_ik / method=scripted to evaluate a method without a policy (method is {method})")
     protocol = str(cfg.get("protocol") or cfg.task.name)
     cfg = protocol_config(cfg, protocol, overrides)
     configure_torch(cfg)

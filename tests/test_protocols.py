@@ -1,5 +1,5 @@
 """The protocol registry: the paper's protocols, and a newly registered one reaching every reader
-(trials, metrics, motion files, the preflight check, the base rule, the tables) with no other edit."""
+(trials, metrics, motion files, the preflight check, the base rule) with no other edit."""
 
 from __future__ import annotations
 
@@ -59,7 +59,7 @@ def test_bad_registrations_fail_when_registered():
         get_protocol("lift")
 
 
-def test_a_registered_protocol_reaches_metrics_motion_files_and_tables(lift, tmp_path):
+def test_a_registered_protocol_reaches_metrics_and_motion_files(lift, tmp_path):
     from src.tables import collect
 
     row = trial_metrics(lifted_motion("lift"))
@@ -67,8 +67,9 @@ def test_a_registered_protocol_reaches_metrics_motion_files_and_tables(lift, tmp
     assert aggregate([row], "lift") == {k: row[k] for k in lift.metric_keys}
     path = save_motion(tmp_path / "lift.npz", lifted_motion("lift"))  # the file check accepts it
     assert load_motion(path).metadata["protocol"] == "lift"
+    # The paper's tables have no column for it: its metrics.json is left out of them, not an error.
     (tmp_path / "metrics.json").write_text(json.dumps({"protocol": "lift", "method": "artigrasp", "suc_g": 1.0}))
-    assert [d["protocol"] for d in collect([tmp_path])] == ["lift"]
+    assert collect([tmp_path]) == []
 
 
 def test_an_unregistered_protocol_is_refused_before_anything_runs():

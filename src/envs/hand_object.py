@@ -83,6 +83,12 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
             raise ValueError(f"residual_base={options['residual_base']!r}: choose 'current' (paper: residuals on the "
                              "current joints) or 'reference' (residuals on the reference pose)")
         self.residual_base = options["residual_base"]
+        self.wrist_action_frame = str(options["wrist_action_frame"])
+        mode = dict(options["wrist_action_mode"])
+        if mode.get("mode") not in ("absolute", "integrated"):
+            raise ValueError(f"hand.wrist_action_mode.mode={mode.get('mode')!r}: choose 'absolute' (paper: each "
+                             "action is the push) or 'integrated' (each action adds rate x action to a held push)")
+        self.wrist_action_mode = mode
         self.reward_terms = RewardTerms(options["reward_weights"], clip=options["reward_clip"])
         self.impulse_cap_per_kg = float(options["impulse_cap_per_kg"])
         self.keypoint_tip_ratio = float(options["keypoint_tip_ratio"])
@@ -92,11 +98,17 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         if unknown or missing:
             raise ValueError(f"init options: unknown {sorted(unknown)}, missing {sorted(missing)}; expected {list(INIT_KEYS)}")
         self.target_angle_range = tuple(float(x) for x in options["target_angle_range"])
+        retarget = options["retarget_steps"]
+        if retarget is not None and int(retarget) < 1:
+            raise ValueError(f"task.retarget_steps={retarget!r}: a positive number of control steps, or null (one "
+                             "target per episode)")
+        self.retarget_steps = None if retarget is None else int(retarget)
         self.target_base_cfg = dict(options["target_base"])
         self.success_cfg = dict(options["success"])
         self.grasp_steps = int(options["grasp_steps"])
         self.synthesis_steps = int(options["synthesis_steps"])
         self.synthesis_rates = tuple(options["synthesis_rates"])
+        self.synthesis_duration_steps = options["synthesis_duration_steps"]
         self.sequence_cfg = dict(options["sequence"] or {})
         self.friction = float(options["friction"])
         self.solver_position_iterations = int(options["solver_position_iterations"])
@@ -189,6 +201,7 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         keypoint_scale[list(TIP_KEYPOINT_INDICES)] = self.keypoint_tip_ratio
         self.keypoint_scale = keypoint_scale
         self.max_opening = torch.zeros(n, device=dev)
+        self._retarget = torch.zeros(n, dtype=torch.bool, device=dev)  # envs whose target the env draws anew
         self.max_lift = torch.zeros(n, device=dev)
         links = [self.hand_agents[s].robot.links_map[name] for s in self.sides for name in contact_link_names(s)]
         parts = [self.obj.links_map["top"], self.obj.links_map["bottom"]]
@@ -213,7 +226,8 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
                              + [self.synthesis_gains["wrist_rotation_p"] / gains.wrist_rotation_p] * 3, device=dev)
         self.action_math = ActionMath(self.sides, self.kin, self.action_scales, self.residual_base,
                                       self.synthesis_rates if any(st.control == CONTROL_SYNTHESIS for st in self.stages)
-                                      else None, ratio, self.wrist_angle_lead)
+                                      else None, ratio, self.wrist_angle_lead, self.synthesis_duration_steps,
+                                      self.wrist_action_frame)
         self._step_fn = self.step_math
         if self.compile_step_math:
             # On CPU the kernels are cheap and the Python wrapper around them is not (a hundred
@@ -273,10 +287,10 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
             ref = ref.long().to(self.device)
             ep.assign_reference(env_idx, self.bank, ref, self.kin)
             angle = self._option(options, "target_angle", b)
+            # Pinned targets (evaluation) stay; drawn ones are drawn again every retarget_steps.
+            self._retarget[env_idx] = angle is None
             if angle is None:
-                lo, hi = self.target_angle_range
-                # A grasp keeps the part closed; articulation targets are drawn from the task's range.
-                angle = torch.where(self.bank.is_grasp[ref], 0.0, lo + (hi - lo) * self._uniform(b))
+                angle = self._draw_target_angle(ref)
             ep.set_targets(env_idx, target_angle=angle)
             self._noise_scale = 0.0 if options.get("noise") is False else 1.0
             ep.init_angle[env_idx] = 0.0
@@ -297,6 +311,12 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
             for side in self.sides:
                 # At reset the part is closed (angle 0), so every part's frame is the base frame.
                 self._initialize_hand(side, env_idx, base_pos, base_rot, centre_w)
+
+    def _draw_target_angle(self, ref: torch.Tensor) -> torch.Tensor:
+        """ω̄ per env of references ``ref`` (b,): a grasp keeps the part closed (0); articulation
+        targets ~ U(task.target_angle_range)."""
+        lo, hi = self.target_angle_range
+        return torch.where(self.bank.is_grasp[ref], 0.0, lo + (hi - lo) * self._uniform(len(ref)))
 
     def _target_base_pose(self, options: dict, base_pos: torch.Tensor, base_rot: torch.Tensor):
         b = len(base_pos)
@@ -330,6 +350,7 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         q = torch.where(active[:, None], kin.clip(q), torch.zeros_like(q))
         self.episode.root_pos[side][env_idx], self.episode.root_rot[side][env_idx] = root_pos, root_rot
         self.episode.hold_q[side][env_idx] = q
+        self.episode.wrist_push[side][env_idx] = 0.0
         robot = self.hand_agents[side].robot
         robot.set_root_pose(Pose.create_from_pq(root_pos, matrix_to_quat(root_rot)))
         robot.set_qpos(q[:, self.to_sapien[side]])
@@ -361,8 +382,21 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         for i in range(len(self.stages) - 1):
             ending = torch.nonzero((ep.stage == i) & (ep.stage_steps >= self.stages[i].steps)).flatten()
             if len(ending):
+                if self.stages[i + 1].control == CONTROL_SYNTHESIS:  # where the profile schedule starts from
+                    out = self._step_outputs()
+                    ep.synthesis_start_pos[ending] = out["base_pos_w"][ending]
+                    ep.synthesis_start_rot[ending] = out["base_rot_w"][ending]
+                    for side in self.sides:
+                        ep.synthesis_wrist_pos[side][ending] = out["wrist_pos_w"][side][ending]
+                        ep.synthesis_wrist_rot[side][ending] = out["wrist_rot_w"][side][ending]
                 ep.set_stage(ending, i + 1, self.stages[i + 1].control)
                 self._on_enter_stage(ending, i + 1)
+        if self.retarget_steps is not None:
+            # Several targets per episode (task.retarget_steps): each update sees more of them.
+            due = self._retarget & (ep.stage_steps > 0) & (ep.stage_steps % self.retarget_steps == 0)
+            idx = torch.nonzero(due).flatten()
+            if len(idx):
+                ep.set_targets(idx, target_angle=self._draw_target_angle(ep.reference_index[idx]))
         self._update_scripted_targets()
 
     # ------------------------------------------------------------------ actions
@@ -379,6 +413,19 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         action = torch.as_tensor(action, device=self.device, dtype=torch.float32).reshape(self.num_envs, 51 * len(self.sides))
         return {s: action[:, 51 * i: 51 * (i + 1)] for i, s in enumerate(self.sides)}
 
+    def _integrate_wrist_push(self, actions: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """``hand.wrist_action_mode=integrated``: each wrist-translation action adds ``rate`` × itself to
+        a push held over the episode (clipped to ``±limit`` action units), which then acts as the
+        absolute push would. White exploration noise on a held push random-walks, as the paper's
+        residuals on the current joints do, instead of averaging out on an integrating lid."""
+        rate, limit = float(self.wrist_action_mode["rate"]), float(self.wrist_action_mode["limit"])
+        out = {}
+        for side, a in actions.items():
+            push = (self.episode.wrist_push[side] + rate * a[:, :3]).clamp(-limit, limit)
+            self.episode.wrist_push[side] = push
+            out[side] = torch.cat((push, a[:, 3:]), -1)
+        return out
+
     @property
     def sim_seconds(self) -> float:
         """Wall seconds inside PhysX so far: the benchmark's "raw simulation of the same trajectory"."""
@@ -389,7 +436,10 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         if action is not None:
             out = self._step_outputs()
             t0 = time.perf_counter()
-            targets = self.action_math(self._split_action(action), self._readout.q, out, self.episode.as_dict())
+            actions = self._split_action(action)
+            if self.wrist_action_mode["mode"] == "integrated":
+                actions = self._integrate_wrist_push(actions)
+            targets = self.action_math(actions, self._readout.q, out, self.episode.as_dict())
             t1 = time.perf_counter()
             for side, t in targets.items():
                 self._set_drive_targets(side, t)

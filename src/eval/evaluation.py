@@ -20,7 +20,8 @@ from src.eval.policy import make_policy
 from src.eval.protocols import get_protocol
 from src.eval.report import save_trial_motion, score_motion, summary_line, write_results
 from src.eval.runner import run_trials
-from src.eval.sources import CheckpointSource, explicit_keys, find_checkpoint, phase_fix_base, training_config
+from src.eval.sources import (CheckpointSource, curriculum_completed, explicit_keys, find_checkpoint, phase_fix_base,
+                              training_config)
 
 CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
 #: stride between the seeds of consecutive objects' trials and episodes
@@ -57,6 +58,12 @@ def with_episode_length(cfg: DictConfig, protocol: str) -> DictConfig:
     return cfg
 
 
+def ablation_composed(cfg: DictConfig) -> str | None:
+    """The ablation config (conf/ablation/) the run composed, by the name it sets; None without one."""
+    name = cfg.get("ablation_name")
+    return None if name is None else str(name)
+
+
 def env_attr(env, name: str):
     """An attribute of the env, or of its first worker's env (CPU worker processes)."""
     if hasattr(env, name):
@@ -76,7 +83,7 @@ def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, pr
     steps = int(cfg.task.episode_length)
     save_motions = bool(cfg.eval.get("save_motions", False))
     checkpoint = source.checkpoint if source is not None else None
-    policy_from = ("no checkpoint (zero residuals on the reference pose)" if source is None
+    policy_from = (f"no checkpoint ({method}: no learned policy, residuals on the reference pose)" if source is None
                    else f"checkpoint {source.checkpoint}" + (f" ({source.phase})" if source.phase else ""))
     print(f"[eval] protocol {protocol}, method {method}, base {'fixed' if fix_base else 'free'}, hands {hands}, "
           f"{steps} steps per trial, {policy_from}")
@@ -112,7 +119,10 @@ def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, pr
         finally:
             env.close()
     info = {
-        "method": method, "ablation": str(cfg.get("ablation_name") or "none"), "base": "fixed" if fix_base else "free",
+        # What ran, not a preset's name: the ablation config composed (None: none was) and the
+        # curriculum phases that trained the policies to their end.
+        "method": method, "ablation": ablation_composed(cfg), "curriculum_completed": curriculum_completed(source),
+        "base": "fixed" if fix_base else "free",
         "actions": "none" if checkpoint is None else ("stochastic" if cfg.eval.get("stochastic", False) else "deterministic"),
         "objects": list(cfg.objects.names), "hands": hands, "seed": int(cfg.seed),
         "checkpoint": str(checkpoint) if checkpoint else None, "phase": source.phase if source else None,
@@ -173,7 +183,9 @@ def score(path: str, out_dir: Path) -> dict:
     rows = [score_motion(i, m, motion_file=str(f)) for i, (m, f) in enumerate(zip(motions, files))]
     methods = sorted({str(m.metadata.get("method", "motion files")) for m in motions})
     seeds = {m.metadata.get("seed") for m in motions}
-    info = {"method": methods[0] if len(methods) == 1 else "mixed", "ablation": "none", "source": str(path),
+    # Motion files do not say how their policies were trained: ablation and curriculum unknown.
+    info = {"method": methods[0] if len(methods) == 1 else "mixed", "ablation": None, "curriculum_completed": None,
+            "source": str(path),
             "objects": sorted({m.metadata["object"] for m in motions}), "seed": seeds.pop() if len(seeds) == 1 else None}
     doc = write_results(out_dir, rows, protocols[0], info)
     print(f"[eval] scored {len(files)} motion files from {path}")

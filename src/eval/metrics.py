@@ -13,7 +13,8 @@ leaves the other protocols' keys out):
   (final PE < 0.05 m and AE < 0.2 rad: reached the target pose).
 - articulate (:func:`articulation_metrics`): ``suc_a`` (opened > 0.3 rad and still opened at the
   end, no slip), ``aae`` (final |ω̄ − ω|), ``sd`` (mean over steps of the base displacement),
-  ``track_a`` (final |ω̄ − ω| < 0.1 rad).
+  ``track_a`` (final |ω̄ − ω| < 0.1 rad); and over its trials (:func:`articulation_summary`)
+  ``angle_slope``, the final angle's slope on the target angle.
 - dynamic (:func:`dynamic_metrics`): ``suc_t`` (final PE < 0.05 m, AE < 0.2 rad and AAE < 0.5 rad),
   ``pe``, ``ae``, ``aae``.
 """
@@ -26,11 +27,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: Every metric a metrics.json may hold (the paper's and the stricter tracking rates), with the
-#: name the console summary prints.
+#: The per-trial metrics a protocol averages (the paper's and the stricter tracking rates), with
+#: the name the console summary prints.
 METRIC_NAMES = {"suc_g": "Suc.G", "pe": "PE", "ae": "AE", "suc_a": "Suc.A", "aae": "AAE", "sd": "SD",
                 "suc_t": "Suc.T", "track_g": "track.G", "track_a": "track.A"}
-METRIC_KEYS = tuple(METRIC_NAMES)
+#: Aggregates over trials that are not means of a per-trial metric (a protocol's ``summary``).
+SUMMARY_NAMES = {"angle_slope": "slope"}
+#: Every metric a metrics.json may hold.
+METRIC_KEYS = (*METRIC_NAMES, *SUMMARY_NAMES)
 #: The success and tracking rates: 0 for a trial whose simulation broke, whatever its motion shows.
 RATE_KEYS = ("suc_g", "suc_a", "suc_t", "track_g", "track_a")
 
@@ -89,7 +93,7 @@ class TrialQuantities:
 
     def raw(self) -> dict[str, float]:
         """The per-trial CSV's raw columns."""
-        return {"final_pe": self.pe, "final_ae": self.ae, "final_aae": self.aae,
+        return {"final_pe": self.pe, "final_ae": self.ae, "final_aae": self.aae, "final_angle": float(self.angle[-1]),
                 "mean_displacement": float(self.displacement.mean()), "max_lift": float(self.lift.max()),
                 "max_opening": float(self.opening.max())}
 
@@ -126,6 +130,21 @@ def dynamic_metrics(q: TrialQuantities) -> dict[str, float]:
 def mean(values: Sequence[float]) -> float | None:
     values = [float(v) for v in values]
     return sum(values) / len(values) if values else None
+
+
+def angle_slope(target_angles: Sequence[float], final_angles: Sequence[float]) -> float | None:
+    """Least-squares slope of the final angle on the target angle over trials: 1 tracks the target,
+    0 opens by the same amount whatever is asked. None with fewer than two distinct targets."""
+    x, y = np.asarray(target_angles, dtype=np.float64), np.asarray(final_angles, dtype=np.float64)
+    if x.size < 2 or np.ptp(x) == 0:
+        return None
+    dx = x - x.mean()
+    return float((dx * (y - y.mean())).sum() / (dx * dx).sum())
+
+
+def articulation_summary(per_trial: Sequence[dict]) -> dict[str, float | None]:
+    """The articulation protocol's aggregate that is not a mean: ``angle_slope`` over its trials."""
+    return {"angle_slope": angle_slope([t["target_angle"] for t in per_trial], [t["final_angle"] for t in per_trial])}
 
 
 def is_finite_metrics(metrics: dict) -> bool:

@@ -2,7 +2,8 @@
 
 A checkpoint gives per-hand deterministic policies (rsl-rl's inference policy, normaliser
 included) through the same :class:`~src.rl.multi_agent.MultiHandRunner` that trained them; without
-one, zero residuals on the reference pose (the PD+IK baseline).
+one, the method's own actions (:mod:`src.eval.methods`: PD+IK's zero residuals, the scripted
+controller).
 """
 
 from __future__ import annotations
@@ -12,7 +13,8 @@ from pathlib import Path
 import torch
 from omegaconf import DictConfig
 
-from src.eval.runner import PolicyFn, zero_policy
+from src.eval.methods import policy_free_policy
+from src.eval.runner import PolicyFn
 from src.rl.checkpoints import load_hand_state
 from src.rl.multi_agent import MultiHandRunner, agent_train_cfg
 from src.rl.vecenv import HandGroupEnv
@@ -28,9 +30,9 @@ def load_policies(cfg: DictConfig, checkpoint: Path, env) -> dict:
 
 
 def make_policy(cfg: DictConfig, checkpoint: Path | None, env) -> PolicyFn:
-    """``policy(side, obs) -> actions`` of the checkpoint's policies (None: zero residuals)."""
+    """``policy(side, obs) -> actions`` of the checkpoint's policies (None: the policy-free method's)."""
     if checkpoint is None:
-        return zero_policy(env.num_envs, env.device)
+        return policy_free_policy(cfg, env)
     policies = load_policies(cfg, checkpoint, env)
     stochastic = bool(cfg.eval.get("stochastic", False))
     torch.manual_seed(int(cfg.seed))  # the policy samples with torch's global generator

@@ -18,7 +18,7 @@ from typing import Any
 from omegaconf import DictConfig
 
 from src.eval import metrics, trials
-from src.eval.metrics import METRIC_KEYS, TrialQuantities, mean, trial_quantities
+from src.eval.metrics import METRIC_NAMES, TrialQuantities, mean, trial_quantities
 
 #: The object's base during a protocol's trials: free, fixed to the table, or as in the training
 #: phase of the checkpoint (phase 1 fixed, phase 2 free; without a checkpoint the curriculum's last).
@@ -38,6 +38,8 @@ class Protocol:
     base: str
     #: config -> the ``task.*`` keys a trial's episode sets (its length; the composed sequence)
     episode: Callable[[DictConfig], Mapping[str, Any]] = dataclasses.field(default=lambda cfg: {})
+    #: per-trial rows -> aggregates that are not means (keys of ``metrics.SUMMARY_NAMES``)
+    summary: Callable[[Sequence[dict]], dict[str, float | None]] = dataclasses.field(default=lambda rows: {})
 
     def fix_base(self, trained: bool | None = None) -> bool:
         """Whether the base is fixed; ``trained``: the checkpoint phase's setting (None: unknown)."""
@@ -54,10 +56,10 @@ def register_protocol(protocol: Protocol) -> Protocol:
     """Add a protocol; its name and metric keys are checked here rather than after a run."""
     if protocol.name in PROTOCOLS:
         raise ValueError(f"protocol {protocol.name!r} is registered twice")
-    unknown = [k for k in protocol.metric_keys if k not in METRIC_KEYS]
+    unknown = [k for k in protocol.metric_keys if k not in METRIC_NAMES]
     if unknown:
         raise ValueError(f"protocol {protocol.name!r}: metric keys {unknown} are not metrics of src.eval.metrics "
-                         f"(known: {list(METRIC_KEYS)})")
+                         f"(known: {list(METRIC_NAMES)})")
     if protocol.base not in BASE_RULES:
         raise ValueError(f"protocol {protocol.name!r}: base={protocol.base!r}; choose one of {list(BASE_RULES)}")
     PROTOCOLS[protocol.name] = protocol
@@ -83,6 +85,12 @@ def trial_metrics(motion) -> dict[str, float]:
 def aggregate(per_trial: Sequence[dict], protocol: str) -> dict[str, float | None]:
     """Means over trials of the protocol's metric keys; None for no trials."""
     return {k: mean([t[k] for t in per_trial]) for k in get_protocol(protocol).metric_keys}
+
+
+def summarise(per_trial: Sequence[dict], protocol: str) -> dict[str, float | None]:
+    """metrics.json's numbers of a set of trials: the means (:func:`aggregate`) and the protocol's
+    other aggregates (its ``summary``)."""
+    return {**aggregate(per_trial, protocol), **get_protocol(protocol).summary(per_trial)}
 
 
 # --- the paper's protocols ----------------------------------------------------------------------
@@ -122,6 +130,6 @@ def _dynamic_episode(cfg: DictConfig) -> dict:
 register_protocol(Protocol("grasp", _grasp_trials, metrics.grasp_metrics, ("suc_g", "pe", "ae", "track_g"),
                            base="free", episode=_grasp_episode))
 register_protocol(Protocol("articulate", _articulation_trials, metrics.articulation_metrics,
-                           ("suc_a", "aae", "sd", "track_a"), base="trained"))
+                           ("suc_a", "aae", "sd", "track_a"), base="trained", summary=metrics.articulation_summary))
 register_protocol(Protocol("dynamic", _dynamic_trials, metrics.dynamic_metrics, ("suc_t", "pe", "ae", "aae"),
                            base="free", episode=_dynamic_episode))

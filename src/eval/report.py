@@ -9,9 +9,9 @@ import math
 from collections.abc import Sequence
 from pathlib import Path
 
-from src.eval.metrics import METRIC_NAMES, RATE_KEYS, is_finite_metrics
+from src.eval.metrics import METRIC_KEYS, METRIC_NAMES, RATE_KEYS, SUMMARY_NAMES, is_finite_metrics
 from src.eval.motion import Motion, save_motion
-from src.eval.protocols import aggregate, get_protocol, trial_metrics
+from src.eval.protocols import get_protocol, summarise, trial_metrics
 from src.fileio import atomic_write_text
 
 #: trials.csv columns before the per-trial metrics
@@ -59,14 +59,14 @@ def metrics_document(rows: Sequence[dict], protocol: str, info: dict) -> dict:
     """metrics.json: the protocol's metrics (other protocols' keys absent), ``n_trials``, the run's
     identity (``info``: method, objects, seed, ...) and the same metrics per object."""
     objects = list(dict.fromkeys(r["object"] for r in rows))
-    doc = {**aggregate(rows, protocol), "n_trials": len(rows), "protocol": protocol, **info,
+    doc = {**summarise(rows, protocol), "n_trials": len(rows), "protocol": protocol, **info,
            "units": "m, rad",
-           "per_object": {o: {**aggregate([r for r in rows if r["object"] == o], protocol),
+           "per_object": {o: {**summarise([r for r in rows if r["object"] == o], protocol),
                               "n_trials": sum(r["object"] == o for r in rows)} for o in objects}}
     doc.setdefault("objects", objects)
     doc["nan_trials"] = sum(bool(r.get("nan")) for r in rows)
     if not is_finite_metrics(doc):
-        bad = [k for k in get_protocol(protocol).metric_keys if doc[k] is not None and not math.isfinite(doc[k])]
+        bad = [k for k in METRIC_KEYS if doc.get(k) is not None and not math.isfinite(doc[k])]
         raise ValueError(f"metrics {bad} are not finite; trials.csv rows hold the per-trial values")
     return doc
 
@@ -81,6 +81,7 @@ def write_results(out_dir: Path, rows: Sequence[dict], protocol: str, info: dict
 
 
 def summary_line(doc: dict) -> str:
-    values = "  ".join(f"{METRIC_NAMES[k]} " + ("–" if doc[k] is None else f"{doc[k]:.3f}")
-                       for k in get_protocol(doc["protocol"]).metric_keys)
+    names = {**METRIC_NAMES, **SUMMARY_NAMES}
+    keys = [*get_protocol(doc["protocol"]).metric_keys, *(k for k in SUMMARY_NAMES if k in doc)]
+    values = "  ".join(f"{names[k]} " + ("–" if doc[k] is None else f"{doc[k]:.3f}") for k in keys)
     return f"[eval] {doc['protocol']} ({doc.get('method', '?')}, {doc['n_trials']} trials): {values}"
