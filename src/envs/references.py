@@ -80,8 +80,11 @@ class ReferenceBank:
             self.contacts[side] = _stack([h.contacts if h else [0.0] * 16 for h in hands])
             self.part[side] = torch.tensor([PART_TOP if r.hand_part(side) == "top" else PART_BASE for r in refs])
             self.contact_parts[side] = _stack([contact_parts_of(r, side) for r in refs])
-        # Per kind (None: any), a padded (objects, most) table of each object's reference indices.
+        # Per kind (None: any), a padded (objects, most) table of each object's reference indices,
+        # moved with the other tables by to(); and, on the CPU, the objects that have none of that
+        # kind, so sampling checks them without reading the device (no host sync at each reset).
         self._tables = {kind: self._index_table(kind) for kind in (None, *self.kinds)}
+        self._missing = {kind: torch.nonzero(count == 0).flatten().tolist() for kind, (_, count) in self._tables.items()}
 
     def _index_table(self, kind: str | None) -> tuple[torch.Tensor, torch.Tensor]:
         per_object = [self.indices(kind, name) for name in self.object_names]
@@ -101,14 +104,23 @@ class ReferenceBank:
 
     def sample(self, object_index: torch.Tensor, generator: torch.Generator | None = None,
                kind: str | None = None) -> torch.Tensor:
-        """A uniformly drawn reference (of ``kind``; None: any) of each env's object: (b,) -> (b,) on the CPU."""
+        """A uniformly drawn reference (of ``kind``; None: any) of each env's object: (b,) -> (b,) on
+        ``object_index``'s device (the tables must be there too: :meth:`to`).
+
+        The uniform draws come from ``generator`` on its own device (the env's CPU generator: the
+        same stream on every backend) and move to the tables; every other tensor is made on the
+        tables' device, so this works under any default device (a CUDA env resets inside
+        ``with torch.device("cuda")``).
+        """
         table, count = self._tables[kind]
-        object_index = object_index.cpu()
         count = count[object_index]
-        if bool((count == 0).any()):
-            missing = sorted({self.object_names[i] for i in object_index[count == 0].tolist()})
-            raise ValueError(f"no {kind!r} reference for objects {missing} in {[str(f) for f in self.files]}")
-        u = torch.rand(len(object_index), generator=generator)
+        if self._missing[kind]:
+            absent = object_index[count == 0]
+            if len(absent):
+                missing = sorted({self.object_names[i] for i in absent.tolist()})
+                raise ValueError(f"no {kind!r} reference for objects {missing} in {[str(f) for f in self.files]}")
+        draw_device = generator.device if generator is not None else torch.device("cpu")
+        u = torch.rand(len(object_index), generator=generator, device=draw_device).to(count.device)
         return table[object_index, (u * count).long().clamp_max(count - 1)]
 
     def to(self, device) -> "ReferenceBank":
@@ -117,6 +129,8 @@ class ReferenceBank:
             for side in table:
                 table[side] = table[side].to(device)
         self.is_grasp = self.is_grasp.to(device)
+        self.owner = self.owner.to(device)
+        self._tables = {kind: (table.to(device), count.to(device)) for kind, (table, count) in self._tables.items()}
         return self
 
 
