@@ -2,6 +2,8 @@
 #   no arguments             rebuild the shipped defaults: open hands, procedural objects, their references
 #   arctic.root=<data dir>   import ARCTIC objects from <dir>/meta/object_vtemplates (+ references, with mano.root)
 #   mano.root=<models dir>   build the MANO hands from <dir>/MANO_RIGHT.pkl and MANO_LEFT.pkl
+#   physx_gpu=true           download SAPIEN's PhysX GPU library (sim=gpu needs it) into ~/.sapien/physx/<version>/
+#   physx_gpu_lib=<file>     install it from a libPhysXGpu_64.so or linux-so.zip you brought (no network needed)
 # ARCTIC and MANO outputs are licence-restricted: they go to `out`, which must lie outside the repository.
 defaults:
   - objects: arctic          # objects.names: which objects to build (the training configs' key, too)
@@ -15,7 +17,7 @@ out: ${oc.env:ARTIGRASP_DATA,${oc.env:HOME}/.artigrasp}
 # import on request (objects.names=[phone]), with a warning.
 
 shipped:
-  enabled: null              # null: only when neither arctic.root nor mano.root is given
+  enabled: null              # null: only when none of arctic.root, mano.root, physx_gpu, physx_gpu_lib is given
   root: null                 # null: the repository's assets/ (hands/, objects/procedural/, references/procedural/)
 
 arctic:
@@ -41,6 +43,11 @@ arctic:
   split:
     train_fraction: 0.65
     seed: 0
+
+# SAPIEN's PhysX GPU library (docs/gpu.md): no wheel holds it, and SAPIEN downloads it when the
+# first GPU env is made, which fails on a node without network. Get it ahead, where a network exists.
+physx_gpu: false             # true: download it into ~/.sapien/physx/<PhysX version>/ (where SAPIEN loads it)
+physx_gpu_lib: null          # a libPhysXGpu_64.so or SAPIEN's release linux-so.zip: installed there
 
 mano:
   root: null                 # the folder with MANO_RIGHT.pkl / MANO_LEFT.pkl (mano_v1_2/models)

@@ -1,9 +1,12 @@
-"""Build data: the shipped defaults, or ARCTIC objects and references and the MANO hand.
+"""Build data: the shipped defaults, or ARCTIC objects and references and the MANO hand; and get
+SAPIEN's PhysX GPU library for sim=gpu.
 
 ``python -m src.prepare`` (Hydra app, ``conf/prepare.yaml``; see docs/arctic_mano.md). Every step
 writes into a staging folder first and moves its results into place only when all steps have
 succeeded, so a failure leaves the output as it was (the content-addressed CoACD cache is the one
-thing written along the way).
+thing written along the way). ``physx_gpu=true`` downloads the PhysX GPU library into SAPIEN's folder
+(where a network exists, e.g. a cluster's login node), ``physx_gpu_lib=<.so or .zip>`` installs a
+copy brought along (docs/gpu.md; ``src.envs.physx_gpu``).
 """
 
 from __future__ import annotations
@@ -249,18 +252,41 @@ def _log_reference_clipping(refs) -> None:
          f"outside the limits (mean {mean:.1f} DoF each), clipped into them")
 
 
+# --- the PhysX GPU library -------------------------------------------------------------------------
+def prepare_physx_gpu(cfg: DictConfig) -> bool:
+    """``physx_gpu_lib=<file>`` installs the library from a file, ``physx_gpu=true`` downloads it; False if neither."""
+    from src.envs import physx_gpu
+
+    source, fetch = cfg.get("physx_gpu_lib"), cfg.get("physx_gpu", False)
+    if not isinstance(fetch, bool):
+        raise ValueError(f"physx_gpu={fetch!r} must be true or false (true: download SAPIEN's PhysX GPU library)")
+    if source is None and not fetch:
+        return False
+    lib = physx_gpu.library()
+    if source is not None:
+        _log(f"[physx_gpu] installed {source} -> {physx_gpu.install(source, lib)}")
+    elif lib.present:
+        _log(f"[physx_gpu] {lib.path} is already there; nothing to download")
+    else:
+        physx_gpu.fetch(lib, log=_log)
+    return True
+
+
 def run(cfg: DictConfig) -> None:
     arctic_given, mano_given = cfg.arctic.root is not None, cfg.mano.root is not None
     if cfg.get("hand") is not None and cfg.hand.name == "mano" and not mano_given:
         raise ValueError("hand=mano builds the MANO hand from your MANO files: pass mano.root=<dir with MANO_*.pkl>")
+    physx_only = prepare_physx_gpu(cfg) and not (arctic_given or mano_given)
     shipped = cfg.shipped.enabled
     if shipped is None:
-        shipped = not (arctic_given or mano_given)
+        shipped = not (arctic_given or mano_given or physx_only)
     if shipped:
         root = Path(cfg.shipped.root).expanduser() if cfg.shipped.root else REPO_ROOT / "assets"
         t = time.time()
         build_shipped(root, list(cfg.objects.names))
         _log(f"[shipped] done in {time.time() - t:.1f} s -> {root}")
+    if physx_only:
+        return
     if not arctic_given:
         _log("[arctic] skipped: arctic.root is null (pass arctic.root=<ARCTIC data dir with meta/ and raw_seqs/>)")
     if not mano_given:

@@ -21,6 +21,7 @@ import torch
 
 import src.envs  # noqa: F401
 from src.assets.registry import PROCEDURAL_OBJECTS, object_asset
+from src.envs.defaults import task_defaults
 from src.mdp.features import feature_dim
 
 REPO = Path(__file__).resolve().parents[1]
@@ -32,12 +33,12 @@ pytestmark = [pytest.mark.gpu, pytest.mark.skipif(not HAS_CUDA, reason="needs a 
 def _enable_gpu_before_any_cpu_engine() -> None:
     """SAPIEN's enable_gpu() refuses once a CPU PhysX engine exists in the process. pytest imports
     every test module before it runs any test, so enabling it here lets these tests run after CPU
-    env tests in one session (the CPU envs work on a GPU-enabled engine)."""
+    env tests in one session (the CPU envs work on a GPU-enabled engine). The env's own check
+    (src.envs.physx_gpu): the PhysX GPU library in place, else one line saying how to get it."""
     if HAS_CUDA:
-        import sapien
+        from src.envs.physx_gpu import prepare_gpu_backend
 
-        if not sapien.physx.is_gpu_enabled():
-            sapien.physx.enable_gpu()
+        prepare_gpu_backend("physx_cuda")
 
 
 _enable_gpu_before_any_cpu_engine()
@@ -97,7 +98,8 @@ def test_each_env_row_holds_its_own_object():
     """
     names = list(PROCEDURAL_OBJECTS)
     # Hands start 50 cm out and hold still there, clear of every object.
-    env = make("physx_cuda", N, objects=names, fix_base=False, init={"pregrasp_offset": 0.5})
+    init = {**task_defaults("articulate")["init"], "pregrasp_offset": 0.5}  # `init` replaces the whole dict
+    env = make("physx_cuda", N, objects=names, fix_base=False, init=init)
     env.reset(seed=0)
     assert [o.name for o in env.obj._objs] == [f"scene-{i}_object-{i}" for i in range(N)]
     rest_z = torch.tensor([object_asset(n, "procedural").rest_z for n in env.env_object_names])

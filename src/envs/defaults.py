@@ -85,6 +85,9 @@ def env_kwargs(cfg: DictConfig, hands: Sequence[str], fix_base: bool) -> dict:
                           workspace_radius=float(cfg.faults.workspace_radius)),
         friction=float(cfg.objects.friction),
         solver_position_iterations=int(cfg.sim.solver_position_iterations),
+        # PhysX's GPU buffers; a config without them (sim=cpu, a backend overridden to GPU) gets sim/gpu.yaml's.
+        gpu_memory=OmegaConf.to_container(cfg.sim.gpu_memory if cfg.sim.get("gpu_memory") is not None
+                                          else OmegaConf.load(CONF_DIR / "sim" / "gpu.yaml").gpu_memory),
         compile_step_math=bool(cfg.sim.get("compile", False)),
     )
 

@@ -13,14 +13,34 @@ articulation each:
   (``Articulation.merge``) is cleared once for all the sub-scenes it covers.
 
 Both also run on the CPU backend (where a "view" is the one articulation), so the CPU tests cover
-the bookkeeping; the GPU tests cover the effect.
+the bookkeeping; the GPU tests cover the effect. :func:`gpu_memory_config` turns ``sim.gpu_memory``
+into the PhysX GPU buffer sizes.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import dataclasses
+from collections.abc import Mapping, Sequence
 
 import torch
+from mani_skill.utils.structs.types import GPUMemoryConfig
+
+
+def gpu_memory_config(values: Mapping[str, int] | None) -> GPUMemoryConfig:
+    """ManiSkill's ``GPUMemoryConfig`` from ``sim.gpu_memory`` (conf/sim/gpu.yaml); fields not given keep
+    ManiSkill's defaults. PhysX sizes these buffers once for all sub-scenes together and only warns
+    (then drops contacts or pairs) when one overflows, so they are set from the config, where a run
+    can raise the one PhysX names without a code change."""
+    fields = [f.name for f in dataclasses.fields(GPUMemoryConfig)]
+    values = dict(values or {})
+    unknown = sorted(set(values) - set(fields))
+    if unknown:
+        raise ValueError(f"sim.gpu_memory has unknown fields {unknown}; ManiSkill's GPUMemoryConfig has {fields}")
+    for key, value in values.items():
+        if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
+            raise ValueError(f"sim.gpu_memory.{key}={value!r} must be a positive whole number of buffer entries, "
+                             f"e.g. sim.gpu_memory.{key}={2 ** 22}")
+    return GPUMemoryConfig(**values)
 
 
 def apply_drive_targets(scene) -> None:

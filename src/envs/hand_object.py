@@ -25,7 +25,7 @@ import sapien
 import torch
 from mani_skill.envs.sapien_env import BaseEnv
 from mani_skill.utils.structs.pose import Pose
-from mani_skill.utils.structs.types import DefaultMaterialsConfig, GPUMemoryConfig, SceneConfig, SimConfig
+from mani_skill.utils.structs.types import DefaultMaterialsConfig, SceneConfig, SimConfig
 
 from src.assets.hand import (TIP_KEYPOINT_INDICES, canonical_to_sapien_index, check_side, contact_link_names,
                              open_hand_geometry, sapien_to_canonical_index)
@@ -35,7 +35,8 @@ from src.envs.cameras import CameraMixin, render_backend_for
 from src.envs.contract import GymContract
 from src.envs.defaults import task_defaults
 from src.envs.episodes import EpisodeTensors, approach_pose, pose_from_vector, target_base_pose
-from src.envs.gpu import apply_drive_targets, clear_sim_state
+from src.envs.gpu import apply_drive_targets, clear_sim_state, gpu_memory_config
+from src.envs.physx_gpu import prepare_gpu_backend
 from src.envs.references import ReferenceBank, default_reference_dir
 from src.envs.scene import (CpuContactReader, GpuContactReader, build_table, closed_centre, filter_hand_collisions,
                             load_objects)
@@ -60,6 +61,9 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
     episode_metrics: tuple[str, ...] = ("success", "base_displacement")
 
     def __init__(self, *args, hands: Sequence[str] = ("right",), **kwargs):
+        # GPU PhysX's library and driver first: without them, one line now rather than a hang or a
+        # traceback deep inside SAPIEN once the scene is being built (src.envs.physx_gpu).
+        prepare_gpu_backend(kwargs.get("sim_backend", "auto"), kwargs.get("num_envs", 1))
         options = task_defaults(self.task_name)
         options.update({k: kwargs.pop(k) for k in list(kwargs) if k in options})
         self.sides = tuple(check_side(s) for s in hands)
@@ -100,6 +104,7 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         self.sequence_cfg = dict(options["sequence"] or {})
         self.friction = float(options["friction"])
         self.solver_position_iterations = int(options["solver_position_iterations"])
+        self.gpu_memory = gpu_memory_config(options["gpu_memory"])
         self.compile_step_math = bool(options["compile_step_math"])
         self.terminate_on_success = bool(options["terminate_on_success"])
         self.wrist_angle_lead = float(options["wrist_angle_lead"])
@@ -137,8 +142,7 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
             spacing=3,
             scene_config=SceneConfig(solver_position_iterations=self.solver_position_iterations),
             default_materials_config=DefaultMaterialsConfig(static_friction=self.friction, dynamic_friction=self.friction),
-            gpu_memory_config=GPUMemoryConfig(max_rigid_contact_count=2**21, max_rigid_patch_count=2**19,
-                                              found_lost_pairs_capacity=2**26),
+            gpu_memory_config=self.gpu_memory,
         )
 
     @property
