@@ -4,7 +4,7 @@ defaults:
   - _self_
 
 bench:
-  object: box
+  object: box                # null: every object of objects.names, sub-scene i holding object i mod their count
   hands: [right]             # null: task.hands
   fix_base: true             # phase-1 setting
   # env: our env vs raw PhysX of the same trajectory; physx: PhysX substeps alone, hands holding
@@ -16,6 +16,7 @@ bench:
   rollout_steps: 100         # train: steps per env per PPO iteration (agent.num_steps_per_env)
   train_iterations: 3        # train: timed iterations, after one warm-up iteration
   csv: null                  # also append to this CSV (e.g. bench.csv at the repo root)
+  jsonl: null                # also append each measure's JSON line here as it finishes (what a timeout keeps)
   # e.g. [1,2,4]: one row per sim.num_envs value (on CPU: worker processes), instead of one row
   # at sim.num_envs. For K workers raw_steps_per_s = steps / (sum of worker PhysX seconds / K).
   scaling: null

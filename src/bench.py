@@ -20,8 +20,12 @@ On a GPU backend each row also has the device memory in use (``gpu_mem_used_mib`
 device's, PhysX's buffers included) and torch's peak (``gpu_mem_torch_peak_mib``).
 
 Prints JSON and appends it to ``bench.csv`` in the run dir (or ``bench.csv=<path>``), one row per
-run, so runs can be compared. ``bench.scaling=[1,2,4]`` repeats everything for each
-``sim.num_envs`` and writes one row per value. On the CPU backend K > 1 means K worker processes
+run, so runs can be compared. As each measure finishes it also prints one JSON line (``{"measure":
+"build" | "first_reset" | "env" | ..., <the run's identity>, <its figures>}``, flushed; appended to
+``bench.jsonl=<path>`` too), so a run killed by a timeout keeps the figures it had.
+``bench.object=null`` benchmarks every object of ``objects.names`` (sub-scene i holds object i mod
+their count). ``bench.scaling=[1,2,4]`` repeats everything for each ``sim.num_envs`` and writes one
+row per value. On the CPU backend K > 1 means K worker processes
 (``src.envs.parallel``): steps/s are then the steps of all workers together per wall second, and
 ``raw_steps_per_s`` is total steps / (sum of the workers' PhysX seconds / K), i.e. what K workers
 would reach if each only ran PhysX, in parallel and with no waiting on each other or on the pipes;
@@ -47,6 +51,8 @@ from src.rl.multi_agent import MultiHandRunner
 from src.rl.vecenv import HandGroupEnv
 
 MEASURES = ("env", "physx", "inference", "train")
+#: The keys of a row that say which run a per-measure JSON line belongs to.
+IDENTITY = ("task", "object", "hands", "fix_base", "backend", "compile", "num_envs", "workers", "device")
 
 
 def time_env_steps(env, steps: int, seed: int) -> tuple[float, dict[str, float]]:
@@ -150,8 +156,9 @@ def measure_train(runner: MultiHandRunner, iterations: int) -> dict:
             "rollout_steps": runner.num_steps_per_env}
 
 
-def run_benchmark(cfg: DictConfig, num_envs: int | None = None) -> dict:
-    """One row; ``num_envs`` overrides ``sim.num_envs`` (a ``bench.scaling`` entry)."""
+def run_benchmark(cfg: DictConfig, num_envs: int | None = None, emit=None) -> dict:
+    """One row; ``num_envs`` overrides ``sim.num_envs`` (a ``bench.scaling`` entry). ``emit(line)`` gets
+    each measure's figures as it finishes, with the run's identity (and, on GPU, the memory in use)."""
     from src.train import agent_train_cfg
 
     measures = list(cfg.bench.get("measure") or ["env"])
@@ -159,7 +166,8 @@ def run_benchmark(cfg: DictConfig, num_envs: int | None = None) -> dict:
     if unknown:
         raise ValueError(f"bench.measure has unknown entries {unknown}; choose from {list(MEASURES)}")
     hands = list(cfg.bench.hands or cfg.task.hands)
-    overrides = {"objects": (cfg.bench.object,)}
+    objects = tuple(cfg.objects.names) if cfg.bench.object is None else (str(cfg.bench.object),)
+    overrides = {"objects": objects}
     if num_envs is not None:
         overrides["num_envs"] = int(num_envs)
     seed, steps = int(cfg.seed), int(cfg.bench.steps)
@@ -173,7 +181,7 @@ def run_benchmark(cfg: DictConfig, num_envs: int | None = None) -> dict:
     gpu_sim = bool(env.gpu_sim_enabled)
     result = {
         "task": str(cfg.task.name),
-        "object": str(cfg.bench.object),
+        "object": "+".join(objects),
         "hands": hands,
         "fix_base": bool(cfg.bench.fix_base),
         "backend": str(cfg.sim.backend),
@@ -184,14 +192,22 @@ def run_benchmark(cfg: DictConfig, num_envs: int | None = None) -> dict:
         "build_s": round(build_s, 3),
         "device": torch.cuda.get_device_name() if gpu_sim else "cpu",
     }
+    run = {k: result[k] for k in IDENTITY}
+
+    def done(measure: str, figures: dict) -> None:
+        result.update(figures)
+        if emit is not None:
+            emit({"measure": measure, **run, **figures, **(gpu_memory() if gpu_sim else {})})
+
+    done("build", {"build_s": result["build_s"]})
     try:
         t0 = time.perf_counter()
         env.reset(seed=seed)
-        result["first_reset_s"] = round(time.perf_counter() - t0, 3)
+        done("first_reset", {"first_reset_s": round(time.perf_counter() - t0, 3)})
         if "env" in measures:
-            result.update(measure_env(env, steps, int(cfg.bench.repeats), seed))
+            done("env", measure_env(env, steps, int(cfg.bench.repeats), seed))
         if "physx" in measures:
-            result.update(measure_physx(env, steps, seed))
+            done("physx", measure_physx(env, steps, seed))
         if "inference" in measures or "train" in measures:
             train_cfg = agent_train_cfg(cfg)  # a fresh container
             train_cfg["num_steps_per_env"] = int(cfg.bench.rollout_steps)
@@ -199,9 +215,9 @@ def run_benchmark(cfg: DictConfig, num_envs: int | None = None) -> dict:
             torch.manual_seed(seed)
             runner = MultiHandRunner([group], train_cfg, device=str(cfg.sim.device))
             if "inference" in measures:
-                result.update(measure_inference(runner, steps))
+                done("inference", measure_inference(runner, steps))
             if "train" in measures:
-                result.update(measure_train(runner, int(cfg.bench.train_iterations)))
+                done("train", measure_train(runner, int(cfg.bench.train_iterations)))
         if gpu_sim:
             result.update(gpu_memory())
     finally:
@@ -236,21 +252,35 @@ def append_csv(path: Path, rows: list[dict]) -> None:
         w.writerows(old_rows + rows)
 
 
+def measure_printer(jsonl: str | None):
+    """``emit`` for :func:`run_benchmark`: one JSON line per measure on stdout and in ``jsonl``, flushed."""
+
+    def emit(line: dict) -> None:
+        text = json.dumps(line)
+        print(text, flush=True)
+        if jsonl:
+            with open(jsonl, "a") as f:
+                f.write(text + "\n")
+
+    return emit
+
+
 @hydra_app("bench", "bench")
 def main(cfg: DictConfig) -> dict | list[dict]:
     out = Path(HydraConfig.get().runtime.output_dir)
     configure_torch(cfg)
     path = Path(str(cfg.bench.csv)) if cfg.bench.get("csv") else out / "bench.csv"
+    emit = measure_printer(cfg.bench.get("jsonl"))
     scaling = cfg.bench.get("scaling")
     if not scaling:
-        result = run_benchmark(cfg)
+        result = run_benchmark(cfg, emit=emit)
         print(json.dumps(result, indent=2))
         append_csv(path, [result])
         (out / "bench.json").write_text(json.dumps(result, indent=2))
         return result
     rows = []
     for k in scaling:
-        row = run_benchmark(cfg, num_envs=int(k))
+        row = run_benchmark(cfg, num_envs=int(k), emit=emit)
         print(json.dumps(row), flush=True)  # one JSON line per K
         append_csv(path, [row])
         rows.append(row)

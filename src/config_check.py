@@ -267,7 +267,7 @@ def check_bench(cfg: DictConfig) -> None:
             raise ConfigError(f"bench.scaling={list(cfg.bench.scaling)} must list integers >= 1 (sim.num_envs values)")
     hands = check_hands(cfg, "bench.hands") if _value(cfg, "bench.hands") else check_hands(cfg)
     check_hand(cfg, hands)
-    check_objects(cfg, names=[str(cfg.bench.object)], hands=hands)
+    check_objects(cfg, names=None if cfg.bench.object is None else [str(cfg.bench.object)], hands=hands)
 
 
 def check_prepare(cfg: DictConfig) -> None:
