@@ -5,6 +5,9 @@
 #   -p / --python VER   target CPython (default 3.12, the GPU image's; 3.11 for a local check)
 #   -d / --dest DIR     where the wheels go (default .whl, ignored by git; emptied of *.whl first)
 #   --no-size-check     skip the 64 MiB check (for a local check into /tmp)
+#   --physx-lib FILE    also carry SAPIEN's PhysX GPU library (libPhysXGpu_64.so or linux-so.zip, e.g. from
+#                       ~/.sapien/physx/<version>/ after `python -m src.prepare physx_gpu=true`): zipped into
+#                       .physx/ (ignored by git), where scripts/gpu_check.sh installs it from; counted in the 64 MiB
 # Env: PYTHON (the interpreter whose pip downloads; default python3), WHL_CACHE (raw downloads),
 #      EXTRA_PKGS (more name==version specs to fetch).
 #
@@ -18,11 +21,13 @@ set -euo pipefail
 PYVER=3.12
 DEST=.whl
 SIZE_CHECK=1
+PHYSX_LIB=
 while [[ $# -gt 0 ]]; do
   case "$1" in
     -p|--python) PYVER="$2"; shift 2 ;;
     -d|--dest) DEST="$2"; shift 2 ;;
     --no-size-check) SIZE_CHECK=0; shift ;;
+    --physx-lib) PHYSX_LIB="$2"; shift 2 ;;
     -h|--help) awk 'NR > 1 && /^#/ {sub(/^# ?/, ""); print; next} NR > 1 {exit}' "$0"; exit 0 ;;
     *) echo "fetch_gpu_wheels: unknown argument $1" >&2; exit 2 ;;
   esac
@@ -96,22 +101,25 @@ for spec in "${SDIST_ONLY[@]}"; do
 done
 
 # One wheel per package in DEST (two versions of one package stop the whole install there).
-mkdir -p "$DEST"
-if [[ "$DEST" != /* ]]; then
-  # A folder inside the repo must stay ignored, or it would be committed / sent as untracked
-  # files. .git/info/exclude is local and untracked, so it holds whatever .gitignore says.
+# A folder inside the repo must stay ignored, or it would be committed / sent as untracked files.
+# .git/info/exclude is local and untracked, so it holds whatever .gitignore says.
+ignore_in_repo() {
+  local dir=$1 exclude entry
+  [[ "$dir" == /* ]] && return 0
   exclude=$(git rev-parse --git-path info/exclude)
-  entry="/${DEST#./}"; entry="${entry%/}/"
+  entry="/${dir#./}"; entry="${entry%/}/"
   mkdir -p "$(dirname "$exclude")"
   if ! grep -qxF "$entry" "$exclude" 2>/dev/null; then
     echo "$entry" >> "$exclude"
     echo "fetch_gpu_wheels: added $entry to $exclude"
   fi
-  if ! git check-ignore -q "$DEST"; then
-    echo "fetch_gpu_wheels: ERROR: $DEST is not ignored by git" >&2
+  if ! git check-ignore -q "$dir"; then
+    echo "fetch_gpu_wheels: ERROR: $dir is not ignored by git" >&2
     exit 1
   fi
-fi
+}
+mkdir -p "$DEST"
+ignore_in_repo "$DEST"
 rm -f "$DEST"/*.whl
 
 norm() { echo "$1" | tr 'A-Z-.' 'a-z__'; }
@@ -145,15 +153,34 @@ ls -l "$DEST"/*.whl | awk '{printf "  %8.2f MiB  %s\n", $5 / 1048576, $NF}'
 whl_bytes=$(cat "$DEST"/*.whl | wc -c)
 n=$(ls "$DEST"/*.whl | wc -l)
 
-# What travels with the check: tracked + untracked-not-ignored files, plus the wheel folder.
+physx_bytes=0
+if [[ -n $PHYSX_LIB ]]; then
+  [[ -f $PHYSX_LIB ]] || { echo "fetch_gpu_wheels: ERROR: --physx-lib $PHYSX_LIB does not exist" >&2; exit 1; }
+  mkdir -p .physx
+  ignore_in_repo .physx
+  rm -f .physx/*
+  if [[ $PHYSX_LIB == *.zip ]]; then
+    cp "$PHYSX_LIB" .physx/linux-so.zip
+  else  # deflated: the .so shrinks a lot, and the check's install takes a .zip
+    "$PYTHON" -c "import sys, zipfile; zipfile.ZipFile('.physx/linux-so.zip', 'w', zipfile.ZIP_DEFLATED, compresslevel=9).write(sys.argv[1], 'libPhysXGpu_64.so')" "$PHYSX_LIB"
+  fi
+  physx_bytes=$(wc -c < .physx/linux-so.zip)
+  echo "fetch_gpu_wheels: PhysX GPU library $PHYSX_LIB -> .physx/linux-so.zip, $(awk -v b="$physx_bytes" 'BEGIN {printf "%.2f", b / 1048576}') MiB"
+elif [[ -d .physx ]] && compgen -G ".physx/*" >/dev/null; then
+  physx_bytes=$(cat .physx/* | wc -c)
+  echo "fetch_gpu_wheels: .physx/ (the PhysX GPU library, carried too) holds $physx_bytes bytes"
+fi
+
+# What travels with the check: tracked + untracked-not-ignored files, plus the wheels and .physx/.
 tree_bytes=$(git ls-files -z --cached --others --exclude-standard \
   | xargs -0 -r stat -c %s 2>/dev/null | awk '{s += $1} END {print s + 0}')
-total=$((tree_bytes + whl_bytes))
+total=$((tree_bytes + whl_bytes + physx_bytes))
 mib() { awk -v b="$1" 'BEGIN {printf "%.2f", b / 1048576}'; }
 echo
-echo "fetch_gpu_wheels: $n wheels $(mib "$whl_bytes") MiB + working tree $(mib "$tree_bytes") MiB" \
-  "= $(mib "$total") MiB (limit 64 MiB, $(mib $((LIMIT - total))) MiB to spare)"
+echo "fetch_gpu_wheels: $n wheels $(mib "$whl_bytes") MiB + PhysX GPU library $(mib "$physx_bytes") MiB" \
+  "+ working tree $(mib "$tree_bytes") MiB = $(mib "$total") MiB (limit 64 MiB, $(mib $((LIMIT - total))) MiB to spare)"
 if [[ $SIZE_CHECK == 1 && $total -gt $LIMIT ]]; then
-  echo "fetch_gpu_wheels: ERROR: working tree + wheels exceed the 64 MiB budget for one copy to the GPU machine." >&2
+  echo "fetch_gpu_wheels: ERROR: working tree + wheels (+ .physx/) exceed the 64 MiB budget for one copy to the GPU machine." >&2
+  [[ $physx_bytes -gt 0 ]] && echo "fetch_gpu_wheels: without .physx/ the check measures what needs only CUDA (docs/gpu.md)." >&2
   exit 1
 fi
