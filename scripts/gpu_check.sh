@@ -231,7 +231,8 @@ first_step() {
     PLAN_TOTAL=$((PLAN_TOTAL + limit)); STEP_RC=0; return 0
   fi
   banner "first (timeout ${limit}s): libcuda.so, the PhysX GPU library, enable_gpu(), a 4-env env"
-  { check_libcuda && carry_physx_library; } > "$OUT/current.log" 2>&1
+  # A carried file that does not install is reported by gpu_first as an absent library (exit 11).
+  { check_libcuda && { carry_physx_library || true; }; } > "$OUT/current.log" 2>&1
   rc=$?
   cat "$OUT/current.log"
   if [[ $rc == 0 ]]; then

@@ -34,7 +34,7 @@ OVERFLOW = re.compile(r"overflow|increase its size|PxGpuDynamicsMemoryConfig|mis
 FATAL = re.compile(r"PhysX Internal CUDA error|fail(ed)? to launch kernel|CUDA error|cudaError|CUDA_ERROR|"
                    r"illegal memory access|out of memory|Segmentation fault|core dumped", re.I)
 BENCH_COLUMNS = [("num_envs", "envs"), ("hands", "hands"), ("fix_base", "fixed"), ("object", "objects"),
-                 ("backend", "backend"), ("build_s", "build s"), ("first_reset_s", "reset s"),
+                 ("backend", "backend"), ("learner_device", "learners"), ("build_s", "build s"), ("first_reset_s", "reset s"),
                  ("env_steps_per_s", "env/s"), ("raw_steps_per_s", "raw/s"), ("physx_steps_per_s", "physx/s"),
                  ("inference_steps_per_s", "infer/s"), ("train_steps_per_s", "train/s"),
                  ("train_update_share", "update"), ("gpu_mem_used_mib", "GPU MiB"), ("gpu_mem_torch_peak_mib", "torch MiB")]
@@ -42,7 +42,8 @@ STEP_COLUMNS = [("mode", "mode"), ("num_envs", "envs"), ("hands", "hands"), ("st
                 ("action_math_us", "action math us"), ("rows_per_s", "rows/s"), ("compile_s", "compile s"),
                 ("max_obs_diff", "max obs diff")]
 #: The keys that say which benchmark run a JSON line belongs to (src.bench.IDENTITY).
-RUN_KEYS = ("task", "object", "hands", "fix_base", "backend", "compile", "num_envs", "workers", "device")
+RUN_KEYS = ("task", "object", "hands", "fix_base", "backend", "compile", "num_envs", "workers", "device",
+            "learner_device")
 
 
 def problem_lines(log: Path) -> list[str]:

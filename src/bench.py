@@ -52,7 +52,8 @@ from src.rl.vecenv import HandGroupEnv
 
 MEASURES = ("env", "physx", "inference", "train")
 #: The keys of a row that say which run a per-measure JSON line belongs to.
-IDENTITY = ("task", "object", "hands", "fix_base", "backend", "compile", "num_envs", "workers", "device")
+IDENTITY = ("task", "object", "hands", "fix_base", "backend", "compile", "num_envs", "workers", "device",
+            "learner_device")
 
 
 def time_env_steps(env, steps: int, seed: int) -> tuple[float, dict[str, float]]:
@@ -191,6 +192,7 @@ def run_benchmark(cfg: DictConfig, num_envs: int | None = None, emit=None) -> di
         "substeps_per_control_step": env._sim_steps_per_control,
         "build_s": round(build_s, 3),
         "device": torch.cuda.get_device_name() if gpu_sim else "cpu",
+        "learner_device": str(cfg.sim.device),
     }
     run = {k: result[k] for k in IDENTITY}
 

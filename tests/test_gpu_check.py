@@ -193,11 +193,12 @@ def test_report_lists_overflow_and_fatal_lines_and_falls_back_to_the_json_lines(
     out, logs = tmp_path / "out", tmp_path / "logs"
     out.mkdir()
     logs.mkdir()
-    (out / "bench.csv").write_text('task,object,hands,fix_base,backend,compile,num_envs,workers,device,build_s,'
-                                   'env_steps_per_s\narticulate,box,"[""right""]",True,physx_cuda,False,1024,1,H100,'
-                                   '3.5,51234.5\n')
+    (out / "bench.csv").write_text('task,object,hands,fix_base,backend,compile,num_envs,workers,device,learner_device,'
+                                   'build_s,env_steps_per_s\narticulate,box,"[""right""]",True,physx_cuda,False,1024,1,'
+                                   'H100,cuda,3.5,51234.5\n')
     run = {"task": "articulate", "object": "box+laptop", "hands": ["right", "left"], "fix_base": False,
-           "backend": "physx_cuda", "compile": False, "num_envs": 4096, "workers": 1, "device": "H100"}
+           "backend": "physx_cuda", "compile": False, "num_envs": 4096, "workers": 1, "device": "H100",
+           "learner_device": "cuda"}
     measures = [{"measure": "first", "ok": True, "failed": None, "error": None, "build_s": 2.0},
                 {"measure": "build", **run, "build_s": 41.25}, {"measure": "first_reset", **run, "first_reset_s": 2.5},
                 {"measure": "build", **{**run, "num_envs": 1024, "hands": ["right"], "fix_base": True, "object": "box"},
@@ -215,8 +216,8 @@ def test_report_lists_overflow_and_fatal_lines_and_falls_back_to_the_json_lines(
     report = (out / "report.txt").read_text()
     assert report.startswith("first step: ok")
     rows = [ln for ln in report.splitlines() if re.match(r"^\d+ \| ", ln)]
-    assert rows[0].startswith("1024 | right | True | box | physx_cuda | 3.5 | - | 5.123e+04")
-    assert rows[1].startswith("4096 | right+left | False | 2 objects | physx_cuda | 41.25 | 2.5")
+    assert rows[0].startswith("1024 | right | True | box | physx_cuda | cuda | 3.5 | - | 5.123e+04")
+    assert rows[1].startswith("4096 | right+left | False | 2 objects | physx_cuda | cuda | 41.25 | 2.5")
     assert rows[1].endswith("partial: stopped after first_reset")
     assert len(rows) == 2 and "\ncompiled | 4096 | right+left | 210 | 40 | 1.95e+07 | 31 | 1e-06\n" in report
     assert "bench-2h-4096.log: 3 overflow, 2 fatal" in report and "pytest.log: 0 overflow, 0 fatal" in report
@@ -252,7 +253,7 @@ def test_forced_run_on_the_cpu_runs_both_paths_and_returns_at_most_8_files(tmp_p
     assert {m["measure"] for m in measures} >= {"build", "first_reset", "env", "physx", "train", "inference",
                                                 "step_math"}
     report = (out / "report.txt").read_text()
-    assert re.search(r"^1 \| right\+left \| False \| 8 objects \| physx_cpu", report, re.M), report
+    assert re.search(r"^1 \| right\+left \| False \| 8 objects \| physx_cpu \| cpu", report, re.M), report
     assert (out / "physx.txt").read_text() == "none\n"
     import tarfile
 
