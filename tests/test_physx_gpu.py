@@ -145,7 +145,14 @@ def test_a_failed_download_is_the_same_one_line(home, monkeypatch):
     with pytest.raises(physx_gpu.PhysxGpuLibraryMissing, match="downloading it failed") as err:
         physx_gpu.fetch(log=lambda msg: None)
     check_message(str(err.value), physx_gpu.library())
-    assert not list(physx_gpu.library().folder.glob("*"))  # no partial download left behind
+    assert not list(physx_gpu.library().folder.iterdir())  # no partial download left behind
+
+
+def test_a_download_that_is_not_the_library_is_refused(home, monkeypatch):
+    monkeypatch.setattr(physx_gpu.urllib.request, "urlopen", lambda url, timeout=None: FakeResponse(b"<html>proxy</html>"))
+    with pytest.raises(physx_gpu.PhysxGpuLibraryMissing, match="what was downloaded is not it"):
+        physx_gpu.fetch(log=lambda msg: None)
+    assert not physx_gpu.library().present and not list(physx_gpu.library().folder.iterdir())
 
 
 def test_a_cpu_backend_and_an_enabled_gpu_need_nothing(home, monkeypatch):

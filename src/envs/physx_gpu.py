@@ -181,7 +181,10 @@ def fetch(lib: PhysxGpuLibrary | None = None, timeout: float = FETCH_TIMEOUT_S, 
         except OSError as e:  # URLError, timeouts and refused connections are all OSErrors
             raise PhysxGpuLibraryMissing(missing_message(lib, f"and downloading it failed ({e})")) from None
         size = archive.stat().st_size
-        path = install(archive, lib)
+        try:
+            path = install(archive, lib)
+        except ValueError as e:  # e.g. a proxy's error page instead of the archive
+            raise PhysxGpuLibraryMissing(missing_message(lib, f"and what was downloaded is not it ({e})")) from None
     finally:
         archive.unlink(missing_ok=True)
     log(f"[physx_gpu] {size / 2**20:.1f} MiB in {time.time() - t0:.0f} s -> {path}")
