@@ -21,17 +21,16 @@ from src.cli import hydra_app
 from src.envs.factory import configure_torch, make_batched_env
 from src.eval.motion import load_motion, motion_files
 from src.eval.report import save_trial_motion, score_motion, summary_line, write_results
-from src.eval.runner import run_trials, zero_policy
-from src.eval.sources import (CheckpointSource, explicit_keys, find_checkpoint, phase_fix_base, training_config,
-                              with_run_config)
+from src.eval.methods import POLICY_FREE_METHODS, policy_free_policy
+from src.eval.runner import run_trials
+from src.eval.sources import (CheckpointSource, curriculum_completed, explicit_keys, find_checkpoint, phase_fix_base,
+                              training_config, with_run_config)
 from src.eval.trials import (ARTICULATION_TARGET_ANGLES, GRASP_POSES_PER_REFERENCE, GRASP_SYNTHESIS_STEPS, articulation_trials,
                              dynamic_trials, grasp_trials)
 from src.rl.checkpoints import load_hand_state
 
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 PROTOCOLS = ("grasp", "articulate", "dynamic")
-#: methods without a learned policy (zero residuals on the reference pose)
-POLICY_FREE_METHODS = ("pd_ik",)
 #: stride between the seeds of consecutive objects' trials and episodes
 OBJECT_SEED_STRIDE = 100_003
 
@@ -51,7 +50,7 @@ def load_policies(cfg: DictConfig, checkpoint: Path, env) -> dict:
 
 def make_policy(cfg: DictConfig, checkpoint: Path | None, env):
     if checkpoint is None:
-        return zero_policy(env.num_envs, env.device)
+        return policy_free_policy(cfg, env)
     policies = load_policies(cfg, checkpoint, env)
     stochastic = bool(cfg.eval.get("stochastic", False))
     torch.manual_seed(int(cfg.seed))  # the policy samples with torch's global generator
@@ -117,6 +116,12 @@ def make_trials(cfg: DictConfig, protocol: str, references, seed: int) -> list[d
     return dynamic_trials(references, seed, max_refs)
 
 
+def ablation_composed(cfg: DictConfig) -> str | None:
+    """The ablation config (conf/ablation/) the run composed, by the name it sets; None without one."""
+    name = cfg.get("ablation_name")
+    return None if name is None else str(name)
+
+
 def env_attr(env, name: str):
     """An attribute of the env, or of its first worker's env (CPU worker processes)."""
     if hasattr(env, name):
@@ -137,7 +142,7 @@ def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, pr
     checkpoint = source.checkpoint if source is not None else None
     print(f"[eval] protocol {protocol}, method {method}, base {'fixed' if fix_base else 'free'}, hands {hands}, "
           f"{steps} steps per trial, " + (f"checkpoint {checkpoint}" + (f" ({source.phase})" if source.phase else "")
-                                           if checkpoint else "no checkpoint (zero residuals on the reference pose)"))
+                                           if checkpoint else f"no checkpoint ({method}: no learned policy, residuals on the reference pose)"))
     rows, reference_dirs, reference_files, n_references = [], [], [], 0
     for oi, name in enumerate(cfg.objects.names):
         seed = int(cfg.seed) + OBJECT_SEED_STRIDE * oi
@@ -167,7 +172,10 @@ def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, pr
         finally:
             env.close()
     info = {
-        "method": method, "ablation": str(cfg.get("ablation_name") or "none"), "base": "fixed" if fix_base else "free",
+        # What ran, not a preset's name: the ablation config composed (None: none was) and the
+        # curriculum phases that trained the policies to their end.
+        "method": method, "ablation": ablation_composed(cfg), "curriculum_completed": curriculum_completed(source),
+        "base": "fixed" if fix_base else "free",
         "actions": "none" if checkpoint is None else ("stochastic" if cfg.eval.get("stochastic", False) else "deterministic"),
         "objects": list(cfg.objects.names), "hands": hands, "seed": int(cfg.seed),
         "checkpoint": str(checkpoint) if checkpoint else None, "phase": source.phase if source else None,
@@ -199,7 +207,9 @@ def score(path: str, out_dir: Path) -> dict:
     rows = [score_motion(i, m, motion_file=str(f)) for i, (m, f) in enumerate(zip(motions, files))]
     methods = sorted({str(m.metadata.get("method", "motion files")) for m in motions})
     seeds = {m.metadata.get("seed") for m in motions}
-    info = {"method": methods[0] if len(methods) == 1 else "mixed", "ablation": "none", "source": str(path),
+    # Motion files do not say how their policies were trained: ablation and curriculum unknown.
+    info = {"method": methods[0] if len(methods) == 1 else "mixed", "ablation": None, "curriculum_completed": None,
+            "source": str(path),
             "objects": sorted({m.metadata["object"] for m in motions}), "seed": seeds.pop() if len(seeds) == 1 else None}
     doc = write_results(out_dir, rows, protocols[0], info)
     print(f"[eval] scored {len(files)} motion files from {path}")
@@ -223,7 +233,7 @@ def main(cfg: DictConfig) -> dict:
             cfg = with_run_config(cfg, source.checkpoint, overrides)
     elif method not in POLICY_FREE_METHODS:
         raise ValueError("pass checkpoint=<training run dir, phase dir or checkpoint dir>, "
-                         f"or method=pd_ik to evaluate the baseline without a policy (method is {method})")
+                         f"or method=pd_ik / method=scripted to evaluate a method without a policy (method is {method})")
     protocol = str(cfg.get("protocol") or cfg.task.name)
     cfg = protocol_config(cfg, protocol, overrides)
     configure_torch(cfg)
