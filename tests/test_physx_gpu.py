@@ -234,12 +234,22 @@ def test_prepare_installs_a_brought_zip_and_builds_nothing_else(home, tmp_path):
     assert again.returncode == 0 and "already there; nothing to download" in again.stdout
 
 
-def test_prepare_download_without_network_fails_with_the_one_line(home):
-    proc = prepare_cli(home, "physx_gpu=true")
-    assert proc.returncode == 1
-    line = proc.stderr.strip().splitlines()[-1]
-    assert line.startswith("error: ") and "downloading it failed" in line
+def test_prepare_download_without_network_fails_with_the_one_line(home, monkeypatch):
+    """`python -m src.prepare physx_gpu=true` where the download fails: the entry point's one error line."""
+    from src.cli import error_line
+    from src.prepare import run
+
+    def refuse(url, timeout=None):
+        raise urllib.error.URLError("no route to host")
+
+    monkeypatch.setattr(physx_gpu.urllib.request, "urlopen", refuse)
+    with pytest.raises(physx_gpu.PhysxGpuLibraryMissing) as err:
+        run(compose_cfg(["physx_gpu=true"], config_name="prepare"))
+    line = error_line(err.value)
+    assert "downloading it failed (<urlopen error no route to host>)" in line
     check_message(line, physx_gpu.library())
+    with pytest.raises(ValueError, match="physx_gpu='yes' must be true or false"):
+        run(compose_cfg(["physx_gpu=yes"], config_name="prepare"))
 
 
 def test_gpu_memory_config_reaches_the_sim_config():
