@@ -88,6 +88,11 @@ def test_a_documented_command_works_as_written(page, command, tmp_path, monkeypa
 
         with pytest.raises(FileNotFoundError, match="progress_<phase>.csv"):
             main([str(tmp_path), *args[1:]])
+    elif module == "src.viz.tracking":
+        from src.viz.tracking import main
+
+        with pytest.raises(FileNotFoundError, match="progress_<phase>.csv|trials.csv"):
+            main(["--curves", str(tmp_path), "--scatter", str(tmp_path), "--out", str(tmp_path / "t.png")])
     elif module == "src.viz.figures":
         from src.viz.figures import main
 

@@ -22,6 +22,8 @@ hand:
   wrist_action_frame: opening
   wrist_action_mode:
     mode: integrated
+    limit: 2.5               # action units (12.5 mm): a 4-unit push flips the box lid past vertical, where
+                             # gravity holds it open and the fingers cannot pull it back
 task:
   retarget_steps: 100
   reward_terms: [keypoint_position, pose_error, contact_fraction, contact_impulse, wrist_velocity,

@@ -13,12 +13,11 @@ POLICY_FREE_METHODS = ("pd_ik", "scripted")
 
 
 def policy_free_policy(cfg: DictConfig, env) -> PolicyFn:
-    """The policy function of a :data:`POLICY_FREE_METHODS` method: PD+IK's zero residuals, or the
-    scripted controller with ``method.scripted`` gains and the env's ``hand.action_scales``."""
-    method = str(cfg.method.name)
-    if method == "scripted":
+    """What drives the hands when there is no checkpoint: the scripted controller for
+    ``method=scripted`` (``method.scripted`` gains, the env's ``hand.action_scales``), else zero
+    residuals (PD+IK; also a learned method's untrained motion, e.g. ``src.generate`` without a
+    checkpoint)."""
+    if str(cfg.method.name) == "scripted":
         gains = ScriptedGains(**OmegaConf.to_container(cfg.method.scripted))
         return scripted_policy(gains, ActionScales(**OmegaConf.to_container(cfg.hand.action_scales)))
-    if method == "pd_ik":
-        return zero_policy(env.num_envs, env.device)
-    raise ValueError(f"method={method!r} has a learned policy: pass checkpoint=<run dir>")
+    return zero_policy(env.num_envs, env.device)
