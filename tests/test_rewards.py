@@ -121,12 +121,23 @@ def test_penalties_are_non_positive_and_bonuses_non_negative():
 
 # --- RewardTerms ----------------------------------------------------------------------------
 def test_term_names_cover_the_reward_module():
-    assert set(TERM_NAMES) == {
+    assert set(TERM_NAMES) >= {  # the paper's eq. 2-8
         "keypoint_position", "pose_error", "contact_fraction", "contact_impulse",
         "wrist_velocity", "object_velocity", "angle_error", "base_displacement",
     }
     for name in TERM_NAMES:
         assert callable(getattr(rewards, name))
+
+
+def test_angle_precision_pays_near_the_target_only_and_progress_pays_for_closing_in():
+    target = torch.tensor([1.0, 1.0, 1.0, 1.0])
+    angle = torch.tensor([1.0, 0.9, 0.5, 1.3])
+    close(rewards.angle_precision(target, angle), [1.0, math.exp(-1.0), math.exp(-25.0), math.exp(-9.0)])
+    vel = torch.tensor([0.5, 0.5, 0.5, 0.5])  # all opening
+    progress = rewards.angle_progress(target, angle, vel)
+    assert float(progress[0]) == 0.0  # at the target: no pay for moving
+    assert float(progress[2]) == pytest.approx(0.5, rel=1e-4)  # far below: the full speed
+    assert float(progress[3]) == pytest.approx(-0.5 * math.tanh(3.0))  # above and still opening: penalised
 
 
 def test_weighted_sum_and_logs():

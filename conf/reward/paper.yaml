@@ -7,6 +7,7 @@ weights:
   wrist_velocity: 0.5
   object_velocity: 0.2
   angle_error: 1.5
+  angle_progress: 0.0        # tanh((ω̄ − ω) / 0.1) · ω̇: not in the paper
   angle_precision: 0.0       # exp(−(ω̄ − ω)² / 0.1²): not in the paper; experiment=learn_track turns it on
   base_displacement: 0.2     # only while the base is free
 tip_ratio: 4.0

@@ -69,6 +69,14 @@ def angle_precision(target_angle: torch.Tensor, angle: torch.Tensor) -> torch.Te
     return torch.exp(-((target_angle - angle) / ANGLE_PRECISION_WIDTH).square())
 
 
+@reward_term
+def angle_progress(target_angle: torch.Tensor, angle: torch.Tensor, angle_vel: torch.Tensor) -> torch.Tensor:
+    """tanh((ω̄ − ω) / w) · ω̇ (N,), rad/s, w = 0.1 rad: the speed at which the angle closes on its
+    target. −|ω̄ − ω| pays for where the part is; this pays at once for moving it the right way, the
+    credit that a lid integrating the push otherwise gives many steps later (not in the paper)."""
+    return torch.tanh((target_angle - angle) / ANGLE_PRECISION_WIDTH) * angle_vel
+
+
 @reward_term(needs_free_base=True)
 def base_displacement(base_pos_goal_w: torch.Tensor, base_pos_w: torch.Tensor) -> torch.Tensor:
     """−‖p̄ − p‖² of the object base, (N, 3) -> (N,).
