@@ -17,6 +17,9 @@ markdown_extensions:
   - pymdownx.snippets:       # --8<-- "docs/data/<table>/table.md": generated tables, sweeps/README.md
       base_path: ["."]
       check_paths: true
+# The 3D viewer's script (web/viewer/, three.js from the npm registry) bundled into the site as viewer/viewer.js.
+hooks:
+  - web/viewer/mkdocs_hook.py
 # Generated snippets are included into pages, not pages of their own.
 exclude_docs: |
   data/**/*.md
@@ -38,6 +41,10 @@ nav:
       - Table V: reproduce/table5.md
       - Sweeps: sweeps.md
   - Pictures and videos: pictures.md
+  - 3D viewer:
+      - The viewer: viewer/index.md
+      - A PD+IK articulation trial: viewer/articulate.md
+      - The composed sequence: viewer/sequence.md
   - Configuration:
       - Guide: configuration.md
       - Reference: reference/configuration.md

@@ -28,6 +28,7 @@ from src.cli import hydra_app
 from src.envs.factory import configure_torch, make_env
 from src.eval.motion import SIDES, Motion, save_motion
 from src.fileio import atomic_write_text
+from src.viz.export import export_motion
 
 
 def sequence_options(env, name: str, cfg: DictConfig) -> dict:
@@ -121,7 +122,8 @@ def generate(cfg: DictConfig, out_dir: Path) -> dict:
                    "stage_steps": result["stage_steps"], "pe": result["position_error"],
                    "ae": result["orientation_error"], "aae": result["angle_error"], "suc_t": result["success"],
                    "reference": meta["reference"], "articulation_reference": meta["articulation_reference"],
-                   "hand_root_pose": meta["hand_root_pose"]}
+                   "hand_root_pose": meta["hand_root_pose"],
+                   "target_base_pose": meta["target_base_pose"], "target_angle": meta["target_angle"]}
         segments.append(segment)
         t_start = float(motion.time[-1]) + dt
         print(f"[generate] ({i + 1}/{len(names)}) {name}: PE {segment['pe']:.3f} m  AE {segment['ae']:.3f} rad  "
@@ -139,9 +141,10 @@ def generate(cfg: DictConfig, out_dir: Path) -> dict:
     save_motion(out_dir / "chain.npz", chain)
     summary = {"objects": names, "hands": hands, "checkpoint": str(checkpoint) if checkpoint else None,
                "method": str(cfg.method.name), "segments": segments,
-               "pictures": pictures(cfg, chain, out_dir, "chain", title=" -> ".join(names))}
+               "pictures": pictures(cfg, chain, out_dir, "chain", title=" -> ".join(names)),
+               "viewer": str(export_motion(cfg, chain, out_dir / "chain.glb", "chain.npz"))}  # python -m src.viz.serve
     atomic_write_text(out_dir / "sequence.json", json.dumps(summary, indent=2))
-    print(f"[generate] wrote {len(names)} motion files, chain.npz and sequence.json -> {out_dir}")
+    print(f"[generate] wrote {len(names)} motion files, chain.npz, chain.glb and sequence.json -> {out_dir}")
     return summary
 
 
@@ -186,7 +189,8 @@ def pictures_of_file(cfg: DictConfig, out_dir: Path) -> dict:
         raise FileNotFoundError(f"motion={cfg.motion}: no such file; pass a motion file (.npz) written by "
                                 "src.generate or by src.evaluate eval.save_motions=true")
     motion = load_motion(path)
-    return {"motion": str(path), "pictures": pictures(cfg, motion, out_dir, path.stem, title=path.stem)}
+    return {"motion": str(path), "pictures": pictures(cfg, motion, out_dir, path.stem, title=path.stem),
+            "viewer": str(export_motion(cfg, motion, out_dir / f"{path.stem}.glb", path.name))}
 
 
 def generation_config(cfg: DictConfig) -> DictConfig:
