@@ -27,7 +27,7 @@ from src.eval.sources import (CheckpointSource, explicit_keys, find_checkpoint, 
 from src.eval.trials import (ARTICULATION_TARGET_ANGLES, GRASP_POSES_PER_REFERENCE, GRASP_SYNTHESIS_STEPS, articulation_trials,
                              dynamic_trials, grasp_trials)
 from src.rl.checkpoints import load_hand_state
-from src.viz.export import export_motion_files
+from src.viz.export import export_trials
 
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 PROTOCOLS = ("grasp", "articulate", "dynamic")
@@ -167,8 +167,6 @@ def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, pr
             run_trials(env, trials, policy, steps, protocol, seed=seed, on_batch=on_batch)
         finally:
             env.close()
-    if save_motions:  # the same trials as glTF files for the browser viewer (python -m src.viz.serve <run dir>)
-        export_motion_files(cfg, [out_dir / row["motion_file"] for row in rows])
     info = {
         "method": method, "ablation": str(cfg.get("ablation_name") or "none"), "base": "fixed" if fix_base else "free",
         "actions": "none" if checkpoint is None else ("stochastic" if cfg.eval.get("stochastic", False) else "deterministic"),
@@ -180,6 +178,8 @@ def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, pr
     }
     doc = write_results(out_dir, rows, protocol, info)
     print(summary_line(doc) + f" -> {out_dir / 'metrics.json'}", flush=True)
+    if save_motions:  # the trials as glTF files too, for the browser viewer (python -m src.viz.serve <run dir>)
+        export_trials(cfg, [out_dir / row["motion_file"] for row in rows])
     return doc
 
 

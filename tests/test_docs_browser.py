@@ -24,6 +24,8 @@ def load_checker():
 def build_site(out: Path) -> Path:
     if importlib.util.find_spec("mkdocs") is None or importlib.util.find_spec("material") is None:
         pytest.skip("mkdocs-material is not installed (pip install -e '.[docs]')")
+    if shutil.which("npm") is None:  # the 3D viewer's script is bundled at build time (web/viewer/mkdocs_hook.py)
+        pytest.skip("npm is not installed: the docs bundle the 3D viewer from the npm registry (apt-get install npm)")
     done = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-d", str(out)], cwd=REPO,
                           capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, f"mkdocs build --strict failed:\n{done.stdout}\n{done.stderr}"

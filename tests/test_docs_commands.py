@@ -92,6 +92,15 @@ def test_a_documented_command_works_as_written(page, command, tmp_path, monkeypa
         from src.viz.figures import main
 
         main(["--out", str(tmp_path), "--only"])  # parses; draws nothing
+    elif module == "src.viz.export":
+        from src.viz.export import parse_args
+
+        parsed = parse_args(args)  # parses; its overrides compose (exporting needs a motion file)
+        compose("generate", parsed["overrides"])
+    elif module == "src.viz.serve":
+        from src.viz.serve import parse_args
+
+        assert parse_args(args).target
     elif module in BUILDERS:
         assert callable(getattr(importlib.import_module(module), "main", None))
     elif module == "scripts/reproduce_table.py":

@@ -24,6 +24,7 @@ render camera.
 
 from __future__ import annotations
 
+import functools
 import json
 import struct
 import sys
@@ -126,8 +127,14 @@ def smooth_part(mesh, matrix: np.ndarray, colour: tuple) -> Part:
 
 
 def urdf_visuals(urdf: str | Path, default_colour: tuple) -> dict[str, list[Part]]:
-    """link name -> its visual parts (link frame) for every link of a URDF that has a visual."""
+    """link name -> its visual parts (link frame) for every link of a URDF that has a visual (read
+    once per file version: an evaluation exports many trials of the same hand and object)."""
     urdf = Path(urdf)
+    return _urdf_visuals(urdf.resolve(), urdf.stat().st_mtime_ns if urdf.is_file() else 0, tuple(default_colour))
+
+
+@functools.lru_cache(maxsize=32)
+def _urdf_visuals(urdf: Path, mtime_ns: int, default_colour: tuple) -> dict[str, list[Part]]:
     try:
         robot = ET.parse(urdf).getroot()
     except (OSError, ET.ParseError) as e:
@@ -309,9 +316,10 @@ def segment_target(motion: Motion, index: int, segments: Sequence[dict]) -> tupl
     return None  # an older chain file without per-segment targets: no ghost rather than a wrong one
 
 
-def motion_tracks(env, motion: Motion) -> tuple[dict[str, Track], dict[str, str], dict[str, object]]:
-    """Replay the motion into ``env``: node name -> Track, node name -> kind (hand, top, bottom,
-    target_base, target_angle), object name -> its asset."""
+def motion_tracks(env, motion: Motion, hand_links: Sequence[str]) -> tuple[dict[str, Track], dict[str, str]]:
+    """Replay the motion into ``env``: node name -> Track, node name -> kind (``hand``; ``bottom``,
+    ``top``: the object's links; ``target_bottom``, ``target_top``: their ghosts at the target), for
+    the hand links named and every object link."""
     import sapien
     import torch
 
@@ -330,7 +338,8 @@ def motion_tracks(env, motion: Motion) -> tuple[dict[str, Track], dict[str, str]
     for index, segment in enumerate(segments):
         roots = prepare_segment(env, segment)
         name = segment["object"]
-        hand_links = [(link.name, link._objs[0]) for side in env.sides for link in env.hand_agents[side].robot.links]
+        hands = [(link.name, link._objs[0]) for side in env.sides for link in env.hand_agents[side].robot.links
+                 if link.name in hand_links]
         object_links = [(f"{name}/{link.name}", link.name, link._objs[0]) for link in env.obj.links]
         first, count = int(segment["start_step"]), int(segment["steps"])
         target = segment_target(motion, index, segments)
@@ -343,13 +352,13 @@ def motion_tracks(env, motion: Motion) -> tuple[dict[str, Track], dict[str, str]
                       for node, part, component in object_links]
         for step in range(first, first + count):
             apply_frame(env, motion, step, roots)
-            for link_name, component in hand_links:
+            for link_name, component in hands:
                 track(link_name, "hand").set(step, component.entity_pose)
             for node, part, component in object_links:
                 track(node, part).set(step, component.entity_pose)
             for node, part, pose in ghosts:
                 track(node, f"target_{part}").set(step, pose)
-    return {k: t.filled() for k, t in tracks.items()}, kinds, {name: env.assets[name] for name in env.assets}
+    return {k: t.filled() for k, t in tracks.items()}, kinds
 
 
 # --- the file --------------------------------------------------------------------------------------
@@ -376,11 +385,13 @@ def build_glb(env, motion: Motion, source: str = "") -> bytes:
     """The ``.glb`` bytes of a motion replayed in ``env`` (see the module docstring)."""
     from src.envs.scene import TABLE_HALF_SIZE
 
-    tracks, kinds, assets = motion_tracks(env, motion)
     hand_visuals: dict[str, list[Part]] = {}
     for side in env.sides:
         hand_visuals.update(urdf_visuals(env.hand_urdfs[side], DEFAULT_COLOURS["hand"]))
-    object_visuals = {name: urdf_visuals(asset.urdf_path, DEFAULT_COLOURS["bottom"]) for name, asset in assets.items()}
+    # the links of the joint chain without a visual (its intermediate frames) have nothing to draw
+    tracks, kinds = motion_tracks(env, motion, set(hand_visuals))
+    object_visuals = {name: urdf_visuals(env.assets[name].urdf_path, DEFAULT_COLOURS["bottom"])
+                      for name in dict.fromkeys(n.partition("/")[0] for n, k in kinds.items() if k != "hand")}
 
     gltf = GltfBuilder()
     children = []
@@ -400,7 +411,7 @@ def build_glb(env, motion: Motion, source: str = "") -> bytes:
     for name, kind in kinds.items():
         track = tracks[name]
         if kind == "hand":
-            mesh = gltf.triangle_mesh(hand_visuals[name], name) if name in hand_visuals else None
+            mesh = gltf.triangle_mesh(hand_visuals[name], name)
         else:
             obj, _, part = name.partition("/")
             link = part if kind in ("top", "bottom") else kind.removeprefix("target_")
@@ -412,7 +423,7 @@ def build_glb(env, motion: Motion, source: str = "") -> bytes:
             else:
                 mesh = gltf.triangle_mesh(parts, name)
         if mesh is None:
-            continue  # a link without a visual (the joint chain's intermediate frames): nothing to draw
+            continue  # an object link without a visual
         node = {"name": name, "mesh": mesh, "translation": track.position[0].tolist(),
                 "rotation": track.rotation[0].tolist()}
         if not track.shown.all():
@@ -470,6 +481,21 @@ def export_motions(cfg, items: Iterable[tuple[Motion, str | Path, str | Path]]) 
 def export_motion(cfg, motion: Motion, out: str | Path, source: str = "") -> Path:
     """One motion -> one ``.glb`` at ``out``."""
     return export_motions(cfg, [(motion, out, source or Path(out).with_suffix(".npz").name)])[0]
+
+
+def export_trials(cfg, paths: Sequence[str | Path]) -> list[Path]:
+    """An evaluation's ``<trial>.glb`` beside each saved ``<trial>.npz``. The scores are written by
+    then: a trial that cannot be replayed (its reference gone from the config's reference dir)
+    costs its picture, not the evaluation, and the line printed says why."""
+    try:
+        written = export_motion_files(cfg, paths)
+    except (ValueError, OSError) as e:
+        print(f"[eval] no .glb files for the saved motions: {e}", flush=True)
+        return []
+    if written:
+        print(f"[eval] {len(written)} .glb files for the browser viewer beside the motion files "
+              f"(python -m src.viz.serve {written[0].parents[1]})", flush=True)
+    return written
 
 
 def export_motion_files(cfg, paths: Sequence[str | Path], out: str | Path | None = None) -> list[Path]:

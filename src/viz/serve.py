@@ -204,12 +204,16 @@ def make_server(target: str | Path, port: int = 0, host: str = "127.0.0.1"):
     return server, f"http://{host}:{server.server_address[1]}/"
 
 
-def main(argv=None) -> None:
+def parse_args(argv=None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="python -m src.viz.serve", description=__doc__.split("\n\n")[0])
     parser.add_argument("target", help="a .glb file or a folder (a run dir) with .glb files")
     parser.add_argument("--port", type=int, default=0, help="port on 127.0.0.1 (default: a free one)")
     parser.add_argument("--no-browser", action="store_true", help="print the address, open no browser")
-    args = parser.parse_args(argv)
+    return parser.parse_args(argv)
+
+
+def main(argv=None) -> None:
+    args = parse_args(argv)
     try:
         server, url = make_server(args.target, args.port)
     except (OSError, ValueError, ViewerBuildError) as e:
