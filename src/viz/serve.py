@@ -161,7 +161,11 @@ def make_handler(root: Path, bundle: Path):
             self.send_header("Content-Length", str(len(body)))
             self.send_header("Cache-Control", "no-store")
             self.end_headers()
-            self.wfile.write(body)
+            if self.command != "HEAD":
+                self.wfile.write(body)
+
+        def do_HEAD(self):  # noqa: N802
+            self.do_GET()
 
         def page(self, text: str) -> None:
             self.send(200, text.encode(), "text/html; charset=utf-8")
