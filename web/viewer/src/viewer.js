@@ -1,7 +1,7 @@
 // The motion viewer: plays a .glb written by src.viz.export in every element
 //   <div class="artigrasp-viewer" data-model="motion.glb" data-sequence="sequence.json"></div>
 // of the page (data-sequence is optional: stage labels come from it, else from the file's own
-// extras). Orbit with the mouse; play/pause, scrub, speed and the stage label sit under the picture.
+// extras). Orbit with the mouse; play/pause, scrub and speed sit under the picture, the stage label on it.
 // For scripted checks each viewer is also in window.artigraspViewers, with ready (a promise),
 // seek(t), play(), pause(), frame() (a promise of the next drawn frame) and stageAt(t).
 import {
@@ -146,10 +146,9 @@ class Viewer {
     this.message.style.display = 'none';
     this.seek(0);
     const clock = new Clock();
-    renderer.setAnimationLoop(() => {
+    renderer.setAnimationLoop(() => {  // paused, a frame is drawn only when something changes
       const delta = Math.min(clock.getDelta(), 0.1);
       if (this.playing && this.duration > 0) this.seek((this.time + delta * this.speed) % this.duration);
-      else this.draw();
     });
     return this;
   }
@@ -199,7 +198,10 @@ class Viewer {
 
   // resolves once a frame has been drawn after the call (scripted checks take a screenshot then)
   frame() {
-    return new Promise((resolve) => this.waiting.push(resolve));
+    return new Promise((resolve) => {
+      this.waiting.push(resolve);
+      requestAnimationFrame(() => this.draw());
+    });
   }
 }
 
