@@ -21,6 +21,7 @@ from src.envs.factory import configure_torch
 from src.eval.evaluation import default_fix_base, evaluate, protocol_config, score
 from src.eval.methods import POLICY_FREE_METHODS
 from src.eval.sources import explicit_keys, find_checkpoint, with_run_config
+from src.viz.export import export_trials
 
 
 @hydra_app("evaluate", "evaluate")
@@ -43,7 +44,7 @@ def main(cfg: DictConfig) -> dict:
     protocol = str(cfg.get("protocol") or cfg.task.name)
     cfg = protocol_config(cfg, protocol, overrides)
     configure_torch(cfg)
-    return evaluate(cfg, source, out_dir, protocol, default_fix_base(cfg, source, protocol))
+    return evaluate(cfg, source, out_dir, protocol, default_fix_base(cfg, source, protocol), export=export_trials)
 
 
 if __name__ == "__main__":

@@ -34,6 +34,7 @@ from src.rl.logger import RunLogger
 from src.rl.multi_agent import MultiHandRunner, agent_train_cfg
 from src.rl.vecenv import HandGroupEnv
 from src.run_config import freeze_environment_values
+from src.viz.export import export_trials
 
 
 def git_info() -> dict:
@@ -193,7 +194,8 @@ def train(cfg: DictConfig, dist: DistInfo = SINGLE) -> dict:
         final = run_phase(cfg, phases, i, run_dir, dist)
     result = {"run_dir": str(run_dir), "checkpoint": str(final)}
     if cfg.eval.after_train and dist.is_main:
-        result["metrics"] = evaluate_after_training(cfg, run_dir, final, trained_fix_base=phases[-1].fix_base)
+        result["metrics"] = evaluate_after_training(cfg, run_dir, final, trained_fix_base=phases[-1].fix_base,
+                                                    export=export_trials)
     return result
 
 

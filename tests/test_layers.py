@@ -19,9 +19,9 @@ SRC = Path(__file__).resolve().parents[1] / "src"
 LAYERS: list[tuple[str, tuple[str, ...], bool]] = [
     ("entry points", ("src.train", "src.evaluate", "src.bench", "src.generate", "src.prepare", "src.tables",
                       "src.viz.figures"), True),
+    ("pictures", ("src.viz",), False),
     ("command line", ("src.cli",), False),
     ("config checks", ("src.config_check",), False),
-    ("pictures", ("src.viz",), False),
     ("evaluation", ("src.eval",), False),
     ("tasks and learning", ("src.envs", "src.rl"), True),
     ("reference data", ("src.references",), False),

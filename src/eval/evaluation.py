@@ -10,6 +10,7 @@ the protocol's parts come from its :mod:`src.eval.protocols` entry. Outputs are 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf, open_dict
@@ -24,6 +25,8 @@ from src.eval.sources import (CheckpointSource, curriculum_completed, explicit_k
                               training_config)
 
 CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
+#: what is done with an evaluation's saved motion files once it is scored: (config, paths) -> anything
+MotionExport = Callable[[DictConfig, list[Path]], object]
 #: stride between the seeds of consecutive objects' trials and episodes
 OBJECT_SEED_STRIDE = 100_003
 
@@ -71,9 +74,12 @@ def env_attr(env, name: str):
     return env.get_attr(name)[0]
 
 
-def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, protocol: str, fix_base: bool) -> dict:
+def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, protocol: str, fix_base: bool,
+             export: MotionExport | None = None) -> dict:
     """Run ``protocol`` on every object of ``cfg.objects.names`` with the checkpoint's policies
-    (``source`` None: zero residuals) and write metrics.json, trials.csv and motions into ``out_dir``."""
+    (``source`` None: the method's own, :mod:`src.eval.methods`) and write metrics.json, trials.csv
+    and motions into ``out_dir``; ``export(cfg, motion files)`` then gets the saved motions (the
+    entry points pass :func:`src.viz.export.export_trials`: a .glb beside each)."""
     out_dir = Path(out_dir)
     entry = get_protocol(protocol)
     hands = list(cfg.task.hands)
@@ -132,19 +138,22 @@ def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, pr
     }
     doc = write_results(out_dir, rows, protocol, info)
     print(summary_line(doc) + f" -> {out_dir / 'metrics.json'}", flush=True)
+    if save_motions and export is not None:
+        export(cfg, [out_dir / row["motion_file"] for row in rows])
     return doc
 
 
 def evaluate_checkpoint(cfg: DictConfig, checkpoint, out_path: Path, fix_base: bool = True,
-                        protocol: str | None = None) -> dict:
+                        protocol: str | None = None, export: MotionExport | None = None) -> dict:
     """Evaluate a checkpoint with its run's config ``cfg``; writes metrics.json at ``out_path``
     (and trials.csv beside it)."""
     source = find_checkpoint(checkpoint)
     protocol = protocol or str(cfg.task.name)
-    return evaluate(protocol_config(cfg, protocol), source, Path(out_path).parent, protocol, bool(fix_base))
+    return evaluate(protocol_config(cfg, protocol), source, Path(out_path).parent, protocol, bool(fix_base), export)
 
 
-def evaluate_after_training(cfg: DictConfig, run_dir: Path, checkpoint, trained_fix_base: bool) -> dict:
+def evaluate_after_training(cfg: DictConfig, run_dir: Path, checkpoint, trained_fix_base: bool,
+                            export: MotionExport | None = None) -> dict:
     """A training run's own evaluation (``eval.after_train``) of its final ``checkpoint``: each of
     ``eval.protocols`` (the protocols a table needs, e.g. Table I's grasp and articulate; null: the
     task's own). The task's own writes run_dir/metrics.json, any other run_dir/eval_<protocol>/metrics.json;
@@ -156,7 +165,7 @@ def evaluate_after_training(cfg: DictConfig, run_dir: Path, checkpoint, trained_
         own = protocol == str(cfg.task.name)
         out = Path(run_dir) / ("metrics.json" if own else f"eval_{protocol}/metrics.json")
         fix_base = get_protocol(protocol, "eval.protocols").fix_base(trained_fix_base)
-        results[protocol] = evaluate_checkpoint(cfg, checkpoint, out, fix_base=fix_base, protocol=protocol)
+        results[protocol] = evaluate_checkpoint(cfg, checkpoint, out, fix_base=fix_base, protocol=protocol, export=export)
     return next(iter(results.values())) if len(results) == 1 else results
 
 

@@ -9,8 +9,6 @@ figure comes from a simulation run here (CPU, no Vulkan): about two minutes on 2
 from __future__ import annotations
 
 import argparse
-import subprocess
-import sys
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path
@@ -27,6 +25,7 @@ from PIL import Image
 from src.cli import compose
 from src.envs.factory import make_env
 from src.eval.motion import load_motion
+from src.viz.commands import pd_ik_motion, run_command
 from src.viz.curves import plot_curves
 from src.viz.geometry import scene_meshes
 from src.viz.keyframes import draw_meshes, keyframe_figure
@@ -55,21 +54,6 @@ def save(fig, path: Path, dpi: int = 80) -> Path:
     plt.close(fig)
     tmp.replace(path)
     return small_png(path)
-
-
-def run_command(module: str, *args: str) -> None:
-    """``python -m <module> <args>`` from the repository root, as the docs show it: the figures run
-    the user's commands rather than import the entry points."""
-    subprocess.run([sys.executable, "-m", module, *args], cwd=REPO, check=True)
-
-
-def pd_ik_motion(protocol: str, work: Path, extra: Sequence[str] = ()) -> Path:
-    """One PD+IK trial of ``protocol`` on the box (right hand) saved as a motion file."""
-    out = work / f"pd_ik_{protocol}"
-    run_command("src.evaluate", "method=pd_ik", f"protocol={protocol}", "task.hands=[right]", "objects.names=[box]",
-                "eval.max_references=1", "eval.target_angles=[1.0]", "eval.grasp_poses=1", "eval.save_motions=true",
-                *extra, f"hydra.run.dir={out}")
-    return sorted((out / "motions").glob("*.npz"))[0]
 
 
 def hand_figure(out: Path) -> Path:
