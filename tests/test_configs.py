@@ -72,7 +72,9 @@ def test_paper_hyperparameters():
     assert cfg.agent.num_steps_per_env == 300
     assert dict(cfg.reward.weights) == {"keypoint_position": 3.0, "pose_error": 0.2, "contact_fraction": 1.5,
                                         "contact_impulse": 1.5, "wrist_velocity": 0.5, "object_velocity": 0.2,
-                                        "angle_error": 1.5, "base_displacement": 0.2}
+                                        "angle_error": 1.5, "base_displacement": 0.2,
+                                        # ours, off in the paper's setting
+                                        "angle_progress": 0.0, "angle_precision": 0.0}
 
 
 def test_evaluation_takes_env_and_policy_settings_from_the_training_run(tmp_path):

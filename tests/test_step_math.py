@@ -8,7 +8,6 @@ import torch
 
 import src.envs  # noqa: F401
 from src.mdp import features as F
-from src.mdp.terms import TERM_NAMES
 
 
 def make(**kw):
@@ -47,8 +46,8 @@ def test_every_reward_term_is_logged_per_hand_and_sums_to_the_hand_reward():
     trace = rollout(env, steps=5)
     env.close()
     _, reward, hand_reward, terms, _ = trace[-1]
-    # Fixed base: every term but the base displacement.
-    assert set(terms["right"]) == {f"reward/{t}" for t in TERM_NAMES if t != "base_displacement"}
+    # Fixed base: every term the task names but the base displacement.
+    assert set(terms["right"]) == {f"reward/{t}" for t in env.reward_terms.weights if t != "base_displacement"}
     torch.testing.assert_close(sum(terms["right"].values()), hand_reward["right"])
     torch.testing.assert_close(reward, hand_reward["right"])
 
