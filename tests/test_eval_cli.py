@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 from omegaconf import OmegaConf
 
+from src.eval.methods import POLICY_FREE_METHODS
 from src.eval.sources import find_checkpoint, phase_fix_base, training_config, with_run_config
 from tests.conftest import compose_cfg
 
@@ -135,7 +136,7 @@ def test_the_evaluation_docs_commands_compose(tmp_path):
     for args in commands:
         assert not [a for a in args if "<" in a], args
         cfg = compose_cfg(args, config_name="evaluate")
-        assert cfg.checkpoint or cfg.score or cfg.method.name == "pd_ik", args
+        assert cfg.checkpoint or cfg.score or cfg.method.name in POLICY_FREE_METHODS, args
     trains = doc_commands("evaluation.md", "src.train", placeholders)
     assert trains and all(compose_cfg(args).method.name == "dgrasp" for args in trains)
 
