@@ -23,6 +23,8 @@ arctic:
   seqs_dir: null             # null: <root>/raw_seqs (references and rest poses); or image-based estimates in the same layout
   image_based: false         # marks the references as image-based (provenance) and writes them apart
   references: true           # extract references (needs mano.root too)
+  predictions: null          # ARCTIC's extracted predictions (logs/<exp>/eval, extract_predicts.py): image-based
+                             # references and their mocap twins, arctic/predictions/{image,mocap}/test (Table IV)
   masses: {}                 # per-object overrides, e.g. {box: {top: 0.13, bottom: 1.0}}; default: ArtiGrasp's table
   limits: {}                 # per-object [lower, upper] rad; default [0, pi], espresso 1.5, ketchup 2.5
   rest_quats: {}             # per-object rest orientation (w, x, y, z), canonical -> world; default: as the

@@ -133,6 +133,7 @@ def prepare_data(cfg: DictConfig) -> None:
     out = _check_out(Path(str(cfg.out)))
     objects = _check_objects(list(cfg.objects.names)) if arctic_root is not None else []
     want_refs = arctic_root is not None and bool(cfg.arctic.references)
+    predictions_dir = cfg.arctic.get("predictions")
     ref_set = "references_image_based" if cfg.arctic.image_based else "references"
     # Everything that can be checked cheaply is checked before anything is built.
     models, sequences, seqs_dir = {}, [], None
@@ -150,6 +151,7 @@ def prepare_data(cfg: DictConfig) -> None:
         if want_refs:
             sequences = [load_sequence(*f) for f in find_sequences(seqs_dir, objects)]
             _log(f"[references] {len(sequences)} sequences in {seqs_dir}")
+    predictions = _load_predictions(predictions_dir, arctic_root, models, objects) if predictions_dir else []
     settings = ExtractionSettings(**OmegaConf.to_container(cfg.arctic.extraction), image_based=bool(cfg.arctic.image_based))
     cache = Path(cfg.arctic.cache_dir).expanduser() if cfg.arctic.cache_dir else out / "cache" / "coacd"
 
@@ -173,10 +175,15 @@ def prepare_data(cfg: DictConfig) -> None:
             progress.write(f"[arctic] ({i}/{len(objects)}) {n}: {time.time() - t:.1f} s -> "
                            f"{out / 'arctic/objects' / n / urdf.name} (rest pose: {rest}) | {progress.summary()}")
         progress.close()
+        # The predictions' subjects are held out (the paper: its validation subject): none of their
+        # frames trains a policy that is then scored on the image-based references or their twins.
+        held_out = sorted({pred.subject for pred in predictions})
         if want_refs:
             _log_finger_clipping(sequences, models)
-            refs = _extract(stage, objects, sequences, models, settings, arctic_root, cfg, ref_set)
+            refs = _extract(stage, objects, sequences, models, settings, arctic_root, cfg, ref_set, held_out)
             _log_reference_clipping(refs)
+        if predictions:
+            _extract_predictions(stage, predictions, models, settings, arctic_root, seqs_dir)
 
     _staged(out, build)
     _log(f"[prepare] wrote {out}")
@@ -187,7 +194,7 @@ def prepare_data(cfg: DictConfig) -> None:
              f"run it with ARTIGRASP_DATA={out}")
 
 
-def _extract(stage, objects, sequences, models, settings, arctic_root, cfg, ref_set) -> None:
+def _extract(stage, objects, sequences, models, settings, arctic_root, cfg, ref_set, held_out=()) -> None:
     from src.assets.arctic import load_part_meshes
     from src.references.arctic import PartSurfaces, extract_sequence
     from src.references.schema import save_references
@@ -211,6 +218,9 @@ def _extract(stage, objects, sequences, models, settings, arctic_root, cfg, ref_
             progress.write(f"[references] {n} ({k}/{len(seqs)}) {seq.subject}/{seq.name}: {len(found)} "
                            f"({time.time() - t:.1f} s) | {progress.summary()}")
         train, test = split_references(refs, float(cfg.arctic.split.train_fraction), int(cfg.arctic.split.seed))
+        if held_out:
+            test += [r for r in train if r.provenance["subject"] in held_out]
+            train = [r for r in train if r.provenance["subject"] not in held_out]
         for name, part in (("train", train), ("test", test)):
             rel = f"arctic/{ref_set}/{name}/{n}.json"
             if part:
@@ -221,8 +231,82 @@ def _extract(stage, objects, sequences, models, settings, arctic_root, cfg, ref_
         _log(f"[references] {n}: {len(train)} train / {len(test)} test")
         written += refs
     progress.close()
-    _log(f"[references] total {total['train']} train / {total['test']} test")
+    _log(f"[references] total {total['train']} train / {total['test']} test"
+         + (f" (subjects {list(held_out)} held out of train: they have image predictions)" if held_out else ""))
     return written
+
+
+def _load_predictions(predictions_dir, arctic_root, models, objects) -> list:
+    """ARCTIC's prediction folders of the requested objects, read and checked before anything is built."""
+    from src.references.predictions import find_prediction_folders, load_predictions
+
+    if arctic_root is None or not models:
+        raise ValueError("arctic.predictions needs arctic.root (the cameras in meta/misc.json, the object templates and "
+                         "raw_seqs/ for the motion-capture twins) and mano.root (the MANO hands that pose them)")
+    preds = [load_predictions(f) for f in find_prediction_folders(predictions_dir)]
+    skipped = sorted({p.object for p in preds if p.object not in objects})
+    if skipped:
+        _log(f"[predictions] objects {skipped} are not in objects.names; their predictions are skipped")
+    preds = [p for p in preds if p.object in objects]
+    _log(f"[predictions] {len(preds)} prediction folders (sequence, camera) in {predictions_dir}")
+    return preds
+
+
+def _extract_predictions(stage, predictions, models, settings, arctic_root, seqs_dir) -> None:
+    """Image-based references from the predictions and their motion-capture twins, per object
+    ``arctic/predictions/{image,mocap}/test/<object>.json``, and the image-based poses' errors
+    against the twins (``arctic/predictions/errors.json``, a ``references.noise`` preset)."""
+    from src.assets.arctic import load_part_meshes
+    from src.fileio import atomic_write_text
+    from src.references.arctic import PartSurfaces, SequenceFormatError, analyse_sequence, load_sequence
+    from src.references.predictions import pose_errors, read_misc, references_from_predictions
+    from src.references.schema import save_references
+
+    misc = read_misc(arctic_root)
+    by_object: dict[str, tuple[list, list]] = {}
+    surfaces, mocap = {}, {}
+    progress = Progress(len(predictions), label="[predictions]")
+    for k, pred in enumerate(predictions, 1):
+        t = time.time()
+        if pred.object not in surfaces:
+            surfaces[pred.object] = PartSurfaces(load_part_meshes(arctic_root, pred.object), settings.surface_spacing)
+        key = (pred.subject, pred.sequence)
+        if key not in mocap:
+            base = Path(seqs_dir) / pred.subject / pred.sequence
+            paths = (Path(f"{base}.mano.npy"), Path(f"{base}.object.npy"))
+            missing = [str(p) for p in paths if not p.is_file()]
+            if missing:
+                raise SequenceFormatError(f"{pred.folder}: its motion-capture sequence {missing} is not there; the twins "
+                                          f"of its image-based references are made from it (arctic.seqs_dir)")
+            seq = load_sequence(pred.subject, pred.sequence, pred.object, *paths)
+            mocap[key] = seq, analyse_sequence(seq, surfaces[pred.object], models, settings)
+        seq, analysis = mocap[key]
+        found = references_from_predictions(pred, seq, misc, seqs_dir, surfaces[pred.object], models, settings,
+                                            mocap_analysis=analysis)
+        image, twins = by_object.setdefault(pred.object, ([], []))
+        image += found.image
+        twins += found.mocap
+        progress.update(k)
+        progress.write(f"[predictions] ({k}/{len(predictions)}) {pred.folder.name}: {len(found.image)} image-based "
+                       f"references and their mocap twins ({time.time() - t:.1f} s) | {progress.summary()}")
+    progress.close()
+    pairs = []
+    for name, (image, twins) in sorted(by_object.items()):
+        for source, refs in (("image", image), ("mocap", twins)):
+            rel = f"arctic/predictions/{source}/test/{name}.json"
+            if refs:
+                save_references(stage.path(rel), refs)
+            else:
+                stage.removals.append(rel)  # a stale file from an earlier run would mislead
+        pairs += list(zip(image, twins))
+        _log(f"[predictions] {name}: {len(image)} image-based references, {len(twins)} mocap twins")
+    if pairs:
+        errors = {**pose_errors(pairs), "source": "image-based references against their mocap twins",
+                  "predictions": sorted({str(p.folder.parent) for p in predictions})}
+        atomic_write_text(stage.path("arctic/predictions/errors.json"), json.dumps(errors, indent=1) + "\n")
+        _log(f"[predictions] errors against the twins over {errors['hands']} hands: wrist {errors['wrist_pos_std']:.3f} m, "
+             f"{errors['wrist_rot_std']:.3f} rad, finger joints {min(errors['finger_joint_std']):.3f}-"
+             f"{max(errors['finger_joint_std']):.3f} rad (per axis) -> references.noise=<out>/arctic/predictions/errors.json")
 
 
 def _log_finger_clipping(sequences, models) -> None:

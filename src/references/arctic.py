@@ -19,8 +19,10 @@ A reference stores the finger angles (MANO axis-angle + mean -> intrinsic x-y-z 
 the hand's limits), the wrist (the MANO root joint, J0(shape) + trans, and the global rotation)
 in the frame of the part acted on (top for articulation, base for grasp), the contact flags, and
 the object pose with the world shifted so the table (the lowest point the object reaches in the
-sequence) is at z = 0. Image-based estimates in the same layout go through the same code, with
-``image_based`` set in the provenance.
+sequence) is at z = 0. Every reference records where its poses came from (``pose_source``:
+``mocap``, or ``image`` for image-based estimates, which go through the same code: those in the
+raw-sequence layout with ``image_based`` set, ARCTIC's own prediction files through
+``src.references.predictions``) and the raw-sequence frame it was taken at (``frame``).
 """
 
 from __future__ import annotations
@@ -61,6 +63,10 @@ class ExtractionSettings:
     surface_spacing: float = 0.002  # m
     image_based: bool = False
 
+    @property
+    def pose_source(self) -> str:
+        return "image" if self.image_based else "mocap"
+
 
 @dataclass
 class ArcticSequence:
@@ -71,10 +77,26 @@ class ArcticSequence:
     base_rotvec: np.ndarray  # (T, 3)
     base_pos: np.ndarray  # (T, 3) m
     hands: dict  # side -> {"rot", "pose", "trans", "shape"}
+    # The raw sequence's frame of each row (T,): a piece of a sequence (image-based estimates cover
+    # the frames that have images) keeps the frame numbers of the whole. None: rows 0 .. T-1.
+    frames: np.ndarray | None = None
 
     @property
     def num_frames(self) -> int:
         return len(self.angle)
+
+    def frame(self, t: int) -> int:
+        """The raw sequence's frame number of row ``t``."""
+        return int(t if self.frames is None else self.frames[t])
+
+    def row(self, frame: int) -> int:
+        """The row holding raw frame ``frame``."""
+        rows = np.arange(self.num_frames) if self.frames is None else np.asarray(self.frames)
+        hit = np.flatnonzero(rows == int(frame))
+        if not len(hit):
+            raise ValueError(f"{self.subject}/{self.name}: frame {frame} is not among its frames "
+                             f"{int(rows[0])}..{int(rows[-1])}")
+        return int(hit[0])
 
 
 def find_sequences(seqs_dir, objects) -> list[tuple[str, str, str, Path, Path]]:
@@ -219,8 +241,20 @@ def _quat_wxyz(r: np.ndarray) -> list[float]:
     return (q if q[0] >= 0 else -q).tolist()
 
 
-def extract_sequence(seq: ArcticSequence, surfaces: PartSurfaces, models: dict[str, ManoModel],
-                     s: ExtractionSettings) -> list[Reference]:
+@dataclass
+class SequenceAnalysis:
+    """What the heuristics need of a sequence, computed once: the parts' world poses, per hand the
+    joints (T, 16, 3) and link-part contacts (T, 16, 2), the frame labels and the table height."""
+
+    poses: dict
+    joints: dict
+    contacts: dict
+    labels: dict
+    table_z: float
+
+
+def analyse_sequence(seq: ArcticSequence, surfaces: PartSurfaces, models: dict[str, ManoModel],
+                     s: ExtractionSettings) -> SequenceAnalysis:
     poses = part_poses(seq)
     contacts, joints = {}, {}
     for side, model in models.items():
@@ -234,36 +268,60 @@ def extract_sequence(seq: ArcticSequence, surfaces: PartSurfaces, models: dict[s
     lows = np.concatenate([np.einsum("tij,vj->tvi", rb, surfaces.low_points["bottom"]),
                            np.einsum("tij,vj->tvi", rt, surfaces.low_points["top"])], 1)
     table_z = float((lows[..., 2] + pb[:, None, 2]).min())
+    return SequenceAnalysis(poses, joints, contacts, labels, table_z)
+
+
+def _part_columns(kind: str) -> list[int]:
+    return [0] if kind == "articulate" else [0, 1]
+
+
+def build_reference(seq: ArcticSequence, a: SequenceAnalysis, models: dict[str, ManoModel], s: ExtractionSettings,
+                    t: int, kind: str, segment: tuple[int, int], sides=None) -> Reference | None:
+    """The reference at row ``t``: its hands are ``sides`` (None: those touching the part acted on,
+    and None is returned where no hand does)."""
+    part_cols = _part_columns(kind)
+    part = "top" if kind == "articulate" else "bottom"
+    r_p, p_p = a.poses[part][0][t], a.poses[part][1][t]
+    rb, pb = a.poses["bottom"]
+    hands, clipped = {}, {}
+    for side, model in models.items():
+        flags = a.contacts[side][t][:, part_cols].any(axis=1)
+        if (sides is None and not flags.any()) or (sides is not None and side not in sides):
+            continue
+        geom = open_hand_geometry(side)
+        q = mano_pose_to_joint_angles(seq.hands[side]["pose"][t], model.hands_mean)
+        q_clip = np.clip(q, geom.joint_lower[6:], geom.joint_upper[6:])
+        clipped[side] = int(np.sum(np.abs(q_clip - q) > 1e-9))
+        wrist_w, rot_w = a.joints[side][t, 0], Rotation.from_rotvec(seq.hands[side]["rot"][t]).as_matrix()
+        hands[side] = HandReference(
+            active=True, finger_q=q_clip.tolist(), wrist_pos_p=(r_p.T @ (wrist_w - p_p)).tolist(),
+            wrist_quat_p=_quat_wxyz(r_p.T @ rot_w), contacts=flags.astype(float).tolist())
+    if not hands:
+        return None
+    frame = seq.frame(t)
+    suffix = "" if s.pose_source == "mocap" else f"_{s.pose_source}"
+    return Reference(
+        object=seq.object, kind=kind, part=part,
+        object_pos=(pb[t] - np.array([0.0, 0.0, a.table_z])).tolist(), object_quat=_quat_wxyz(rb[t]),
+        object_angle=float(seq.angle[t]), hands=hands,
+        name=f"{seq.object}_{kind}_{'_'.join(hands)}_{seq.subject}_{seq.name}_{frame:05d}{suffix}",
+        provenance={"source": "arctic", "pose_source": s.pose_source, "image_based": bool(s.image_based),
+                    "subject": seq.subject, "sequence": seq.name, "frame": frame,
+                    "segment": [seq.frame(segment[0]), seq.frame(segment[1] - 1) + 1], "fps": s.fps,
+                    "table_z": round(a.table_z, 6), "clipped_dof": clipped})
+
+
+def extract_sequence(seq: ArcticSequence, surfaces: PartSurfaces, models: dict[str, ManoModel],
+                     s: ExtractionSettings) -> list[Reference]:
+    a = analyse_sequence(seq, surfaces, models, s)
     refs = []
     for kind in ("articulate", "grasp"):
-        part_cols = [0] if kind == "articulate" else [0, 1]
-        part = "top" if kind == "articulate" else "bottom"
-        for start, end in runs(labels[kind], s.max_gap, s.min_frames):
-            score = sum(c[start:end][:, :, part_cols].any(axis=2).sum(axis=1) for c in contacts.values())
+        part_cols = _part_columns(kind)
+        for start, end in runs(a.labels[kind], s.max_gap, s.min_frames):
+            score = sum(c[start:end][:, :, part_cols].any(axis=2).sum(axis=1) for c in a.contacts.values())
             best = np.flatnonzero(score == score.max()) + start
             t = int(best[np.argmin(np.abs(best - (start + end - 1) / 2))])
-            r_p, p_p = poses[part][0][t], poses[part][1][t]
-            hands, clipped = {}, {}
-            for side, model in models.items():
-                flags = contacts[side][t][:, part_cols].any(axis=1)
-                if not flags.any():
-                    continue
-                geom = open_hand_geometry(side)
-                q = mano_pose_to_joint_angles(seq.hands[side]["pose"][t], model.hands_mean)
-                q_clip = np.clip(q, geom.joint_lower[6:], geom.joint_upper[6:])
-                clipped[side] = int(np.sum(np.abs(q_clip - q) > 1e-9))
-                wrist_w, rot_w = joints[side][t, 0], Rotation.from_rotvec(seq.hands[side]["rot"][t]).as_matrix()
-                hands[side] = HandReference(
-                    active=True, finger_q=q_clip.tolist(), wrist_pos_p=(r_p.T @ (wrist_w - p_p)).tolist(),
-                    wrist_quat_p=_quat_wxyz(r_p.T @ rot_w), contacts=flags.astype(float).tolist())
-            if not hands:
-                continue
-            refs.append(Reference(
-                object=seq.object, kind=kind, part=part,
-                object_pos=(pb[t] - np.array([0.0, 0.0, table_z])).tolist(), object_quat=_quat_wxyz(rb[t]),
-                object_angle=float(seq.angle[t]), hands=hands,
-                name=f"{seq.object}_{kind}_{'_'.join(hands)}_{seq.subject}_{seq.name}_{t:05d}",
-                provenance={"source": "arctic", "image_based": bool(s.image_based), "subject": seq.subject,
-                            "sequence": seq.name, "frame": t, "segment": [start, end], "fps": s.fps,
-                            "table_z": round(table_z, 6), "clipped_dof": clipped}))
+            ref = build_reference(seq, a, models, s, t, kind, (start, end))
+            if ref is not None:
+                refs.append(ref)
     return refs
