@@ -27,6 +27,11 @@ train:
   torch_threads: 1          # torch intra-op threads (null: torch's default)
   actor_output_gain: 0.01   # scale of the actor's last layer at init (null: rsl-rl's default init)
 
+references:
+  noise: null               # perturb the references as an image-based estimator would (Table IV without image
+                            # predictions): a preset of src/references/noise.py (arcticnet_sf), or an errors.json
+  noise_seed: 0             # the draw of that noise (per reference; the run's seed does not change it)
+
 faults:                     # per-env checks for an exploded simulation: the env fails (info["fail"]),
   joint_limit_margin: 0.5   # the trainer resets it alone and counts it (faults/resets in the logs):
   workspace_radius: 1.5     # a joint this far (rad or m) past its limit, or the object this far (m) from its start

@@ -19,6 +19,7 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 
 from src.cli import hydra_app
 from src.envs.factory import configure_torch, make_batched_env
+from src.envs.references import reference_source
 from src.eval.motion import load_motion, motion_files
 from src.eval.report import save_trial_motion, score_motion, summary_line, write_results
 from src.eval.methods import POLICY_FREE_METHODS, policy_free_policy
@@ -143,7 +144,7 @@ def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, pr
     print(f"[eval] protocol {protocol}, method {method}, base {'fixed' if fix_base else 'free'}, hands {hands}, "
           f"{steps} steps per trial, " + (f"checkpoint {checkpoint}" + (f" ({source.phase})" if source.phase else "")
                                            if checkpoint else f"no checkpoint ({method}: no learned policy, residuals on the reference pose)"))
-    rows, reference_dirs, reference_files, n_references = [], [], [], 0
+    rows, reference_dirs, reference_files, n_references, pose_sources = [], [], [], 0, []
     for oi, name in enumerate(cfg.objects.names):
         seed = int(cfg.seed) + OBJECT_SEED_STRIDE * oi
         env = make_batched_env(cfg, hands, fix_base, seed=seed, objects=(name,), residual_base=residual_base)
@@ -156,6 +157,7 @@ def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, pr
             reference_dir = str(Path(files[0]).parent) if files else str(env_attr(env, "reference_dir"))
             reference_dirs.append(reference_dir)
             n_references += len(references)
+            pose_sources += getattr(bank, "reference_source", "mocap").split("+")
             trials = make_trials(cfg, protocol, references, seed)
             print(f"[eval] {name}: references {reference_dir} (split {cfg.objects.get('reference_split', 'n/a')}), "
                   f"{len(references)} references -> {len(trials)} trials on {env.num_envs} envs", flush=True)
@@ -180,7 +182,7 @@ def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, pr
         "objects": list(cfg.objects.names), "hands": hands, "seed": int(cfg.seed),
         "checkpoint": str(checkpoint) if checkpoint else None, "phase": source.phase if source else None,
         "reference_dir": sorted(set(reference_dirs)), "reference_split": cfg.objects.get("reference_split"),
-        "reference_files": reference_files,
+        "reference_files": reference_files, "reference_source": reference_source(pose_sources),
         "n_references": n_references, "episode_steps": steps,
     }
     doc = write_results(out_dir, rows, protocol, info)

@@ -1,11 +1,12 @@
 """The paper's result tables from evaluation outputs: ``python -m src.tables <run or sweep dirs ...>``.
 
 Collects every ``metrics.json`` under the given dirs and lays them out as the paper's Table I
-(grasp and articulation per method), Table II (dynamic grasping and articulation) and Table V
+(grasp and articulation per method), Table II (dynamic grasping and articulation), Table IV
+(references from motion capture against references from image-based estimates) and Table V
 (ablations), our numbers beside the published ones (SPEC §10). Each paper row states the setting
 its numbers were made in (:data:`PAPER_TABLES`): the method, the ablation config, the curriculum
-phases trained, the reference split, the object base at evaluation and the protocol with its
-actions. A file joins a paper row only when every one of those matches the file's own record;
+phases trained, the reference split, the object base at evaluation, the protocol with its
+actions and where the references' poses came from. A file joins a paper row only when every one of those matches the file's own record;
 any other file goes to the "other settings" table under the paper table nearest to it, one row
 per setting, named by what differs from the paper's row (``ArtiGrasp — phase 1 only, train
 split, fixed base``). Several files of one row (seeds) are averaged. Writes ``tables.md``,
@@ -51,6 +52,11 @@ class Setting:
     base: str  # the object's base during the trials: free | fixed
     actions: str  # deterministic (the policy's mean action) | stochastic | none (no policy: zero residuals)
     protocols: tuple[str, ...]
+    # Where the references' poses came from (metrics.json's reference_source): mocap (clean: motion
+    # capture, or the synthesized references standing in for it) | mocap* (the motion-capture twins
+    # of image-based references: the same frames) | image (image-based estimates) | noise:<preset>
+    # (clean ones perturbed with an estimator's error statistics, references.noise).
+    references: str = "mocap"
 
 
 @dataclass(frozen=True)
@@ -114,7 +120,19 @@ TABLE_V = PaperTable("Table V: ablations", (
              Setting(method="artigrasp", ablation="no_art_features", curriculum=FULL_CURRICULUM, split="test",
                      base="free", actions="deterministic", protocols=GRASP_AND_ARTICULATE)),
 ))
-PAPER_TABLES = (TABLE_I, TABLE_II, TABLE_V)
+# Table IV: the same frames of the validation subject (s05), references from both sources; the
+# asterisk marks motion capture. Its numbers are not in SPEC.md and could not be read here: None
+# prints as "–" until they are filled in from the paper.
+TABLE_IV_SETTING = dict(method="artigrasp", ablation=None, curriculum=FULL_CURRICULUM, split="test", base="free",
+                        actions="deterministic", protocols=GRASP_AND_ARTICULATE)
+TABLE_IV = PaperTable("Table IV: references from motion capture and from images", (
+    PaperRow("ArtiGrasp, mocap*", dict.fromkeys(PROTOCOL_COLUMNS["grasp"] + PROTOCOL_COLUMNS["articulate"]),
+             Setting(**TABLE_IV_SETTING, references="mocap*")),
+    PaperRow("ArtiGrasp, image-based", dict.fromkeys(PROTOCOL_COLUMNS["grasp"] + PROTOCOL_COLUMNS["articulate"]),
+             Setting(**TABLE_IV_SETTING, references="image")),
+), source="the paper's Table IV (ARCTIC's validation subject, RaiSim, both hands); its numbers are not in "
+          "SPEC.md and show as – until filled in (src/tables.py TABLE_IV)")
+PAPER_TABLES = (TABLE_I, TABLE_II, TABLE_IV, TABLE_V)
 
 
 def read_curriculum(doc: dict) -> tuple[str, ...] | None:
@@ -144,6 +162,24 @@ class Field:
 
 
 ACTIONS = {"deterministic": "mean actions", "stochastic": "sampled actions", "none": "no policy"}
+
+
+def describe_references(source: str) -> str:
+    if source == "mocap":
+        return "mocap references"
+    if source == "mocap*":
+        return "mocap twins of image-based references"
+    if source == "image":
+        return "image-based references"
+    if source.startswith("noise:"):
+        return f"mocap references + {source.split(':', 1)[1]} noise"
+    return f"references {source}"
+
+
+def estimated(source: str) -> bool:
+    """Poses from an estimator, real (image) or simulated (noise:<preset>)."""
+    return source not in ("mocap", "mocap*")
+
 #: How each :class:`Setting` field is read from a metrics.json and named; in the order the
 #: "other settings" rows name them.
 FIELDS: dict[str, Field] = {
@@ -153,6 +189,8 @@ FIELDS: dict[str, Field] = {
     "split": Field(lambda d: d.get("reference_split"), lambda v: f"{v} split" if v else "split not recorded"),
     "base": Field(lambda d: d.get("base"), lambda v: f"{v} base" if v else "base not recorded"),
     "actions": Field(lambda d: d.get("actions"), lambda v: ACTIONS.get(v, f"actions {v}")),
+    # Files written before reference_source was recorded scored clean references.
+    "references": Field(lambda d: d.get("reference_source") or "mocap", describe_references),
 }
 _compared = [f.name for f in dataclasses.fields(Setting) if f.name != "protocols"]
 if sorted(FIELDS) != sorted(_compared):  # a new Setting field needs its reader and wording
@@ -172,10 +210,14 @@ def matches(doc: dict, row: PaperRow) -> bool:
     return doc["protocol"] in row.setting.protocols and setting_of(doc) == row_setting(row)
 
 
+#: Field values a setting leaves unsaid, being what every table but Table IV assumes.
+UNSAID = {"ablation": None, "references": "mocap"}
+
+
 def describe_setting(setting: dict, skip=("method",)) -> str:
     """A setting in words (``phase 1 → phase 2, test split, free base, mean actions``)."""
     return ", ".join(FIELDS[name].describe(value) for name, value in setting.items()
-                     if name not in skip and not (name == "ablation" and value is None))
+                     if name not in skip and not (name in UNSAID and value == UNSAID[name]))
 
 
 def normalise(doc: dict) -> dict:
@@ -215,9 +257,11 @@ def nearest_row(doc: dict, tables: Sequence[PaperTable]) -> tuple[PaperTable, Pa
 
     def distance(pair):
         theirs = row_setting(pair[1])
-        # An ablation the paper lacks sits with the paper's ablations, not with its methods.
+        # An ablation the paper lacks sits with the paper's ablations, not with its methods; references
+        # from an estimator (simulated noise too) sit with the image-based row.
         return (own["method"] != theirs["method"], own["ablation"] != theirs["ablation"],
                 (own["ablation"] is None) != (theirs["ablation"] is None),
+                estimated(own["references"]) != estimated(theirs["references"]),
                 sum(own[f] != theirs[f] for f in FIELDS if f not in ("method", "ablation")))
 
     candidates = [(t, r) for t in tables for r in t.rows if doc["protocol"] in r.setting.protocols]

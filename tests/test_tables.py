@@ -122,6 +122,7 @@ def test_each_paper_row_takes_only_its_own_setting(tmp_path):
     ours = {title: [r["model"] for r in rows] for title, rows in ours_in_paper_rows(tables).items()}
     assert ours == {"Table I: grasping and articulation": ["PD+IK", "D-Grasp"],
                     "Table II: dynamic grasping and articulation": ["ArtiGrasp"],
+                    "Table IV: references from motion capture and from images": [],
                     "Table V: ablations": ["w/o cooperation"]}
     assert other_runs(tables)["Table I: grasping and articulation"] == ["D-Grasp — phase 1 → phase 2"]
     t2 = [r for r in tables["Table II: dynamic grasping and articulation"].rows if r["source"] == "ours"][0]
@@ -188,12 +189,12 @@ def test_cli_writes_markdown_csv_and_latex(tmp_path):
     assert "### Table I" in proc.stdout and "| ArtiGrasp | ours | 0.60 |" in proc.stdout
     assert "#### Table I: other settings" in proc.stdout and "1 of our rows in the paper's settings, 1 in other" in proc.stdout
     rows = list(csv.DictReader((out / "tables.csv").open()))
-    assert {r["table"] for r in rows} == {"Table I", "Table II", "Table V", "Table I (other settings)"}
+    assert {r["table"] for r in rows} == {"Table I", "Table II", "Table IV", "Table V", "Table I (other settings)"}
     quick = next(r for r in rows if r["table"] == "Table I (other settings)")
     assert quick["model"] == "ArtiGrasp — phase 1 only, train split, fixed base" and quick["suc_a"] == "0.4"
     assert (out / "tables.md").read_text() == to_markdown(build_tables(collect([root])))
     tex = (out / "tables.tex").read_text()
-    assert tex.count(r"\begin{tabular}") == 4 and "w/o art. features" in tex and r"phase 1 only, train split" in tex
+    assert tex.count(r"\begin{tabular}") == 5 and "w/o art. features" in tex and r"phase 1 only, train split" in tex
 
 
 def test_no_metrics_is_an_error_that_says_what_to_run(tmp_path):

@@ -49,6 +49,7 @@ def env_kwargs(cfg: DictConfig, hands: Sequence[str], fix_base: bool) -> dict:
     """Keyword arguments of ``gym.make(cfg.task.env_id, **kwargs)`` for one env (``max_episode_steps``
     is gym's, not the env's)."""
     from src.assets.registry import SOURCES
+    from src.references.noise import configured_reference_dir
 
     names = list(cfg.objects.names)
     known = SOURCES.get(cfg.objects.source)
@@ -72,7 +73,7 @@ def env_kwargs(cfg: DictConfig, hands: Sequence[str], fix_base: bool) -> dict:
         objects=tuple(names),
         object_source=str(cfg.objects.source),
         fix_base=bool(fix_base),
-        reference_dir=cfg.objects.get("reference_dir"),
+        reference_dir=configured_reference_dir(cfg),  # references.noise: a perturbed copy
         reference_split=str(cfg.objects.get("reference_split", "train")),
         reference_kinds=tuple(task.reference_kinds),
         hand_urdfs=urdfs,

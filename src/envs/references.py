@@ -28,6 +28,21 @@ def reference_file(reference_dir: str | Path, split: str, name: str) -> Path:
     return flat
 
 
+def pose_source(ref: Reference) -> str:
+    """Where a reference's poses came from: ``mocap``, ``mocap*`` (the motion-capture twin of an
+    image-based reference, at its frame), ``image`` or ``noise:<preset>``. References that record
+    none (the procedural objects' synthesized ones) are clean poses standing in for motion capture:
+    ``mocap``."""
+    source = str(ref.provenance.get("pose_source", "mocap"))
+    return "mocap*" if source == "mocap" and ref.provenance.get("twin") else source
+
+
+def reference_source(sources) -> str:
+    """One name for the pose sources of a set of references (``image+mocap`` when mixed)."""
+    names = sorted(set(sources))
+    return "+".join(names) if names else "mocap"
+
+
 def contact_parts_of(ref: Reference, side: str) -> list[float]:
     """Whose contacts count for ``side``, over (top, bottom): the part it acts on; a grasp, the whole object."""
     part = ref.hand_part(side)
@@ -66,6 +81,7 @@ class ReferenceBank:
             refs += usable
             owner += [oi] * len(usable)
         self.references = refs
+        self.reference_source = reference_source(pose_source(r) for r in refs)  # metrics.json records it
         self.owner = torch.tensor(owner)
         self.is_grasp = torch.tensor([r.kind == "grasp" for r in refs])
         self.finger_q, self.wrist_pos_p, self.wrist_rot_p, self.contacts, self.active = {}, {}, {}, {}, {}
