@@ -26,6 +26,8 @@ train:
   export: true              # write TorchScript/ONNX policies at the end of each phase
   torch_threads: 1          # torch intra-op threads (null: torch's default)
   actor_output_gain: 0.01   # scale of the actor's last layer at init (null: rsl-rl's default init)
+  action_std: null          # initial std per action group {wrist_translation, wrist_rotation, fingers}
+                            # (null: agent.actor.distribution_cfg.init_std for every action)
 
 references:
   noise: null               # perturb the references as an image-based estimator would (Table IV without image
