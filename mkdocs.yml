@@ -35,6 +35,7 @@ nav:
   - Reproduce the tables:
       - Table I: reproduce/table1.md
       - Table II: reproduce/table2.md
+      - Table IV: reproduce/table4.md
       - Table V: reproduce/table5.md
       - Sweeps: sweeps.md
   - Pictures and videos: pictures.md

@@ -217,10 +217,9 @@ def _extract(stage, objects, sequences, models, settings, arctic_root, cfg, ref_
             progress.update(progress.done + 1)
             progress.write(f"[references] {n} ({k}/{len(seqs)}) {seq.subject}/{seq.name}: {len(found)} "
                            f"({time.time() - t:.1f} s) | {progress.summary()}")
-        train, test = split_references(refs, float(cfg.arctic.split.train_fraction), int(cfg.arctic.split.seed))
-        if held_out:
-            test += [r for r in train if r.provenance["subject"] in held_out]
-            train = [r for r in train if r.provenance["subject"] not in held_out]
+        kept = [r for r in refs if r.provenance["subject"] not in held_out]
+        train, test = split_references(kept, float(cfg.arctic.split.train_fraction), int(cfg.arctic.split.seed))
+        test += [r for r in refs if r.provenance["subject"] in held_out]
         for name, part in (("train", train), ("test", test)):
             rel = f"arctic/{ref_set}/{name}/{n}.json"
             if part:

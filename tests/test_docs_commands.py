@@ -103,6 +103,16 @@ def test_a_documented_command_works_as_written(page, command, tmp_path, monkeypa
         for sweep in script.sweep_commands(table, "smoke", tmp_path, []):  # each composes
             compose_command(sweep[2], sweep[3:-1])
         assert (REPO / "docs" / "data" / table / "table.md").is_file()
+    elif module == "scripts/table4_synthetic.py":
+        spec = importlib.util.spec_from_file_location("table4_synthetic", REPO / module)
+        script = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(script)
+        assert script.parse_args(args).docs
+        work = tmp_path / "work"
+        for command in script.commands(work, {"arctic": work, "mano": work, "predictions": work}, "smoke"):
+            if command[1] in HYDRA_APPS:  # each composes as the page's own commands do
+                compose_command(command[1], [a for a in command[2:] if not a.startswith("hydra.")])
+        assert (REPO / "docs" / "data" / "table4" / "table.md").is_file()
     elif module == "scripts/config_reference.py":
         spec = importlib.util.spec_from_file_location("config_reference", REPO / module)
         script = importlib.util.module_from_spec(spec)
@@ -114,6 +124,7 @@ def test_a_documented_command_works_as_written(page, command, tmp_path, monkeypa
 
 def test_every_new_page_is_covered():
     pages = {p for p, _ in page_commands()}
-    for page in ("docs/reproduce/table1.md", "docs/reproduce/table2.md", "docs/reproduce/table5.md",
+    for page in ("docs/reproduce/table1.md", "docs/reproduce/table2.md", "docs/reproduce/table4.md",
+                 "docs/reproduce/table5.md",
                  "docs/pictures.md", "sweeps/README.md", "docs/concepts/tasks.md"):
         assert page in pages, f"{page} shows no command"

@@ -3,6 +3,8 @@ paper's two rows; runs on noise-perturbed references sit under it, named by the 
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from src.tables import build_tables, collect, to_markdown
 from tests.test_tables import ours_in_paper_rows, put
 
@@ -35,3 +37,20 @@ def test_a_run_on_perturbed_references_sits_under_table_iv_named_by_its_noise(tm
         "ArtiGrasp, image-based — mocap references + arcticnet_sf noise",
         "ArtiGrasp, image-based — train split, mocap references + arcticnet_sf noise"]
     assert not tables["Table I: grasping and articulation"].other_rows
+
+
+def test_the_pages_table_is_laid_out_from_its_committed_metrics(tmp_path):
+    """docs/data/table4/table.md is what src.tables makes of docs/data/table4/metrics/ (made by
+    scripts/table4_synthetic.py --docs from synthetic predictions), and both sources are in it."""
+    import importlib.util
+
+    repo = Path(__file__).resolve().parents[1]
+    data = repo / "docs" / "data" / "table4"
+    spec = importlib.util.spec_from_file_location("table4_synthetic", repo / "scripts" / "table4_synthetic.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    tables = build_tables(collect([data / "metrics"]))
+    text = to_markdown({TABLE_IV: tables[TABLE_IV]}).replace(f"### {TABLE_IV}\n\n", "")
+    assert text == (data / "table.md").read_text(), "rerun python scripts/table4_synthetic.py --docs"
+    assert [r["model"] for r in ours_in_paper_rows(tables)[TABLE_IV]] == ["ArtiGrasp, mocap*", "ArtiGrasp, image-based"]
+    assert script.TITLE == TABLE_IV
