@@ -29,6 +29,7 @@ from src.eval.sources import (CheckpointSource, curriculum_completed, explicit_k
 from src.eval.trials import (ARTICULATION_TARGET_ANGLES, GRASP_POSES_PER_REFERENCE, GRASP_SYNTHESIS_STEPS, articulation_trials,
                              dynamic_trials, grasp_trials)
 from src.rl.checkpoints import load_hand_state
+from src.viz.export import export_trials
 
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 PROTOCOLS = ("grasp", "articulate", "dynamic")
@@ -187,6 +188,8 @@ def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, pr
     }
     doc = write_results(out_dir, rows, protocol, info)
     print(summary_line(doc) + f" -> {out_dir / 'metrics.json'}", flush=True)
+    if save_motions:  # the trials as glTF files too, for the browser viewer (python -m src.viz.serve <run dir>)
+        export_trials(cfg, [out_dir / row["motion_file"] for row in rows])
     return doc
 
 
