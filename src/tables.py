@@ -241,7 +241,7 @@ def collect(dirs: Sequence[str | Path]) -> list[dict]:
         files = [d] if d.is_file() else sorted(d.rglob("metrics.json"))
         for path in sorted(files, key=lambda p: p.stat().st_mtime):
             doc = normalise(json.loads(path.read_text()))
-            if doc.get("protocol") not in PROTOCOL_COLUMNS:
+            if doc.get("protocol") not in PROTOCOL_COLUMNS:  # the paper's tables have columns for these
                 continue
             key = (doc["protocol"], tuple(setting_of(doc).items()), doc.get("seed"), doc.get("checkpoint"),
                    tuple(doc.get("objects") or ()), tuple(doc.get("reference_dir") or ()))

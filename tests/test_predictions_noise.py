@@ -94,7 +94,7 @@ def test_the_config_key_gives_the_env_a_perturbed_copy_of_its_references(tmp_pat
     with pytest.raises(ValueError, match="references.noise='typo' is unknown"):
         env_kwargs(compose_cfg(["objects.names=[box]", "references.noise=typo"]), ["right"], True)
     with pytest.raises(FileNotFoundError, match=r"references.noise=arcticnet_sf: reference file .*nowhere"):
-        noisy_reference_dir(tmp_path / "nowhere", "test", ["box"], "arcticnet_sf")
+        noisy_reference_dir({"box": tmp_path / "nowhere" / "box.json"}, "test", "arcticnet_sf")
 
 
 @pytest.mark.slow  # an evaluation process (~20-60 s on a busy CPU)

@@ -10,7 +10,7 @@ from pathlib import Path
 from omegaconf import OmegaConf
 
 from src.eval.sources import CheckpointSource, curriculum_completed, find_checkpoint
-from src.evaluate import ablation_composed, evaluate_checkpoint
+from src.eval.evaluation import ablation_composed, evaluate_checkpoint
 from src.rl.checkpoints import list_checkpoints
 from src.rl.curriculum import phases_from_config
 from src.train import run_phase

@@ -49,7 +49,7 @@ def env_kwargs(cfg: DictConfig, hands: Sequence[str], fix_base: bool) -> dict:
     """Keyword arguments of ``gym.make(cfg.task.env_id, **kwargs)`` for one env (``max_episode_steps``
     is gym's, not the env's)."""
     from src.assets.registry import SOURCES
-    from src.references.noise import configured_reference_dir
+    from src.envs.references import configured_reference_dir
 
     names = list(cfg.objects.names)
     known = SOURCES.get(cfg.objects.source)

@@ -2,8 +2,8 @@
 
 The shared base of the grasp, articulate and dynamic tasks (ManiSkill ``BaseEnv``). A task is a thin
 subclass: its ``task_name`` (whose ``conf/task/<name>.yaml`` holds its defaults), its success test
-(``_success``) and, where it has stages, ``_advance_stages``. Everything else — scene, references,
-episodes as per-env tensors (``src.envs.episodes``), residual actions, features and the reward
+(``_success``) and, where it has stages, ``_stage_plan`` and ``_on_enter_stage``. Everything else —
+scene, references, episodes as per-env tensors (``src.envs.episodes``), residual actions, features and the reward
 terms the task's config names — lives here or in ``src.mdp``. ``evaluate()`` feeds both the
 reward and the success flag.
 
@@ -40,8 +40,8 @@ from src.envs.physx_gpu import prepare_gpu_backend
 from src.envs.references import ReferenceBank, default_reference_dir
 from src.envs.scene import (CpuContactReader, GpuContactReader, build_table, closed_centre, filter_hand_collisions,
                             load_objects)
-from src.envs.state import CpuSimReader, EnvState, read_sim_batched
 from src.envs.stages import Stage
+from src.envs.state import CpuSimReader, EnvState, read_sim_batched
 from src.envs.step_math import CONTROL_POLICY, CONTROL_SYNTHESIS, ActionMath, StepMath, episode_state
 from src.mdp.control import ActionScales
 from src.mdp.kinematics import HandKinematics

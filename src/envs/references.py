@@ -28,6 +28,22 @@ def reference_file(reference_dir: str | Path, split: str, name: str) -> Path:
     return flat
 
 
+def configured_reference_dir(cfg) -> str | None:
+    """``objects.reference_dir``, or with ``references.noise`` set, the perturbed copy of its files
+    (src.references.noise)."""
+    base = cfg.objects.get("reference_dir")
+    refs_cfg = cfg.get("references")
+    preset = refs_cfg.get("noise") if refs_cfg is not None else None
+    if preset is None:
+        return base
+    from src.references.noise import noisy_reference_dir
+
+    base = base or default_reference_dir(str(cfg.objects.source))
+    split = str(cfg.objects.get("reference_split", "train"))
+    sources = {name: reference_file(base, split, name) for name in dict.fromkeys(cfg.objects.names)}
+    return str(noisy_reference_dir(sources, split, preset, int(refs_cfg.get("noise_seed", 0))))
+
+
 def pose_source(ref: Reference) -> str:
     """Where a reference's poses came from: ``mocap``, ``mocap*`` (the motion-capture twin of an
     image-based reference, at its frame), ``image`` or ``noise:<preset>``. References that record
@@ -139,7 +155,7 @@ class ReferenceBank:
         u = torch.rand(len(object_index), generator=generator, device=draw_device).to(count.device)
         return table[object_index, (u * count).long().clamp_max(count - 1)]
 
-    def to(self, device) -> "ReferenceBank":
+    def to(self, device) -> ReferenceBank:
         for table in (self.finger_q, self.wrist_pos_p, self.wrist_rot_p, self.contacts, self.active, self.part,
                       self.contact_parts):
             for side in table:

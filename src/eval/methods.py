@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import cast
+
 from omegaconf import DictConfig, OmegaConf
 
 from src.eval.runner import PolicyFn, zero_policy
@@ -18,6 +20,7 @@ def policy_free_policy(cfg: DictConfig, env) -> PolicyFn:
     residuals (PD+IK; also a learned method's untrained motion, e.g. ``src.generate`` without a
     checkpoint)."""
     if str(cfg.method.name) == "scripted":
-        gains = ScriptedGains(**OmegaConf.to_container(cfg.method.scripted))
-        return scripted_policy(gains, ActionScales(**OmegaConf.to_container(cfg.hand.action_scales)))
+        # to_container's type covers lists and scalars too; these two nodes are mappings (the schema's)
+        gains = ScriptedGains(**cast(dict, OmegaConf.to_container(cfg.method.scripted)))
+        return scripted_policy(gains, ActionScales(**cast(dict, OmegaConf.to_container(cfg.hand.action_scales))))
     return zero_policy(env.num_envs, env.device)

@@ -2,14 +2,14 @@
 
 A term is registered where it is defined (``@reward_term`` in ``src.mdp.rewards``). Its argument
 names are the names of the per-step inputs the step math provides (``StepMath.term_inputs``), so
-adding a term is one function here plus one weight in ``conf/reward/*.yaml``; a task picks its
-terms by name (``task.reward_terms``).
+adding a term is one function in ``src.mdp.rewards`` plus its weight in ``conf/reward/*.yaml``; a
+task uses it once its name is in the task's ``reward_terms`` (docs/architecture.md's worked example).
 """
 
 from __future__ import annotations
 
 import inspect
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import torch
@@ -22,7 +22,7 @@ class RewardTerm:
     inputs: tuple[str, ...]  # argument names = step-math input names
     needs_free_base: bool = False  # skipped while the object base is fixed to the table
 
-    def __call__(self, inputs: dict) -> torch.Tensor:
+    def __call__(self, inputs: Mapping[str, torch.Tensor]) -> torch.Tensor:
         missing = [a for a in self.inputs if a not in inputs]
         if missing:
             raise KeyError(f"reward term {self.name!r} needs inputs {missing}, which the step math does not provide "

@@ -4,7 +4,8 @@
 would have got it wrong: each finger joint by its own spread, the wrist's position and rotation in
 the part frame by theirs (Gaussian, per axis; finger angles then clipped to the hand's limits, as
 extraction does). The perturbed files are written once per (files, preset, seed) into a cache
-(``$ARTIGRASP_DATA/cache/references_noise/<key>/``) and read like any other references; each
+(``$ARTIGRASP_DATA/cache/references_noise/<key>/``; ``src.envs.references.configured_reference_dir``
+points the env there) and read like any other references; each
 records ``pose_source: noise:<preset>`` and the reference it was drawn from (``twin``), so a run's
 ``metrics.json`` says which references it scored and ``src.tables`` places it under Table IV.
 
@@ -28,6 +29,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from src.fileio import atomic_write_text
 from src.references.schema import Reference, load_references, save_references
 
 NUM_FINGER_JOINTS = 15  # MANO order: index1-3, middle1-3, pinky1-3, ring1-3, thumb1-3
@@ -126,16 +128,14 @@ def default_cache() -> Path:
     return (Path(base) if base else Path.home() / ".artigrasp") / "cache" / "references_noise"
 
 
-def noisy_reference_dir(reference_dir, split: str, objects, preset_spec, seed: int = 0, cache=None) -> Path:
-    """A reference dir holding ``<split>/<object>.json`` of every object, perturbed by the preset.
+def noisy_reference_dir(sources: dict, split: str, preset_spec, seed: int = 0, cache=None) -> Path:
+    """A reference dir holding ``<split>/<object>.json`` for every object -> reference file of
+    ``sources``, perturbed by the preset.
 
     Written once per (source files, preset, seed): the folder name hashes all three, so a changed
     source file or preset gets a new folder, and runs with the same ones share it."""
-    from src.envs.references import reference_file
-    from src.fileio import atomic_write_text
-
     preset = resolve_preset(preset_spec)
-    sources = {name: reference_file(reference_dir, split, name) for name in dict.fromkeys(objects)}
+    sources = {name: Path(path) for name, path in sources.items()}
     digest = hashlib.sha256(json.dumps([asdict(preset), int(seed), split]).encode())
     for name, path in sources.items():
         if not path.is_file():
@@ -151,18 +151,3 @@ def noisy_reference_dir(reference_dir, split: str, objects, preset_spec, seed: i
         atomic_write_text(out / "noise.json", json.dumps({"preset": asdict(preset), "seed": int(seed), "split": split,
                                                           "sources": {n: str(p) for n, p in sources.items()}}, indent=1))
     return out
-
-
-def configured_reference_dir(cfg) -> str | None:
-    """``objects.reference_dir``, or with ``references.noise`` set, the perturbed copy of its files."""
-    base = cfg.objects.get("reference_dir")
-    refs_cfg = cfg.get("references")
-    preset = refs_cfg.get("noise") if refs_cfg is not None else None
-    if preset is None:
-        return base
-    from src.envs.references import default_reference_dir
-
-    base = base or default_reference_dir(str(cfg.objects.source))
-    split = str(cfg.objects.get("reference_split", "train"))
-    return str(noisy_reference_dir(base, split, list(cfg.objects.names), preset, int(refs_cfg.get("noise_seed", 0))))
-

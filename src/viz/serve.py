@@ -152,7 +152,7 @@ def make_handler(root: Path, bundle: Path):
     base = root if root.is_dir() else root.parent
 
     class Handler(http.server.BaseHTTPRequestHandler):
-        def log_message(self, format, *args):  # noqa: A002  (quiet: the command prints its own line)
+        def log_message(self, format, *args):  # quiet: the command prints its own line
             pass
 
         def send(self, status: int, body: bytes, kind: str) -> None:
@@ -164,13 +164,13 @@ def make_handler(root: Path, bundle: Path):
             if self.command != "HEAD":
                 self.wfile.write(body)
 
-        def do_HEAD(self):  # noqa: N802
+        def do_HEAD(self):
             self.do_GET()
 
         def page(self, text: str) -> None:
             self.send(200, text.encode(), "text/html; charset=utf-8")
 
-        def do_GET(self):  # noqa: N802  (http.server's name)
+        def do_GET(self):  # http.server's name
             path = urllib.parse.unquote(urllib.parse.urlsplit(self.path).path)
             files = served_files(root)  # afresh: a run still writing adds files
             glbs = [f for f in files.values() if f.suffix == ".glb"]
