@@ -29,6 +29,11 @@ train:
   action_std: null          # initial std per action group {wrist_translation, wrist_rotation, fingers}
                             # (null: agent.actor.distribution_cfg.init_std for every action)
 
+references:
+  noise: null               # perturb the references as an image-based estimator would (Table IV without image
+                            # predictions): a preset of src/references/noise.py (arcticnet_sf), or an errors.json
+  noise_seed: 0             # the draw of that noise (per reference; the run's seed does not change it)
+
 faults:                     # per-env checks for an exploded simulation: the env fails (info["fail"]),
   joint_limit_margin: 0.5   # the trainer resets it alone and counts it (faults/resets in the logs):
   workspace_radius: 1.5     # a joint this far (rad or m) past its limit, or the object this far (m) from its start
