@@ -31,3 +31,22 @@ def compose_cfg(overrides=(), config_name="config"):
 @pytest.fixture
 def smoke_cfg():
     return compose_cfg(["experiment=smoke"])
+
+
+def reference_kind_counts(*paths):
+    """Counter of (kind, part, hand set) over the references of reference files: what a rebuild on
+    another software stack must reproduce (contact-rich trials flip marginal candidates, so the
+    exact bytes only repeat on one stack)."""
+    import json
+    from collections import Counter
+
+    out = Counter()
+    for path in paths:
+        for r in json.loads(Path(path).read_text())["references"]:
+            out[(r["kind"], r.get("part"), tuple(sorted(r["hands"])))] += 1
+    return out
+
+
+def assert_same_reference_kinds(made, committed):
+    assert set(made) == set(committed), (made, committed)
+    assert all(abs(made[k] - committed[k]) <= max(1, committed[k] // 5) for k in committed), (made, committed)

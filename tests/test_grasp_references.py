@@ -152,10 +152,8 @@ def test_regenerating_one_object_is_deterministic_and_matches_the_committed_file
     """A rerun is byte-identical on one software stack; against the committed files (made on
     another stack) the same kinds and hand sets are kept, in about the same numbers: contact-rich
     trials are chaotic, so a last-digit difference in a dependency can flip a marginal candidate."""
-    import json
-    from collections import Counter
-
     from src.references.synthesize import main
+    from tests.conftest import assert_same_reference_kinds, reference_kind_counts
 
     main(["--only", "ketchup", "--out", str(tmp_path / "a")])  # the command docs/references.md shows
     out = capsys.readouterr().out
@@ -164,14 +162,8 @@ def test_regenerating_one_object_is_deterministic_and_matches_the_committed_file
     for split in SPLITS:
         assert (tmp_path / "a" / split / "ketchup.json").read_bytes() == (tmp_path / "b" / split / "ketchup.json").read_bytes()
 
-    def kinds(path):
-        refs = json.loads(path.read_text())["references"]
-        return Counter((r["kind"], r.get("part"), tuple(sorted(r["hands"]))) for r in refs)
-
-    made = sum((kinds(tmp_path / "a" / split / "ketchup.json") for split in SPLITS), Counter())
-    committed = sum((kinds(ROOT / split / "ketchup.json") for split in SPLITS), Counter())
-    assert set(made) == set(committed)
-    assert all(abs(made[k] - committed[k]) <= max(1, committed[k] // 5) for k in committed), (made, committed)
+    assert_same_reference_kinds(reference_kind_counts(*[tmp_path / "a" / split / "ketchup.json" for split in SPLITS]),
+                                reference_kind_counts(*[ROOT / split / "ketchup.json" for split in SPLITS]))
 
 
 def test_only_the_split_layout_is_committed():
