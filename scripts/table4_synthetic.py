@@ -13,6 +13,7 @@ metrics.json files, the laid-out Table IV and the run's timings go to ``docs/dat
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import os
 import platform
@@ -113,10 +114,11 @@ def commands(work: Path, inputs: dict[str, Path], scale: str) -> list[list[str]]
 
 
 def relative(value, roots: dict[str, str]):
-    if isinstance(value, str):
-        for root, name in roots.items():
-            value = value.replace(root, name)
-        return value
+    """The committed docs data's paths made relative: reproduce_table.py's own function."""
+    spec = importlib.util.spec_from_file_location("reproduce_table", Path(__file__).with_name("reproduce_table.py"))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.relative(value, roots)
     if isinstance(value, list):
         return [relative(v, roots) for v in value]
     if isinstance(value, dict):
