@@ -1,6 +1,7 @@
 # Benchmark entry point: python -m src.bench [bench.steps=...] [sim=gpu sim.num_envs=...]
 defaults:
   - config
+  - /schema/bench@bench
   - _self_
 
 bench:

@@ -2,6 +2,9 @@
 # Every run writes into Hydra's run dir: .hydra/ (resolved config), checkpoints/, metrics.json,
 # train.log, git.json. Re-running with the same hydra.run.dir resumes from the last checkpoint.
 defaults:
+  - /schema/train@train       # the sections' schemas (src/config/schema.py)
+  - /schema/faults@faults
+  - /schema/eval@eval
   - task: articulate        # articulate (grasp, dynamic: later)
   - curriculum: phase1      # phase1 | phase2 | full | none
   - method: artigrasp       # artigrasp | dgrasp

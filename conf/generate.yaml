@@ -6,6 +6,7 @@
 # the training run's config.
 defaults:
   - config
+  - /schema/generate@generate
   - override task: dynamic
   - _self_
 

@@ -4,6 +4,9 @@
 #   mano.root=<models dir>   build the MANO hands from <dir>/MANO_RIGHT.pkl and MANO_LEFT.pkl
 # ARCTIC and MANO outputs are licence-restricted: they go to `out`, which must lie outside the repository.
 defaults:
+  - /schema/shipped@shipped
+  - /schema/arctic@arctic
+  - /schema/mano@mano
   - objects: arctic          # objects.names: which objects to build (the training configs' key, too)
   - hand: open               # accepted so `hand=mano mano.root=<dir>` reads like the training command
   - _self_

@@ -24,6 +24,8 @@ import traceback
 from collections.abc import Callable
 from pathlib import Path
 
+import src.config.store  # noqa: F401  (registers the schemas the configs compose from)
+
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 FULL_ERROR = "HYDRA_FULL_ERROR"
 ERROR_FILE = "error.txt"
@@ -99,6 +101,11 @@ def composition_error(exc: Exception, overrides: list[str]) -> UsageError:
     """Hydra's composition errors (multi-line, with search paths) as one line with the fix."""
     import re
 
+    from src.config.checks import schema_error
+
+    typed = schema_error(exc)  # a value of the wrong type for its schema field
+    if typed is not None:
+        return UsageError(str(typed))
     text = str(exc)
     m = re.search(r"Could not override '([^']+)'", text)
     if m:

@@ -23,8 +23,7 @@ START_METHODS = ("forkserver", "spawn")
 RESIDUAL_BASES = ("current", "reference")
 
 
-class ConfigError(ValueError):
-    """A config value that cannot work; the message names the key and the fix."""
+from src.config.checks import ConfigError, validate  # noqa: F401  (ConfigError: this module's error type)
 
 
 def _value(cfg: DictConfig, key: str):
@@ -302,5 +301,7 @@ CHECKS = {"train": check_train, "evaluate": check_evaluate, "bench": check_bench
 
 
 def check_config(cfg: DictConfig, app: str) -> None:
-    """Raise :class:`ConfigError` (one line: key and fix) for the first problem found."""
+    """Raise :class:`ConfigError` (one line: key and fix) for the first problem found: the ranges
+    and choices the schema declares, then what only this entry point can check."""
+    validate(cfg)
     CHECKS[app](cfg)

@@ -8,6 +8,8 @@ from pathlib import Path
 import pytest
 from hydra import compose, initialize_config_dir
 
+import src.config.store  # noqa: F401  (registers the schemas the configs compose from)
+
 CONF_DIR = str(Path(__file__).resolve().parents[1] / "conf")
 
 warnings.filterwarnings("ignore", message="Failed to find system libvulkan")

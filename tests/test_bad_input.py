@@ -94,7 +94,7 @@ ROWS = {
     "unknown objects group": ("train", lambda t: ["objects=shapenet"], "objects=shapenet is unknown; choose one of arctic, procedural"),
     "unknown object": ("train", lambda t: ["objects.names=[box,teapot]"], "objects.names has unknown objects ['teapot']"),
     "unknown hand": ("train", lambda t: ["hand=shadow"], "hand=shadow is unknown; choose one of mano, open"),
-    "unknown hand side": ("train", lambda t: ["task.hands=[right,middle]"], "has unknown sides ['middle']; choose from right, left"),
+    "unknown hand side": ("train", lambda t: ["task.hands=[right,middle]"], "has unknown entries ['middle']; choose from right, left"),
     "unknown sim": ("train", lambda t: ["sim=tpu"], "sim=tpu is unknown (did you mean gpu?); choose one of cpu, gpu"),
     "unknown sim backend": ("train", lambda t: ["sim.backend=physx_tpu"], "sim.backend=physx_tpu is unknown; choose physx_cpu (sim=cpu) or physx_cuda (sim=gpu)"),
     "unknown curriculum": ("train", lambda t: ["curriculum=phase3"], "curriculum=phase3 is unknown (did you mean phase2?); choose one of full, none, phase1, phase2"),

@@ -1,4 +1,8 @@
 # rsl-rl 5.5 PPO, one actor-critic per hand (paper Table III / official code).
+defaults:
+  - /schema/agent@_here_
+  - _self_
+
 num_steps_per_env: ${task.episode_length}   # one episode per rollout, as in the official code
 obs_groups:
   actor: [policy]

@@ -1,4 +1,8 @@
 # Phase 1 then phase 2 in one run; phase 2 starts from this run's phase-1 checkpoint.
+defaults:
+  - /schema/curriculum@_here_
+  - _self_
+
 name: full
 phases:
   - name: phase1

@@ -1,4 +1,8 @@
 # No curriculum: the phase-2 setting (free base, both hands together) from scratch.
+defaults:
+  - /schema/curriculum@_here_
+  - _self_
+
 name: none
 phases:
   - name: phase2

@@ -1,5 +1,9 @@
 # The MANO hand, built from the user's own MANO_*.pkl: python -m src.prepare mano.root=<dir>
 # (src/assets/mano_hand.py). Same joints, names, order, frames and limits as the open hand.
+defaults:
+  - /schema/hand@_here_
+  - _self_
+
 name: mano
 hand_length: 0.19            # unused by the MANO hand (its size is MANO's mean shape)
 urdf: ${oc.env:ARTIGRASP_DATA,${oc.env:HOME}/.artigrasp}/mano/mano_{side}.urdf

@@ -1,4 +1,8 @@
 # The shipped open hand: MANO topology, published anthropometry (src/assets/hand.py).
+defaults:
+  - /schema/hand@_here_
+  - _self_
+
 name: open
 hand_length: 0.19            # m, wrist to middle fingertip; URDFs are regenerated if it differs
 urdf: null                   # null: assets/hands/open_<side>.urdf

@@ -1,4 +1,8 @@
 # ArtiGrasp: articulation features on, curriculum as configured.
+defaults:
+  - /schema/method@_here_
+  - _self_
+
 name: artigrasp
 features:
   articulation: true

@@ -2,6 +2,10 @@
 # directly with free objects. The articulation wrist target is the reference wrist on the rotating
 # part (as for every method here, SPEC §6). @package _global_ cannot be mixed into a group file, so
 # the curriculum is set on the command line: method=dgrasp curriculum=none.
+defaults:
+  - /schema/method@_here_
+  - _self_
+
 name: dgrasp
 features:
   articulation: false        # no I_art in the observation

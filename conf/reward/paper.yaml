@@ -1,4 +1,8 @@
 # r = r_im + r_task (paper eq. 2-8, Table III). Signed terms x positive weights; each logged.
+defaults:
+  - /schema/reward@_here_
+  - _self_
+
 weights:
   keypoint_position: 3.0     # x tip_ratio on fingertips -> 12.0
   pose_error: 0.2

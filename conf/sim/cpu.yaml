@@ -1,4 +1,8 @@
 # CPU PhysX: ManiSkill allows one env per env object on CPU.
+defaults:
+  - /schema/sim@_here_
+  - _self_
+
 backend: physx_cpu
 # num_envs > 1: that many worker processes (one single-env HandObjectEnv each, worker i seeded
 # seed + i and given objects.names[i], [i + K], ... round-robin), stepped as one batched env

@@ -1,4 +1,8 @@
 # GPU PhysX: thousands of sub-scenes in one process.
+defaults:
+  - /schema/sim@_here_
+  - _self_
+
 backend: physx_cuda
 num_envs: 4096
 device: cuda

@@ -1,4 +1,8 @@
 # Open the articulated part to a target angle without moving the base (SPEC §1, §8).
+defaults:
+  - /schema/task/articulate@_here_
+  - _self_
+
 name: articulate
 env_id: ArtiGrasp-Articulate-v1
 hands: [right, left]          # phase 1 trains each in its own env; phase 2 both in one

@@ -3,6 +3,10 @@
 # policy per hand on a mix of grasp and articulation references, one reference per episode;
 # evaluation and generation (sequence.compose: true) run the composed sequence, whose stage lengths
 # are below.
+defaults:
+  - /schema/task/dynamic@_here_
+  - _self_
+
 name: dynamic
 env_id: ArtiGrasp-Dynamic-v1
 hands: [right, left]

@@ -3,6 +3,10 @@
 # synthesis until episode_length: the wrists are driven toward the target base pose with the
 # synthesis gains (hand.synthesis_gains) while the policy keeps the fingers. Training, as in the
 # paper, is the grasp stage only; the grasp protocol evaluates 300 + 300 steps.
+defaults:
+  - /schema/task/grasp@_here_
+  - _self_
+
 name: grasp
 env_id: ArtiGrasp-Grasp-v1
 hands: [right, left]

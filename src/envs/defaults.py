@@ -48,7 +48,7 @@ def env_kwargs(cfg: DictConfig, hands: Sequence[str], fix_base: bool) -> dict:
     if hand.get("geometry"):
         geometry = {side: str(hand.geometry).format(side=side) for side in hands}
     episode_length = int(task.episode_length)
-    grasp_steps = int(task.get("grasp_steps", episode_length))
+    grasp_steps = int(task.get("grasp_steps") or episode_length)
     return dict(
         num_envs=int(cfg.sim.num_envs),
         sim_backend=str(cfg.sim.backend),

@@ -1,0 +1,472 @@
+"""The typed config: every option, its type, its default and what it accepts, written once.
+
+Each dataclass is the schema of a config group or section (``src.config.store`` registers them in
+Hydra's ConfigStore); a file in ``conf/<group>/`` starts from its group's schema and holds only
+what differs from it. The env is built from these objects as they are (:class:`EnvConfig`), and
+``gym.make`` without Hydra gets the same defaults. A field's trailing comment is its documentation
+(the configuration reference prints it); ``opt(...)`` declares the values it accepts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Optional
+
+from omegaconf import MISSING
+
+from src.config.checks import opt
+
+SIDES = ("right", "left")
+REFERENCE_KINDS = ("grasp", "articulate")
+PROTOCOLS = ("grasp", "articulate", "dynamic")
+
+
+# --- task ------------------------------------------------------------------------------------------
+@dataclass
+class InitPose:
+    """Where a hand starts an episode (SPEC §8)."""
+
+    pregrasp_offset: float = opt(0.10, at_least=0)  # m, along object centre -> wrist (z halved)
+    finger_scale: float = opt(0.3, at_least=0)  # initial fingers = finger_scale x reference
+    noise_xy: float = opt(0.02, at_least=0)  # m, phase-1 noise of the wrist in x and y
+    noise_z: float = 0.01  # m, a fixed offset up, as in the official code
+    noise_joint: float = opt(0.05, at_least=0)  # rad, wrist rotation + fingers
+    inactive_offset: float = 0.30  # m: where hands a reference does not use are parked
+
+
+@dataclass
+class TargetBase:
+    """The episode's target 6-DoF base pose relative to its initial pose (default: stay put)."""
+
+    position_range: list[list[float]] = opt([[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]], length=3)  # m, x, y, z offsets ~ U(lo, hi)
+    rotation_noise: float = opt(0.0, at_least=0)  # rad per axis ~ U(-r, r)
+
+
+@dataclass
+class SynthesisRates:
+    """Motion synthesis: fraction of the remaining object-pose error per step, min(1, rate x k)."""
+
+    position_rate: float = opt(0.001, at_least=0)
+    rotation_rate: float = opt(0.0005, at_least=0)
+
+
+@dataclass
+class SuccessThresholds:
+    """Success tests (SPEC §10); each task reads its own."""
+
+    open_threshold: float = 0.3  # rad opened (Suc.A) ...
+    slip_distance: float = 0.4  # ... while the base moved less than this (m): the official "no slip" check
+    lift_height: float = 0.1  # m above its start (Suc.G)
+    position_error: float = 0.05  # composed sequence (Suc.T): final PE < position_error m,
+    orientation_error: float = 0.2  # AE < orientation_error rad,
+    angle_error: float = 0.5  # AAE < angle_error rad
+
+
+@dataclass
+class RelocationTarget:
+    """The composed sequence's relocation target (SPEC §10 dynamic protocol)."""
+
+    position_range: list[list[float]] = opt([[-0.1, -0.05], [-0.1, -0.05], [0.0, 0.0]], length=3)  # m, x, y, z ~ U(lo, hi)
+    yaw_range: float = opt(0.4, at_least=0)  # rad, yaw about the world z axis ~ U(-r, r)
+
+
+@dataclass
+class ComposedSequence:
+    """The dynamic task's composed sequence (the official compose_eval's lengths, reference/artigrasp_dgrasp.md §9)."""
+
+    compose: bool = False  # false: training (one reference per episode); true: the composed sequence
+    grasp_steps: int = opt(260, at_least=1)
+    lift_steps: int = opt(150, at_least=1)  # synthesis toward the initial pose raised by lift_height
+    lift_height: float = 0.15
+    relocate_steps: int = opt(300, at_least=1)  # synthesis toward the target base pose (back on the table)
+    release_steps: int = opt(60, at_least=1)  # fingers open, wrist retreats release_distance along object centre -> wrist
+    release_distance: float = 0.10
+    transit_steps: int = opt(100, at_least=1)  # scripted wrist path to the articulation pre-grasp, arcing transit_lift up
+    transit_lift: float = 0.15
+    articulate_steps: int = opt(400, at_least=1)
+    target_base: RelocationTarget = field(default_factory=RelocationTarget)
+    target_angle_range: list[float] = opt([0.5, 0.6], length=2)  # rad, ω̄ of the articulation stage
+
+
+#: r = r_im + r_task (paper eq. 2-8, Table III): term (src/mdp/rewards.py) -> positive weight of its
+#: signed value.
+PAPER_REWARD_WEIGHTS = {
+    "keypoint_position": 3.0,  # x reward.tip_ratio on fingertips -> 12.0
+    "pose_error": 0.2,
+    "contact_fraction": 1.5,
+    "contact_impulse": 1.5,
+    "wrist_velocity": 0.5,
+    "object_velocity": 0.2,
+    "angle_error": 1.5,
+    "base_displacement": 0.2,  # only while the base is free
+}
+
+
+@dataclass
+class TaskConfig:
+    """What every task has; a task's own schema below sets its values."""
+
+    name: str = MISSING  # the task: articulate | grasp | dynamic
+    env_id: str = MISSING  # the gym id of its env
+    hands: list[str] = opt(["right", "left"], non_empty=True, each_of=SIDES)  # phase 1 trains each in its own env; phase 2 both in one
+    reference_kinds: list[str] = opt(MISSING, non_empty=True, each_of=REFERENCE_KINDS)  # which references of objects.reference_dir the episodes draw
+    episode_length: int = opt(300, at_least=1)  # control steps (100 Hz)
+    terminate_on_success: bool = False  # gym.make's `terminated`: fail only (true: success too); training ignores success
+    reward_terms: list[str] = opt(list(PAPER_REWARD_WEIGHTS))  # terms of this task (src/mdp/rewards.py), weighted by reward.weights
+    target_angle_range: list[float] = opt(MISSING, length=2)  # rad, target angle ω̄ ~ U(lo, hi) per episode of an articulation reference
+    target_base: TargetBase = field(default_factory=TargetBase)
+    synthesis: SynthesisRates = field(default_factory=SynthesisRates)
+    success: SuccessThresholds = field(default_factory=SuccessThresholds)
+    init: InitPose = field(default_factory=InitPose)
+    grasp_steps: Optional[int] = opt(None, at_least=1)  # control steps of a grasp stage before motion synthesis (grasp task; null: none)
+    sequence: Optional[ComposedSequence] = None  # the composed sequence (dynamic task; null: none)
+
+
+@dataclass
+class ArticulateTask(TaskConfig):
+    """Open the articulated part to a target angle without moving the base (SPEC §1, §8)."""
+
+    name: str = "articulate"
+    env_id: str = "ArtiGrasp-Articulate-v1"
+    reference_kinds: list[str] = opt(["articulate"], non_empty=True, each_of=REFERENCE_KINDS)
+    target_angle_range: list[float] = opt([0.5, 1.5], length=2)
+
+
+@dataclass
+class GraspTask(TaskConfig):
+    """Grasp the object, lift it and carry it to a target 6-DoF pose (SPEC §1, §10): a grasp stage
+    of grasp_steps (the policy moves wrist and fingers), then motion synthesis to episode_length."""
+
+    name: str = "grasp"
+    env_id: str = "ArtiGrasp-Grasp-v1"
+    reference_kinds: list[str] = opt(["grasp"], non_empty=True, each_of=REFERENCE_KINDS)
+    grasp_steps: Optional[int] = opt(300, at_least=1)  # control steps of the grasp stage; training, as in the paper, is this stage only
+    target_angle_range: list[float] = opt([0.0, 0.0], length=2)  # keep the part closed
+    target_base: TargetBase = field(default_factory=lambda: TargetBase(  # SPEC §10 grasp protocol
+        position_range=[[-0.15, 0.15], [-0.15, 0.15], [0.15, 0.45]], rotation_noise=0.3))
+
+
+@dataclass
+class DynamicTask(TaskConfig):
+    """Dynamic object grasping and articulation (SPEC §1): training mixes grasp and articulation
+    references, one per episode; evaluation and generation run the composed sequence."""
+
+    name: str = "dynamic"
+    env_id: str = "ArtiGrasp-Dynamic-v1"
+    reference_kinds: list[str] = opt(["grasp", "articulate"], non_empty=True, each_of=REFERENCE_KINDS)
+    target_angle_range: list[float] = opt([0.5, 1.5], length=2)  # articulation references in training; grasp references keep 0
+    sequence: Optional[ComposedSequence] = field(default_factory=ComposedSequence)
+
+
+#: task name -> its schema (conf/task/<name>.yaml starts from it; the env of that name defaults to it)
+TASKS: dict[str, type[TaskConfig]] = {"articulate": ArticulateTask, "grasp": GraspTask, "dynamic": DynamicTask}
+
+
+# --- hand, objects, method, reward, sim ----------------------------------------------------------
+@dataclass
+class PDGains:
+    """PD gains per joint group (SAPIEN drives; ManiSkill turns off gravity on hand links)."""
+
+    wrist_translation_p: float = opt(400.0, above=0)  # N/m
+    wrist_translation_d: float = opt(20.0, at_least=0)  # N s/m
+    wrist_rotation_p: float = opt(50.0, above=0)  # N m/rad
+    wrist_rotation_d: float = opt(0.5, at_least=0)
+    finger_p: float = opt(50.0, above=0)
+    finger_d: float = opt(0.2, at_least=0)
+    force_limit: float = opt(1000.0, above=0)
+
+
+@dataclass
+class SynthesisGains:
+    """Wrist stiffness while motion synthesis carries the object (SPEC §2: P 1000), applied through
+    the drives by scaling the target error, so the switch is per env at run time; damping stays."""
+
+    wrist_translation_p: float = opt(1000.0, above=0)
+    wrist_rotation_p: float = opt(1000.0, above=0)
+
+
+@dataclass
+class ActionScaleConfig:
+    """Residual action scales per unit action (SPEC §6)."""
+
+    wrist_translation: float = opt(0.001, above=0)  # m, around the reference wrist position
+    wrist_rotation: float = opt(0.01, above=0)  # rad, around the current wrist angles
+    fingers: float = opt(0.015, above=0)  # rad, around the current finger angles
+
+
+RESIDUAL_BASES = ("current", "reference")
+
+
+@dataclass
+class HandConfig:
+    """The hand: the shipped open hand (src/assets/hand.py) unless a file says otherwise."""
+
+    name: str = "open"
+    hand_length: float = opt(0.19, at_least=0.12, at_most=0.26)  # m, wrist to middle fingertip; open-hand URDFs are regenerated if it differs
+    urdf: Optional[str] = None  # URDF per side ({side} is replaced); null: assets/hands/open_<side>.urdf
+    geometry: Optional[str] = None  # FK geometry JSON per side ({side}); null: computed from hand_length
+    gains: PDGains = field(default_factory=PDGains)
+    synthesis_gains: SynthesisGains = field(default_factory=SynthesisGains)
+    residual_base: str = opt("current", choices=RESIDUAL_BASES)  # fingers/wrist rotation: residual on the current joints (paper) | on the reference
+    action_scales: ActionScaleConfig = field(default_factory=ActionScaleConfig)
+
+
+@dataclass
+class ObjectsConfig:
+    """Objects and their references."""
+
+    source: str = opt("procedural", choices=("procedural", "arctic"))  # procedural (shipped) | arctic (imported by src.prepare)
+    names: list[str] = opt(["box"], non_empty=True)  # objects of the source; gym.make's default is the smallest env
+    reference_dir: Optional[str] = None  # <dir>/<reference_split>/<object>.json; null: assets/references/<source>
+    reference_split: str = opt("train", choices=("train", "test"))  # train | test (held-out references)
+    friction: float = opt(1.0, at_least=0)  # static and dynamic friction of every contact
+
+
+@dataclass
+class Features:
+    articulation: bool = True  # I_art in the observation (D-Grasp: false)
+
+
+@dataclass
+class MethodConfig:
+    """The method: observation features and how the wrist follows the part."""
+
+    name: str = "artigrasp"
+    features: Features = field(default_factory=Features)
+    wrist_angle_lead: float = opt(0.0, at_least=0)  # rad per step the wrist target leads the part toward ω̄ (0: guidance on the part as it is)
+    residual_base: Optional[str] = opt(None, choices=RESIDUAL_BASES)  # overrides hand.residual_base when set (pd_ik: reference)
+
+
+@dataclass
+class RewardConfig:
+    """Weights and parameters of the reward terms."""
+
+    weights: dict[str, float] = opt(PAPER_REWARD_WEIGHTS)  # term -> weight; base_displacement only while the base is free
+    tip_ratio: float = opt(4.0, above=0)  # fingertip keypoints weigh this much more in keypoint_position
+    impulse_cap_per_kg: float = opt(5.0, above=0)  # lambda: impulse cap = lambda x m_o (N s per substep)
+    clip: Optional[float] = opt(10.0, above=0)  # each weighted term clipped to [-clip, clip] (null: no clip)
+
+
+@dataclass
+class SimConfig:
+    """The simulator and where the learners run."""
+
+    backend: str = "physx_cpu"  # physx_cpu | physx_cuda (physx_cuda:<index>)
+    num_envs: int = opt(1, at_least=1)  # sub-scenes; on CPU, > 1 is that many worker processes (src.envs.parallel)
+    start_method: str = opt("forkserver", choices=("forkserver", "spawn"))  # CPU workers (never fork: SAPIEN state must not be inherited)
+    device: str = "cpu"  # where the learners run: cpu | cuda (cuda:<index>)
+    solver_position_iterations: int = opt(20, at_least=1)
+    compile: bool = False  # torch.compile the per-step math into one fused kernel (same results; the first build compiles)
+
+
+@dataclass
+class FaultChecks:
+    """Per-env checks for an exploded simulation: the env fails (info["fail"]), the trainer resets it
+    alone and counts it."""
+
+    joint_limit_margin: float = opt(0.5, above=0)  # a joint this far (rad or m) past its limit
+    workspace_radius: float = opt(1.5, above=0)  # the object this far (m) from its start
+
+
+@dataclass
+class EnvConfig:
+    """Everything a task env is built from: the sections of the run config it reads."""
+
+    task: TaskConfig = MISSING
+    hand: HandConfig = field(default_factory=HandConfig)
+    objects: ObjectsConfig = field(default_factory=ObjectsConfig)
+    method: MethodConfig = field(default_factory=MethodConfig)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    sim: SimConfig = field(default_factory=SimConfig)
+    faults: FaultChecks = field(default_factory=FaultChecks)
+
+
+# --- training --------------------------------------------------------------------------------------
+@dataclass
+class Phase:
+    name: str = MISSING
+    fix_base: bool = True  # base fixed to the table
+    shared_env: bool = False  # both hands in one env (else one env per hand)
+    init_from_previous: bool = False  # policies (weights, std, optimiser state) start from the previous phase
+
+
+@dataclass
+class CurriculumConfig:
+    name: str = MISSING
+    phases: list[Phase] = opt(MISSING, non_empty=True)
+
+
+@dataclass
+class PPOConfig:
+    """rsl-rl PPO (paper Table III / official code)."""
+
+    class_name: str = "PPO"
+    learning_rate: float = opt(5.0e-4, above=0)
+    schedule: str = opt("adaptive", choices=("adaptive", "fixed"))
+    desired_kl: float = opt(0.01, above=0)
+    num_learning_epochs: int = opt(4, at_least=1)
+    num_mini_batches: int = opt(4, at_least=1)
+    clip_param: float = opt(0.2, above=0)
+    gamma: float = opt(0.996, above=0, at_most=1)
+    lam: float = opt(0.95, at_least=0, at_most=1)
+    value_loss_coef: float = opt(0.5, at_least=0)
+    entropy_coef: float = opt(0.0, at_least=0)
+    max_grad_norm: float = opt(0.5, above=0)
+    use_clipped_value_loss: bool = True
+
+
+@dataclass
+class ModelConfig:
+    """An rsl-rl model (MLPModel)."""
+
+    class_name: str = "MLPModel"
+    hidden_dims: list[int] = opt([128, 128], non_empty=True, at_least=1)
+    activation: str = "lrelu"
+    obs_normalization: bool = True  # the official code used none; rsl-rl's running normaliser helps here
+    distribution_cfg: Optional[dict[str, Any]] = None  # the actor's action distribution (rsl-rl's keys)
+
+
+def _actor() -> ModelConfig:
+    return ModelConfig(distribution_cfg={"class_name": "GaussianDistribution", "init_std": 1.0, "std_type": "scalar",
+                                         "std_range": [0.2, 10.0]})  # std floored at 0.2 as in the official code
+
+
+@dataclass
+class AgentConfig:
+    """rsl-rl settings, one actor-critic per hand."""
+
+    num_steps_per_env: int = opt("${task.episode_length}", at_least=1)  # steps per env per PPO iteration (default: one episode, as in the official code)
+    obs_groups: dict[str, list[str]] = opt({"actor": ["policy"], "critic": ["policy"]})
+    algorithm: PPOConfig = field(default_factory=PPOConfig)
+    actor: ModelConfig = field(default_factory=_actor)
+    critic: ModelConfig = field(default_factory=ModelConfig)
+
+
+@dataclass
+class LoggerConfig:
+    name: str = opt(MISSING, choices=("none", "tensorboard", "wandb"))  # where scalars go
+    project: str = "artigrasp"  # wandb project
+    mode: str = "offline"  # wandb: set online (and log in) to upload
+
+
+@dataclass
+class TrainSettings:
+    iterations: int = opt(1000, at_least=1)  # PPO iterations per phase (one rollout of agent.num_steps_per_env steps each)
+    save_interval: int = opt(50, at_least=1)  # checkpoint every N iterations (and at the end)
+    log_interval: int = opt(1, at_least=1)  # console line every N iterations
+    resume: bool = True  # continue from the last complete checkpoint in this run dir
+    init_from: Optional[str] = None  # a phase-1 run dir (or checkpoint dir) to initialise phase 2 from
+    export: bool = True  # write TorchScript/ONNX policies at the end of each phase
+    torch_threads: Optional[int] = opt(1, at_least=1)  # torch intra-op threads (null: torch's default)
+    actor_output_gain: Optional[float] = opt(0.01, above=0)  # scale of the actor's last layer at init (null: rsl-rl's default init)
+
+
+@dataclass
+class EvalSettings:
+    """The evaluation protocols (SPEC §10), after training and in src.evaluate."""
+
+    after_train: bool = False  # run the task's evaluation protocol on the final policies
+    protocols: Optional[list[str]] = opt(None, each_of=PROTOCOLS)  # after_train: these protocols (e.g. [grasp,articulate]; null: the task's)
+    target_angles: list[float] = opt([0.5, 0.75, 1.0, 1.25, 1.5], non_empty=True)  # rad, the articulation protocol's ω̄ per reference
+    max_references: Optional[int] = opt(None, at_least=1)  # cap references per object (null: all)
+    stochastic: bool = False  # false: the policy's mean action (paper protocol); true: sample from it
+    grasp_poses: int = opt(30, at_least=1)  # target 6-DoF poses per grasp reference, drawn from task.target_base
+    synthesis_steps: Optional[int] = opt(300, at_least=0)  # grasp protocol: motion-synthesis steps after task.grasp_steps (null: the task's episode_length)
+    fix_base: Optional[bool] = None  # src.evaluate: null: the setting of the checkpoint's phase (phase 1 fixed, phase 2 free)
+    use_run_config: bool = True  # src.evaluate: take the env and policy settings from the run's .hydra/config.yaml
+    save_motions: bool = False  # src.evaluate: one motion file per trial under <run dir>/motions/ (src/eval/motion.py)
+
+
+# --- other entry points --------------------------------------------------------------------------
+@dataclass
+class BenchSettings:
+    object: str = "box"
+    hands: Optional[list[str]] = opt(["right"], non_empty=True, each_of=SIDES)  # null: task.hands
+    fix_base: bool = True  # phase-1 setting
+    # env: our env vs raw PhysX of the same trajectory; physx: PhysX substeps alone, hands holding
+    # still (in-process envs only); inference: + the actors' forward pass; train: whole PPO
+    # iterations (rollout, returns, updates). Any subset, in this order. The scene build is always timed.
+    measure: list[str] = opt(["env", "physx", "inference", "train"], non_empty=True,
+                             each_of=("env", "physx", "inference", "train"))
+    steps: int = opt(300, at_least=1)  # control steps per repeat (env) and in total (inference)
+    repeats: int = opt(3, at_least=1)
+    rollout_steps: int = opt(100, at_least=1)  # train: steps per env per PPO iteration (agent.num_steps_per_env)
+    train_iterations: int = opt(3, at_least=1)  # train: timed iterations, after one warm-up iteration
+    csv: Optional[str] = None  # also append to this CSV (e.g. bench.csv at the repo root)
+    # e.g. [1,2,4]: one row per sim.num_envs value (on CPU: worker processes), instead of one row
+    # at sim.num_envs. For K workers raw_steps_per_s = steps / (sum of worker PhysX seconds / K).
+    scaling: Optional[list[int]] = opt(None, non_empty=True, at_least=1)
+
+
+@dataclass
+class GenerateSettings:
+    objects: list[str] = opt(["box", "laptop"], non_empty=True)  # chained one after another (paper Fig. 8)
+    grasp_reference: int = opt(0, at_least=0)  # which of each object's grasp references (index, wraps around)
+    articulation_reference: int = opt(0, at_least=0)  # which of its articulation references
+    seed: int = 0  # seeds object i's reset (seed + i): the dynamic task draws its target pose and angle
+    keyframes: int = opt(4, at_least=0)  # frames side by side in <stem>_keyframes.png (matplotlib; 0: none)
+    video: Any = "auto"  # <stem>.mp4 via SAPIEN's renderer: auto (where Vulkan exists) | true | false
+    fps: float = opt(25, above=0)  # video frames per second of motion time
+
+
+@dataclass
+class ShippedAssets:
+    enabled: Optional[bool] = None  # null: only when neither arctic.root nor mano.root is given
+    root: Optional[str] = None  # null: the repository's assets/ (hands/, objects/procedural/, references/procedural/)
+
+
+@dataclass
+class Coacd:
+    threshold: float = opt(0.05, above=0)
+    max_hulls: int = opt(16, at_least=1)
+    seed: int = 0
+
+
+@dataclass
+class Extraction:
+    fps: float = opt(30.0, above=0)
+    contact_threshold: float = opt(0.005, above=0)  # m, vertex to part surface
+    speed_threshold: float = opt(0.05, above=0)  # m/s, base speed of a grasp
+    angle_speed_threshold: float = opt(0.1, above=0)  # rad/s, opening speed of an articulation
+    smooth_frames: int = opt(5, at_least=1)
+    min_frames: int = opt(5, at_least=1)
+    max_gap: int = opt(2, at_least=0)
+    surface_spacing: float = opt(0.002, above=0)  # m, surface sampling of the parts
+
+
+@dataclass
+class Split:
+    train_fraction: float = opt(0.65, above=0, at_most=1)
+    seed: int = 0
+
+
+@dataclass
+class ArcticImport:
+    root: Optional[str] = None  # ARCTIC's data folder, the one holding meta/ and raw_seqs/
+    seqs_dir: Optional[str] = None  # null: <root>/raw_seqs (references and rest poses); or image-based estimates in the same layout
+    image_based: bool = False  # marks the references as image-based (provenance) and writes them apart
+    references: bool = True  # extract references (needs mano.root too)
+    masses: dict[str, Any] = opt({})  # per-object overrides, e.g. {box: {top: 0.13, bottom: 1.0}}; default: ArtiGrasp's table
+    limits: dict[str, Any] = opt({})  # per-object [lower, upper] rad; default [0, pi], espresso 1.5, ketchup 2.5
+    # per-object rest orientation (w, x, y, z), canonical -> world; default: as the object stands
+    # in the sequences' first frames, else on its largest flat face
+    rest_quats: dict[str, Any] = opt({})
+    coacd: Coacd = field(default_factory=Coacd)
+    cache_dir: Optional[str] = None  # CoACD hull cache; null: <out>/cache/coacd
+    extraction: Extraction = field(default_factory=Extraction)
+    split: Split = field(default_factory=Split)
+
+
+@dataclass
+class ManoImport:
+    root: Optional[str] = None  # the folder with MANO_RIGHT.pkl / MANO_LEFT.pkl (mano_v1_2/models)
+    total_mass: float = opt(0.35, above=0)  # kg per hand, shared by the links by hull volume
+
+
+#: run-config sections outside the groups (conf/<entry point>.yaml) -> their schema
+SECTIONS: dict[str, type] = {"train": TrainSettings, "faults": FaultChecks, "eval": EvalSettings,
+                             "bench": BenchSettings, "generate": GenerateSettings, "shipped": ShippedAssets,
+                             "arctic": ArcticImport, "mano": ManoImport}
+#: config group -> its schema (the task group's is per option: TASKS)
+GROUPS: dict[str, type] = {"hand": HandConfig, "objects": ObjectsConfig, "method": MethodConfig, "reward": RewardConfig,
+                           "sim": SimConfig, "curriculum": CurriculumConfig, "agent": AgentConfig, "logger": LoggerConfig}
