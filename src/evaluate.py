@@ -18,6 +18,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from src.cli import hydra_app
+from src.config.store import option_config
 from src.envs.factory import configure_torch, make_batched_env
 from src.eval.motion import load_motion, motion_files
 from src.eval.report import save_trial_motion, score_motion, summary_line, write_results
@@ -28,7 +29,6 @@ from src.eval.trials import (ARTICULATION_TARGET_ANGLES, GRASP_POSES_PER_REFEREN
                              dynamic_trials, grasp_trials)
 from src.rl.checkpoints import load_hand_state
 
-CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 PROTOCOLS = ("grasp", "articulate", "dynamic")
 #: methods without a learned policy (zero residuals on the reference pose)
 POLICY_FREE_METHODS = ("pd_ik",)
@@ -71,12 +71,9 @@ def protocol_config(cfg: DictConfig, protocol: str, overrides=()) -> DictConfig:
         raise ValueError(f"protocol={protocol!r}: choose one of {list(PROTOCOLS)}")
     if str(cfg.task.name) == protocol:
         return cfg
-    path = CONF_DIR / "task" / f"{protocol}.yaml"
-    if not path.is_file():
-        raise ValueError(f"protocol={protocol} needs the task config {path} (its env id and episode settings)")
     given, cfg = cfg, cfg.copy()
     with open_dict(cfg):
-        cfg.task = OmegaConf.load(path)
+        cfg.task = option_config("task", protocol)
         cfg.task.hands = list(given.task.hands)
         for key in explicit_keys(overrides):
             if key.startswith("task."):

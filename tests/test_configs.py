@@ -7,7 +7,8 @@ from pathlib import Path
 import pytest
 from omegaconf import OmegaConf
 
-from src.envs.factory import env_kwargs
+from src.config.env import env_config
+from src.envs.factory import gym_kwargs
 from src.rl.curriculum import phases_from_config
 from tests.conftest import CONF_DIR, compose_cfg
 
@@ -27,8 +28,8 @@ def test_every_group_option_composes(group, option):
     OmegaConf.resolve(cfg)
     assert cfg.task.name and cfg.curriculum.phases
     assert phases_from_config(cfg)
-    kwargs = env_kwargs(cfg, list(cfg.task.hands), fix_base=True)
-    assert kwargs["hands"] == tuple(cfg.task.hands)
+    kwargs = gym_kwargs(cfg, list(cfg.task.hands), fix_base=True)
+    assert kwargs["hands"] == tuple(cfg.task.hands) and kwargs["cfg"].task.name == cfg.task.name
 
 
 def test_evaluate_config_composes():
@@ -51,9 +52,11 @@ def test_phase2_without_phase1_checkpoint_names_the_fix():
 
 
 def test_unknown_object_names_the_field():
+    from src.config_check import check_config
+
     cfg = compose_cfg(["objects.names=[box,teapot]"])
     with pytest.raises(ValueError, match=r"objects.names.*teapot"):
-        env_kwargs(cfg, ["right"], True)
+        check_config(cfg, "train")
 
 
 def test_unknown_reward_term_names_it():
@@ -96,20 +99,18 @@ def test_every_reward_term_a_task_names_resolves_to_a_registered_function(task):
     from src.mdp.terms import RewardTerms
 
     cfg = compose_cfg([f"task={task}"])
-    kwargs = env_kwargs(cfg, ["right"], fix_base=False)
-    assert set(kwargs["reward_weights"]) == set(cfg.task.reward_terms) <= set(REWARD_TERMS)
-    RewardTerms(kwargs["reward_weights"])  # constructs: every name is known
+    env_cfg = env_config(task, cfg)
+    assert set(env_cfg.task.reward_terms) <= set(REWARD_TERMS)
+    RewardTerms({t: env_cfg.reward.weights[t] for t in env_cfg.task.reward_terms})  # constructs: every name is known
 
 
 def test_a_task_naming_an_unknown_term_is_an_error_naming_it():
-    cfg = compose_cfg(["task=grasp", "task.reward_terms=[keypoint_position,grip_strength]"])
-    with pytest.raises(ValueError, match="grip_strength"):
-        env_kwargs(cfg, ["right"], fix_base=True)
+    from src.mdp.terms import RewardTerms
+
     cfg = compose_cfg(["task=grasp", "+reward.weights.grip_strength=1.0", "task.reward_terms=[grip_strength]"])
     with pytest.raises(ValueError, match="grip_strength"):
-        from src.mdp.terms import RewardTerms
-
-        RewardTerms(env_kwargs(cfg, ["right"], fix_base=True)["reward_weights"])
+        env_cfg = env_config("grasp", cfg)
+        RewardTerms({t: env_cfg.reward.weights[t] for t in env_cfg.task.reward_terms})
 
 
 def _diff(a, b, prefix=""):

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 import math
 
 import pytest
@@ -32,10 +31,9 @@ def wide_limits(n: int = 51):
 
 # --- scales ----------------------------------------------------------------------------------
 def test_the_shipped_hand_config_has_the_paper_scales():
-    from omegaconf import OmegaConf
+    from tests.conftest import compose_cfg
 
-    conf = OmegaConf.load(Path(__file__).resolve().parents[1] / "conf" / "hand" / "open.yaml")
-    s = ActionScales(**conf.action_scales)
+    s = ActionScales(**compose_cfg(["hand=open"]).hand.action_scales)
     assert s == PAPER_SCALES
     with pytest.raises(dataclasses.FrozenInstanceError):
         s.fingers = 1.0  # type: ignore[misc]

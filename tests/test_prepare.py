@@ -80,15 +80,15 @@ def test_registry_and_configs_find_the_data(prepared, monkeypatch):
     *_, out = prepared
     monkeypatch.setenv("ARTIGRASP_DATA", str(out))
     from src.assets.registry import object_asset
-    from src.envs.factory import env_kwargs
+    from src.config.env import env_config
 
     assert object_asset("box", "arctic").urdf_path == out / "arctic/objects/box/box.urdf"
-    kw = env_kwargs(compose_cfg(["hand=mano", "objects=arctic", "objects.names=[box]"]), ["right", "left"], True)
-    assert kw["hand_urdfs"]["left"] == str(out / "mano/mano_left.urdf")
-    assert kw["hand_geometry_files"]["right"] == str(out / "mano/mano_right.geometry.json")
+    env_cfg = env_config("articulate", compose_cfg(["hand=mano", "objects=arctic", "objects.names=[box]"]))
+    assert env_cfg.hand.urdf.format(side="left") == str(out / "mano/mano_left.urdf")
+    assert env_cfg.hand.geometry.format(side="right") == str(out / "mano/mano_right.geometry.json")
     # One convention: <objects.reference_dir>/<objects.reference_split>/<object>.json, as prepare writes it.
     cfg = compose_cfg(["objects=arctic", "objects.names=[box]"])
-    assert kw["object_source"] == "arctic" and kw["reference_dir"] == str(out / "arctic/references")
+    assert env_cfg.objects.source == "arctic" and env_cfg.objects.reference_dir == str(out / "arctic/references")
     assert cfg.objects.reference_split == "train"
     for split in ("train", "test"):
         assert (Path(cfg.objects.reference_dir) / split / "box.json").is_file()
@@ -115,8 +115,7 @@ def test_env_resets_and_steps_on_the_mano_hand_and_arctic_object(prepared, monke
     monkeypatch.setenv("ARTIGRASP_DATA", str(out))
     env = gym.make("ArtiGrasp-Articulate-v1", hands=("right",), objects=("box",), object_source="arctic",
                    reference_dir=str(out / "arctic/references"), reference_split="train",
-                   hand_urdfs={"right": str(out / "mano/mano_right.urdf")},
-                   hand_geometry_files={"right": str(out / "mano/mano_right.geometry.json")},
+                   urdf=str(out / "mano/mano_{side}.urdf"), geometry=str(out / "mano/mano_{side}.geometry.json"),
                    num_envs=1, sim_backend="physx_cpu").unwrapped
     try:
         obs, _ = env.reset(seed=0)

@@ -163,7 +163,7 @@ def test_synthesis_carries_a_rigidly_held_object_to_its_target():
 
 
 def test_the_grasp_stage_hands_over_to_synthesis_and_the_wrist_heads_for_the_target(tmp_path):
-    env = make(reference_dir=str(grasp_reference_dir(tmp_path)), fix_base=False, grasp_steps=5, synthesis_steps=60)
+    env = make(reference_dir=str(grasp_reference_dir(tmp_path)), fix_base=False, grasp_steps=5, episode_length=65)
     offset = torch.tensor([[0.0, 0.0, 0.3, 0.0, 0.0, 0.0]])
     _, info = env.reset(seed=0, options={"target_base_offset": offset, "noise": False})
     torch.testing.assert_close(info["target_base_pos"], info["base_pos_init"] + offset[:, :3])
@@ -179,10 +179,9 @@ def test_the_grasp_stage_hands_over_to_synthesis_and_the_wrist_heads_for_the_tar
 
 
 def test_the_composed_dynamic_sequence_visits_its_stages_in_order_and_hands_goals_over(tmp_path):
-    from src.envs.defaults import task_defaults
     from src.envs.dynamic import ARTICULATE, GRASP, LIFT, RELEASE, RELOCATE, SEQUENCE, TRANSIT
 
-    sequence = {**task_defaults("dynamic")["sequence"], "compose": True, "grasp_steps": 4, "lift_steps": 3,
+    sequence = {"compose": True, "grasp_steps": 4, "lift_steps": 3,  # merged into the dynamic task's sequence
                 "relocate_steps": 3, "release_steps": 3, "transit_steps": 4, "articulate_steps": 5}
     env = make("Dynamic", reference_dir=str(grasp_reference_dir(tmp_path)), fix_base=False, sequence=sequence)
     grasps, arts = env.bank.indices("grasp"), env.bank.indices("articulate")
@@ -203,7 +202,7 @@ def test_the_composed_dynamic_sequence_visits_its_stages_in_order_and_hands_goal
     env.close()
     assert seen == [GRASP, LIFT, RELOCATE, RELEASE, TRANSIT, ARTICULATE] and len(SEQUENCE) == 6
     # lift: the base target is its start raised by lift_height; relocate: the episode's target.
-    assert goals_at[LIFT][1][2] == pytest.approx(float(final_target[0, 2]) + sequence["lift_height"], abs=1e-5)
+    assert goals_at[LIFT][1][2] == pytest.approx(float(final_target[0, 2]) + env.cfg.task.sequence.lift_height, abs=1e-5)
     torch.testing.assert_close(goals_at[RELOCATE][1], final_target[0])
     # transit hands the goals over to the articulation reference and its target angle.
     assert goals_at[RELEASE][0] == grasps[0] and goals_at[TRANSIT][0] == arts[0]

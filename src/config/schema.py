@@ -264,8 +264,8 @@ class FaultChecks:
     """Per-env checks for an exploded simulation: the env fails (info["fail"]), the trainer resets it
     alone and counts it."""
 
-    joint_limit_margin: float = opt(0.5, above=0)  # a joint this far (rad or m) past its limit
-    workspace_radius: float = opt(1.5, above=0)  # the object this far (m) from its start
+    joint_limit_margin: float = opt(0.5, at_least=0)  # a joint this far (rad or m) past its limit
+    workspace_radius: float = opt(1.5, at_least=0)  # the object this far (m) from its start
 
 
 @dataclass

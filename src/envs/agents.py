@@ -11,6 +11,7 @@ Hydra (``gym.make(..., robot_uids=("artigrasp_open_hand_right",))``).
 from __future__ import annotations
 
 import hashlib
+import dataclasses
 from dataclasses import astuple, dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -39,7 +40,7 @@ TABLE_IGNORE_BITS = SELF_COLLISION_BIT["right"] | SELF_COLLISION_BIT["left"]
 class HandGains:
     """PD gains per joint group (stiffness in N/m or N·m/rad, damping in N·s/m or N·m·s/rad).
 
-    The values live in ``conf/hand/*.yaml`` (``hand.gains``); :func:`shipped_gains` reads the open hand's.
+    The values are the config's ``hand.gains`` (src.config.schema.PDGains); :func:`shipped_gains` the defaults.
     """
 
     wrist_translation_p: float
@@ -56,12 +57,11 @@ class HandGains:
         return stiffness, damping
 
 
-@lru_cache(maxsize=None)
 def shipped_gains() -> HandGains:
-    """The open hand's gains from ``conf/hand/open.yaml`` (for agents made without Hydra)."""
-    from omegaconf import OmegaConf
+    """The default gains (``hand.gains`` of the config schema), for agents made without a config."""
+    from src.config.schema import PDGains
 
-    return HandGains(**OmegaConf.to_container(OmegaConf.load(REPO_ROOT / "conf" / "hand" / "open.yaml").gains))
+    return HandGains(**dataclasses.asdict(PDGains()))
 
 
 class HandAgent(BaseAgent):

@@ -5,11 +5,11 @@ from __future__ import annotations
 import torch
 from mani_skill.utils.registration import register_env
 
-from src.envs.defaults import episode_length
+from src.config.schema import ArticulateTask
 from src.envs.hand_object import HandObjectEnv
 
 
-@register_env("ArtiGrasp-Articulate-v1", max_episode_steps=episode_length("articulate"))
+@register_env("ArtiGrasp-Articulate-v1", max_episode_steps=ArticulateTask.episode_length)
 class ArticulateEnv(HandObjectEnv):
     """Hands open the object's top part to ω̄ ~ U(task.target_angle_range) (conf/task/articulate.yaml).
 
@@ -22,5 +22,5 @@ class ArticulateEnv(HandObjectEnv):
     episode_metrics = ("success", "angle_error", "max_opening", "base_displacement")
 
     def _success(self, step: dict) -> torch.Tensor:
-        return ((step["opening"] > self.success_cfg["open_threshold"])
-                & (step["base_displacement"] < self.success_cfg["slip_distance"]))
+        success = self.cfg.task.success
+        return (step["opening"] > success.open_threshold) & (step["base_displacement"] < success.slip_distance)

@@ -39,7 +39,7 @@ class GymContract:
     def step(self, action):
         obs, reward, _, truncated, info = super().step(action)
         terminated = info["fail"].clone()
-        if self.terminate_on_success:
+        if self.cfg.task.terminate_on_success:
             terminated |= info["success"]
         return obs, reward, terminated, truncated, info
 

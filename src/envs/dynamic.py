@@ -26,7 +26,7 @@ from __future__ import annotations
 import torch
 from mani_skill.utils.registration import register_env
 
-from src.envs.defaults import episode_length
+from src.config.schema import DynamicTask
 from src.envs.episodes import approach_pose
 from src.envs.hand_object import HandObjectEnv
 from src.envs.stages import Stage, interpolate_pose
@@ -39,7 +39,7 @@ SEQUENCE = ("grasp", "lift", "relocate", "release", "transit", "articulate")
 GRASP, LIFT, RELOCATE, RELEASE, TRANSIT, ARTICULATE = range(len(SEQUENCE))
 
 
-@register_env("ArtiGrasp-Dynamic-v1", max_episode_steps=episode_length("dynamic"))
+@register_env("ArtiGrasp-Dynamic-v1", max_episode_steps=DynamicTask.episode_length)
 class DynamicEnv(HandObjectEnv):
     task_name = "dynamic"
     episode_metrics = ("success", "angle_error", "max_opening", "max_lift", "position_error", "orientation_error",
@@ -47,7 +47,7 @@ class DynamicEnv(HandObjectEnv):
 
     @property
     def compose(self) -> bool:
-        return bool(self.sequence_cfg.get("compose", False))
+        return self.cfg.task.sequence.compose
 
     @property
     def sequence_length(self) -> int:
@@ -55,11 +55,11 @@ class DynamicEnv(HandObjectEnv):
         return sum(st.steps for st in self.stages) if self.compose else 0
 
     def _stage_plan(self) -> tuple[Stage, ...]:
-        if not self.sequence_cfg.get("compose", False):
+        if not self.cfg.task.sequence.compose:
             return (Stage("unified", CONTROL_POLICY, 0),)
-        c = self.sequence_cfg
+        c = self.cfg.task.sequence
         control = (CONTROL_POLICY, CONTROL_SYNTHESIS, CONTROL_SYNTHESIS, CONTROL_SCRIPTED, CONTROL_SCRIPTED, CONTROL_POLICY)
-        return tuple(Stage(name, ctl, int(c[f"{name}_steps"])) for name, ctl in zip(SEQUENCE, control))
+        return tuple(Stage(name, ctl, getattr(c, f"{name}_steps")) for name, ctl in zip(SEQUENCE, control))
 
     # ------------------------------------------------------------------ episodes
     def _initialize_episode(self, env_idx: torch.Tensor, options: dict):
@@ -75,7 +75,7 @@ class DynamicEnv(HandObjectEnv):
             art = self.bank.sample(self.env_object_index[env_idx], self.episode_generator, kind="articulate")
         angle = self._option(options, "target_angle", b)
         if angle is None:
-            lo, hi = self.sequence_cfg["target_angle_range"]
+            lo, hi = self.cfg.task.sequence.target_angle_range
             angle = lo + (hi - lo) * self._uniform(b)
         offset = self._option(options, "target_base_offset", b, 6)
         if offset is None and self._option(options, "target_base_pose", b, 7) is None:
@@ -90,10 +90,10 @@ class DynamicEnv(HandObjectEnv):
 
     def _sequence_offset(self, b: int) -> torch.Tensor:
         """Target base offsets of the dynamic protocol: x, y, z ranges and a yaw about world z."""
-        t = self.sequence_cfg["target_base"]
-        lo = torch.tensor([r[0] for r in t["position_range"]], device=self.device)
-        hi = torch.tensor([r[1] for r in t["position_range"]], device=self.device)
-        yaw = float(t["yaw_range"]) * (2 * self._uniform(b) - 1)
+        t = self.cfg.task.sequence.target_base
+        lo = torch.tensor([r[0] for r in t.position_range], device=self.device)
+        hi = torch.tensor([r[1] for r in t.position_range], device=self.device)
+        yaw = t.yaw_range * (2 * self._uniform(b) - 1)
         return torch.cat((lo + (hi - lo) * self._uniform(b, 3), torch.zeros(b, 2, device=self.device), yaw[:, None]), -1)
 
     def _after_reconfigure(self, options: dict):
@@ -116,7 +116,7 @@ class DynamicEnv(HandObjectEnv):
         ep, out = self.episode, self._step_outputs()
         if stage == LIFT:
             raised = ep.base_pos_init[env_idx].clone()
-            raised[:, 2] += float(self.sequence_cfg["lift_height"])
+            raised[:, 2] += self.cfg.task.sequence.lift_height
             ep.set_targets(env_idx, target_base_pos=raised, target_base_rot=ep.base_rot_init[env_idx])
             ep.base_pos_goal[env_idx] = raised
         elif stage == RELOCATE:
@@ -128,7 +128,7 @@ class DynamicEnv(HandObjectEnv):
             for side in self.sides:
                 pos, rot, fingers = self._hand_now(side, env_idx)
                 active = ep.goals[side]["active"][env_idx]  # a hand the grasp did not use stays put
-                away = approach_pose(pos, centre_w, float(self.sequence_cfg["release_distance"]))
+                away = approach_pose(pos, centre_w, self.cfg.task.sequence.release_distance)
                 self._script(side, env_idx, (pos, rot, fingers), (torch.where(active[:, None], away, pos), rot,
                                                                     torch.where(active[:, None], 0.0, fingers)))
         elif stage == TRANSIT:
@@ -146,10 +146,10 @@ class DynamicEnv(HandObjectEnv):
                 goal = ep.goals[side]
                 part_rot = torch.where((goal["part"][env_idx] == PART_TOP)[:, None, None], top_rot, base_rot)
                 wrist_w = base_pos + mat_vec(part_rot, goal["wrist_pos_p"][env_idx])
-                pregrasp = approach_pose(wrist_w, centre_w, float(self.init_cfg["pregrasp_offset"]))
+                pregrasp = approach_pose(wrist_w, centre_w, self.cfg.task.init.pregrasp_offset)
                 start = self._hand_now(side, env_idx)
                 active = goal["active"][env_idx]
-                fingers = float(self.init_cfg["finger_scale"]) * goal["finger_q"][env_idx]
+                fingers = self.cfg.task.init.finger_scale * goal["finger_q"][env_idx]
                 target = (torch.where(active[:, None], pregrasp, start[0]),
                           torch.where(active[:, None, None], mat_mul(part_rot, goal["wrist_rot_p"][env_idx]), start[1]),
                           torch.where(active[:, None], fingers, start[2]))
@@ -178,7 +178,7 @@ class DynamicEnv(HandObjectEnv):
         self._step_outputs()  # the joints now: the wrist angles are unwrapped to their branch
         stage = ep.stage[scripted]
         fraction = (ep.stage_steps[scripted] + 1).float() / self.stage_lengths[stage]
-        lift = torch.where(stage == TRANSIT, float(self.sequence_cfg["transit_lift"]), 0.0)
+        lift = torch.where(stage == TRANSIT, self.cfg.task.sequence.transit_lift, 0.0)
         for side in self.sides:
             (p0, r0, f0), (p1, r1, f1) = ([t[scripted] for t in self.script_start[side]],
                                           [t[scripted] for t in self.script_goal[side]])
@@ -190,11 +190,11 @@ class DynamicEnv(HandObjectEnv):
 
     # ------------------------------------------------------------------ success
     def _success(self, step: dict) -> torch.Tensor:
-        c = self.success_cfg
+        c = self.cfg.task.success
         if self.compose:
-            return ((step["position_error"] < c["position_error"]) & (step["orientation_error"] < c["orientation_error"])
-                    & ((self.episode.target_angle - step["angle"]).abs() < c["angle_error"])
+            return ((step["position_error"] < c.position_error) & (step["orientation_error"] < c.orientation_error)
+                    & ((self.episode.target_angle - step["angle"]).abs() < c.angle_error)
                     & (self.episode.stage == ARTICULATE))
         grasp = self.bank.is_grasp[self.episode.reference_index]
-        opened = (step["opening"] > c["open_threshold"]) & (step["base_displacement"] < c["slip_distance"])
-        return torch.where(grasp, step["lift_height"] > c["lift_height"], opened)
+        opened = (step["opening"] > c.open_threshold) & (step["base_displacement"] < c.slip_distance)
+        return torch.where(grasp, step["lift_height"] > c.lift_height, opened)

@@ -1,4 +1,4 @@
-"""Building the task envs from a Hydra config (the one place that maps config keys to env kwargs)."""
+"""Building the task envs from a run config: the env reads its sections of it as they are (src.config.env)."""
 
 from __future__ import annotations
 
@@ -8,17 +8,20 @@ import gymnasium as gym
 from omegaconf import DictConfig
 
 import src.envs  # noqa: F401  (registers the ArtiGrasp-* env ids)
-from src.envs import defaults
+from src.config.env import env_config
 
 
-def env_kwargs(cfg: DictConfig, hands: Sequence[str], fix_base: bool) -> dict:
-    """Keyword arguments of ``gym.make(cfg.task.env_id, **kwargs)`` for one env."""
-    return {**defaults.env_kwargs(cfg, hands, fix_base), "max_episode_steps": int(cfg.task.episode_length)}
+def gym_kwargs(cfg: DictConfig, hands: Sequence[str], fix_base: bool) -> dict:
+    """Keyword arguments of ``gym.make(cfg.task.env_id, **kwargs)`` for one env of the run config
+    ``cfg``: the env's config (its sections of ``cfg``, checked), the hands it simulates, whether
+    the object base is fixed, and gym's time limit."""
+    return dict(cfg=env_config(str(cfg.task.name), cfg), hands=tuple(hands), fix_base=bool(fix_base),
+                max_episode_steps=int(cfg.task.episode_length))
 
 
 def make_env(cfg: DictConfig, hands: Sequence[str], fix_base: bool, **overrides):
-    kwargs = {**env_kwargs(cfg, hands, fix_base), **overrides}
-    return gym.make(cfg.task.env_id, **kwargs).unwrapped
+    """The in-process env; ``overrides`` are gym.make keywords (``objects=("box",)``, ``num_envs=1``, ...)."""
+    return gym.make(cfg.task.env_id, **{**gym_kwargs(cfg, hands, fix_base), **overrides}).unwrapped
 
 
 #: ManiSkill's names for the CPU PhysX backend, which holds one sub-scene per env object.
@@ -33,20 +36,19 @@ def make_batched_env(cfg: DictConfig, hands: Sequence[str], fix_base: bool, seed
     given its share of ``objects.names`` (see ``src.envs.parallel``). Otherwise (GPU, or K = 1) it
     is the plain in-process env of :func:`make_env`.
     """
-    kwargs = {**env_kwargs(cfg, hands, fix_base), **overrides}
-    num_envs = int(kwargs["num_envs"])
-    if str(kwargs["sim_backend"]) not in CPU_BACKENDS or num_envs == 1:
+    kwargs = {**gym_kwargs(cfg, hands, fix_base), **overrides}
+    num_envs = int(kwargs.get("num_envs", cfg.sim.num_envs))
+    if str(kwargs.get("sim_backend", cfg.sim.backend)) not in CPU_BACKENDS or num_envs == 1:
         return gym.make(cfg.task.env_id, **kwargs).unwrapped
     from src.envs.parallel import ParallelHandObjectEnv
 
     return ParallelHandObjectEnv(cfg.task.env_id, kwargs, num_workers=num_envs,
-                                 seed=int(cfg.seed if seed is None else seed),
-                                 start_method=cfg.sim.get("start_method"))
+                                 seed=int(cfg.seed if seed is None else seed), start_method=cfg.sim.start_method)
 
 
 def configure_torch(cfg: DictConfig) -> None:
     """Process-wide torch settings every entry point applies (``train.torch_threads``)."""
-    if cfg.train.get("torch_threads"):
+    if cfg.train.torch_threads:
         # Tiny MLPs and batched env math: extra intra-op threads only contend with the simulator
         # (a 276x128 linear layer took 130 us on 2 threads vs 21 us on 1 here).
         import torch

@@ -5,13 +5,13 @@ from __future__ import annotations
 import torch
 from mani_skill.utils.registration import register_env
 
-from src.envs.defaults import episode_length
+from src.config.schema import GraspTask
 from src.envs.hand_object import HandObjectEnv
 from src.envs.stages import Stage
 from src.envs.step_math import CONTROL_POLICY, CONTROL_SYNTHESIS, STAGE_SYNTHESIS
 
 
-@register_env("ArtiGrasp-Grasp-v1", max_episode_steps=episode_length("grasp"))
+@register_env("ArtiGrasp-Grasp-v1", max_episode_steps=GraspTask.episode_length)
 class GraspEnv(HandObjectEnv):
     """Grasp references (conf/task/grasp.yaml): contacts with the whole object count, target angle 0.
 
@@ -27,12 +27,15 @@ class GraspEnv(HandObjectEnv):
     episode_metrics = ("success", "max_lift", "lift_height", "position_error", "orientation_error", "base_displacement")
 
     def _stage_plan(self) -> tuple[Stage, ...]:
-        grasp = Stage("grasp", CONTROL_POLICY, self.grasp_steps)
-        return (grasp, Stage("synthesis", CONTROL_SYNTHESIS, self.synthesis_steps)) if self.synthesis_steps > 0 else (grasp,)
+        task = self.cfg.task
+        grasp_steps = task.grasp_steps or task.episode_length
+        grasp = Stage("grasp", CONTROL_POLICY, grasp_steps)
+        synthesis_steps = task.episode_length - grasp_steps
+        return (grasp, Stage("synthesis", CONTROL_SYNTHESIS, synthesis_steps)) if synthesis_steps > 0 else (grasp,)
 
     def _on_enter_stage(self, env_idx: torch.Tensor, stage: int) -> None:
         if stage == STAGE_SYNTHESIS:
             self.episode.base_pos_goal[env_idx] = self.episode.target_base_pos[env_idx]
 
     def _success(self, step: dict) -> torch.Tensor:
-        return step["lift_height"] > self.success_cfg["lift_height"]
+        return step["lift_height"] > self.cfg.task.success.lift_height

@@ -12,12 +12,15 @@ each hand (``src.mdp.features``). Actions: a dict ``{side: (N, 51)}`` of residua
 (N, 51·H) tensor in ``self.sides`` order. ``info["hand_reward"][side]`` is each hand's reward, which
 is what the per-hand learners train on; the env's scalar reward is their sum.
 
-Keyword arguments are those of :func:`src.envs.defaults.env_kwargs`; any not given take the
-task's shipped config (:func:`src.envs.defaults.task_defaults`).
+The env is built from its config (:class:`src.config.schema.EnvConfig`, ``self.cfg``): the task's
+schema defaults, then ``cfg=`` (a run config or part of one), then keywords naming single options
+(``residual_base="reference"``; :mod:`src.config.env`). ``hands`` and ``fix_base`` are the env's
+own: which hands it simulates and whether the object base is fixed (the curriculum phase's).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Sequence
 
@@ -30,10 +33,10 @@ from mani_skill.utils.structs.types import DefaultMaterialsConfig, GPUMemoryConf
 from src.assets.hand import (TIP_KEYPOINT_INDICES, canonical_to_sapien_index, check_side, contact_link_names,
                              open_hand_geometry, sapien_to_canonical_index)
 from src.assets.registry import object_asset
+from src.config.env import env_config
 from src.envs.agents import OPEN_HAND_URDF, HandGains, make_hand_agent
 from src.envs.cameras import CameraMixin, render_backend_for
 from src.envs.contract import GymContract
-from src.envs.defaults import task_defaults
 from src.envs.episodes import EpisodeTensors, approach_pose, pose_from_vector, target_base_pose
 from src.envs.gpu import apply_drive_targets, clear_sim_state
 from src.envs.references import ReferenceBank, default_reference_dir
@@ -49,61 +52,34 @@ from src.mdp.terms import RewardTerms
 
 #: Stages of a control step timed in ``HandObjectEnv.stage_seconds``.
 STAGES = ("read", "step_math", "action_math", "drive_targets", "physics")
-INIT_KEYS = ("pregrasp_offset", "finger_scale", "noise_xy", "noise_z", "noise_joint", "inactive_offset")
 
 
 class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
     SUPPORTED_OBS_MODES = ("state_dict", "state", "none")
     SUPPORTED_REWARD_MODES = ("dense", "normalized_dense", "sparse", "none")
-    task_name = "articulate"  # conf/task/<task_name>.yaml holds the defaults
+    task_name = "articulate"  # its config's schema: src.config.schema.TASKS[task_name]
     #: info keys the trainer averages over finished episodes (``episode/<key>`` in the logs).
     episode_metrics: tuple[str, ...] = ("success", "base_displacement")
 
-    def __init__(self, *args, hands: Sequence[str] = ("right",), **kwargs):
-        options = task_defaults(self.task_name)
-        options.update({k: kwargs.pop(k) for k in list(kwargs) if k in options})
+    def __init__(self, *args, hands: Sequence[str] = ("right",), fix_base: bool = True, cfg=None, **kwargs):
+        self.cfg = cfg = env_config(self.task_name, cfg, kwargs)  # takes the config keywords out of kwargs
         self.sides = tuple(check_side(s) for s in hands)
         if len(set(self.sides)) != len(self.sides) or not self.sides:
             raise ValueError(f"hands must be a non-empty list of distinct sides from ('right', 'left'), got {list(hands)}")
-        objects = options["objects"]
-        self.object_names = [objects] if isinstance(objects, str) else list(objects)
-        self.object_source = options["object_source"]
-        self.fix_base = bool(options["fix_base"])
+        self.fix_base = bool(fix_base)
+        self.object_names = list(cfg.objects.names)
+        self.object_source = cfg.objects.source
         self.assets = {name: object_asset(name, self.object_source) for name in dict.fromkeys(self.object_names)}
-        self.reference_dir = str(options["reference_dir"] or default_reference_dir(self.object_source))
-        self.hand_urdfs = {s: str((options["hand_urdfs"] or {}).get(s, OPEN_HAND_URDF[s])) for s in self.sides}
-        self.hand_length = float(options["hand_length"])
+        self.reference_dir = str(cfg.objects.reference_dir or default_reference_dir(self.object_source))
+        hand = cfg.hand
+        self.hand_urdfs = {s: hand.urdf.format(side=s) if hand.urdf else str(OPEN_HAND_URDF[s]) for s in self.sides}
         # A hand other than the open one (e.g. the MANO hand built by `python -m src.prepare`) ships
         # its FK geometry as JSON beside its URDF; the open hand's is computed from hand_length.
-        self.hand_geometry_files = {s: str(p) for s, p in (options["hand_geometry_files"] or {}).items()}
-        self.gains = HandGains(**options["gains"])
-        self.synthesis_gains = dict(options["synthesis_gains"])
-        self.action_scales = ActionScales(**options["action_scales"])
-        if options["residual_base"] not in ("current", "reference"):
-            raise ValueError(f"residual_base={options['residual_base']!r}: choose 'current' (paper: residuals on the "
-                             "current joints) or 'reference' (residuals on the reference pose)")
-        self.residual_base = options["residual_base"]
-        self.reward_terms = RewardTerms(options["reward_weights"], clip=options["reward_clip"])
-        self.impulse_cap_per_kg = float(options["impulse_cap_per_kg"])
-        self.keypoint_tip_ratio = float(options["keypoint_tip_ratio"])
-        self.articulation_features = bool(options["articulation_features"])
-        self.init_cfg = dict(options["init"])
-        unknown, missing = set(self.init_cfg) - set(INIT_KEYS), set(INIT_KEYS) - set(self.init_cfg)
-        if unknown or missing:
-            raise ValueError(f"init options: unknown {sorted(unknown)}, missing {sorted(missing)}; expected {list(INIT_KEYS)}")
-        self.target_angle_range = tuple(float(x) for x in options["target_angle_range"])
-        self.target_base_cfg = dict(options["target_base"])
-        self.success_cfg = dict(options["success"])
-        self.grasp_steps = int(options["grasp_steps"])
-        self.synthesis_steps = int(options["synthesis_steps"])
-        self.synthesis_rates = tuple(options["synthesis_rates"])
-        self.sequence_cfg = dict(options["sequence"] or {})
-        self.friction = float(options["friction"])
-        self.solver_position_iterations = int(options["solver_position_iterations"])
-        self.compile_step_math = bool(options["compile_step_math"])
-        self.terminate_on_success = bool(options["terminate_on_success"])
-        self.wrist_angle_lead = float(options["wrist_angle_lead"])
-        self.fault_checks = dict(options["fault_checks"])
+        self.hand_geometry_files = {s: hand.geometry.format(side=s) for s in self.sides} if hand.geometry else {}
+        self.gains = HandGains(**dataclasses.asdict(hand.gains))
+        self.action_scales = ActionScales(**dataclasses.asdict(hand.action_scales))
+        self.residual_base = cfg.method.residual_base or hand.residual_base  # a method's (pd_ik) wins
+        self.reward_terms = RewardTerms({t: cfg.reward.weights[t] for t in cfg.task.reward_terms}, clip=cfg.reward.clip)
         self.stages = self._stage_plan()
         if len(self.sides) > 1:  # how often a shared env's episode is bi-manual (phase 2)
             self.episode_metrics = (*type(self).episode_metrics, "both_hands")
@@ -113,13 +89,15 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         self.stage_seconds = dict.fromkeys(STAGES, 0.0)
         # CPU generator of every episode draw (see reset): the same stream on the CPU and GPU backends.
         self.episode_generator = torch.Generator().manual_seed(0)
-        self.bank = ReferenceBank(self.object_names, self.reference_dir, options["reference_kinds"], self.sides,
-                                  split=options["reference_split"])
+        self.bank = ReferenceBank(self.object_names, self.reference_dir, cfg.task.reference_kinds, self.sides,
+                                  split=cfg.objects.reference_split)
         agent_classes = tuple(make_hand_agent(s, self.hand_urdfs[s], self.gains) for s in self.sides)
         # More objects than sub-scenes (a CPU env holds one): rebuild the scene at every reset,
         # cycling through the objects, so every object is trained on.
         self._scene_builds = 0
-        if len(self.object_names) > int(kwargs.get("num_envs", 1)):
+        kwargs.setdefault("num_envs", cfg.sim.num_envs)
+        kwargs.setdefault("sim_backend", cfg.sim.backend)
+        if len(self.object_names) > int(kwargs["num_envs"]):
             kwargs.setdefault("reconfiguration_freq", 1)
         kwargs.setdefault("obs_mode", "state_dict")
         kwargs.setdefault("reward_mode", "dense")
@@ -135,8 +113,9 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
             sim_freq=400,
             control_freq=100,
             spacing=3,
-            scene_config=SceneConfig(solver_position_iterations=self.solver_position_iterations),
-            default_materials_config=DefaultMaterialsConfig(static_friction=self.friction, dynamic_friction=self.friction),
+            scene_config=SceneConfig(solver_position_iterations=self.cfg.sim.solver_position_iterations),
+            default_materials_config=DefaultMaterialsConfig(static_friction=self.cfg.objects.friction,
+                                                            dynamic_friction=self.cfg.objects.friction),
             gpu_memory_config=GPUMemoryConfig(max_rigid_contact_count=2**21, max_rigid_patch_count=2**19,
                                               found_lost_pairs_capacity=2**26),
         )
@@ -186,7 +165,7 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         self.object_centre_c = torch.tensor([closed_centre(a) for a in asset_list], dtype=torch.float32, device=dev)
         self.angle_limits = torch.tensor([a.limits for a in asset_list], dtype=torch.float32, device=dev)
         keypoint_scale = torch.ones(21, device=dev)
-        keypoint_scale[list(TIP_KEYPOINT_INDICES)] = self.keypoint_tip_ratio
+        keypoint_scale[list(TIP_KEYPOINT_INDICES)] = self.cfg.reward.tip_ratio
         self.keypoint_scale = keypoint_scale
         self.max_opening = torch.zeros(n, device=dev)
         self.max_lift = torch.zeros(n, device=dev)
@@ -206,16 +185,20 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         self.to_sapien = {s: torch.as_tensor(canonical_to_sapien_index(s), device=dev) for s in self.sides}
         self._cpu_reader = None if self.gpu_sim_enabled else CpuSimReader(self)
         self._contacts_valid = torch.zeros(n, dtype=torch.bool, device=dev)
-        self.step_math = StepMath(self.sides, self.kin, self.reward_terms, self.fix_base, self.articulation_features,
-                                  self.impulse_cap_per_kg, self.keypoint_scale, **self.fault_checks)
-        gains = self.gains
-        ratio = torch.tensor([self.synthesis_gains["wrist_translation_p"] / gains.wrist_translation_p] * 3
-                             + [self.synthesis_gains["wrist_rotation_p"] / gains.wrist_rotation_p] * 3, device=dev)
+        cfg = self.cfg
+        self.step_math = StepMath(self.sides, self.kin, self.reward_terms, self.fix_base, cfg.method.features.articulation,
+                                  cfg.reward.impulse_cap_per_kg, self.keypoint_scale,
+                                  joint_limit_margin=cfg.faults.joint_limit_margin, workspace_radius=cfg.faults.workspace_radius)
+        gains, stiff = self.gains, cfg.hand.synthesis_gains
+        ratio = torch.tensor([stiff.wrist_translation_p / gains.wrist_translation_p] * 3
+                             + [stiff.wrist_rotation_p / gains.wrist_rotation_p] * 3, device=dev)
+        synthesis = cfg.task.synthesis
         self.action_math = ActionMath(self.sides, self.kin, self.action_scales, self.residual_base,
-                                      self.synthesis_rates if any(st.control == CONTROL_SYNTHESIS for st in self.stages)
-                                      else None, ratio, self.wrist_angle_lead)
+                                      (synthesis.position_rate, synthesis.rotation_rate)
+                                      if any(st.control == CONTROL_SYNTHESIS for st in self.stages) else None,
+                                      ratio, cfg.method.wrist_angle_lead)
         self._step_fn = self.step_math
-        if self.compile_step_math:
+        if cfg.sim.compile:
             # On CPU the kernels are cheap and the Python wrapper around them is not (a hundred
             # buffer views per call): a C++ wrapper halves the call (190 -> 110 us on one env).
             # The action math is a few ops: compiled, it measured no faster than eager. Static
@@ -227,7 +210,7 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
     def _hand_geometry(self, side: str):
         path = self.hand_geometry_files.get(side)
         if path is None:
-            return open_hand_geometry(side, self.hand_length)
+            return open_hand_geometry(side, self.cfg.hand.hand_length)
         from src.assets.hand import load_hand_geometry
 
         return load_hand_geometry(path)
@@ -274,7 +257,7 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
             ep.assign_reference(env_idx, self.bank, ref, self.kin)
             angle = self._option(options, "target_angle", b)
             if angle is None:
-                lo, hi = self.target_angle_range
+                lo, hi = self.cfg.task.target_angle_range
                 # A grasp keeps the part closed; articulation targets are drawn from the task's range.
                 angle = torch.where(self.bank.is_grasp[ref], 0.0, lo + (hi - lo) * self._uniform(b))
             ep.set_targets(env_idx, target_angle=angle)
@@ -305,28 +288,29 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
             return pose_from_vector(pose)
         offset = self._option(options, "target_base_offset", b, 6)
         if offset is None:
-            (xlo, xhi), (ylo, yhi), (zlo, zhi) = self.target_base_cfg["position_range"]
+            target = self.cfg.task.target_base
+            (xlo, xhi), (ylo, yhi), (zlo, zhi) = target.position_range
             lo = torch.tensor([xlo, ylo, zlo], device=self.device)
             hi = torch.tensor([xhi, yhi, zhi], device=self.device)
-            noise = float(self.target_base_cfg["rotation_noise"])
+            noise = target.rotation_noise
             offset = torch.cat((lo + (hi - lo) * self._uniform(b, 3), noise * (2 * self._uniform(b, 3) - 1)), -1)
         return target_base_pose(base_pos, base_rot, offset)
 
     def _initialize_hand(self, side, env_idx, part_pos, part_rot, centre_w):
-        b, cfg, goal = len(env_idx), self.init_cfg, self.episode.goals[side]
+        b, cfg, goal = len(env_idx), self.cfg.task.init, self.episode.goals[side]
         kin, active = self.kin[side], goal["active"][env_idx]
         wrist_w = part_pos + mat_vec(part_rot, goal["wrist_pos_p"][env_idx])
         wrist_rot_w = part_rot @ goal["wrist_rot_p"][env_idx]
-        start = approach_pose(wrist_w, centre_w, cfg["pregrasp_offset"])
+        start = approach_pose(wrist_w, centre_w, cfg.pregrasp_offset)
         noise = self._noise_scale
-        start[:, :2] += (2 * self._uniform(b, 2) - 1) * cfg["noise_xy"] * noise
-        start[:, 2] += cfg["noise_z"] * noise
-        parked = centre_w + torch.tensor([0.0, -1.0 if side == "right" else 1.0, 0.5]) * cfg["inactive_offset"]
+        start[:, :2] += (2 * self._uniform(b, 2) - 1) * cfg.noise_xy * noise
+        start[:, 2] += cfg.noise_z * noise
+        parked = centre_w + torch.tensor([0.0, -1.0 if side == "right" else 1.0, 0.5]) * cfg.inactive_offset
         root_pos = torch.where(active[:, None], start, parked)
         root_rot = torch.where(active[:, None, None], wrist_rot_w, torch.eye(3).expand(b, 3, 3))
         q = torch.zeros(b, 51)
-        q[:, 6:] = cfg["finger_scale"] * goal["finger_q"][env_idx]
-        q[:, 3:] += (2 * self._uniform(b, 48) - 1) * cfg["noise_joint"] * noise
+        q[:, 6:] = cfg.finger_scale * goal["finger_q"][env_idx]
+        q[:, 3:] += (2 * self._uniform(b, 48) - 1) * cfg.noise_joint * noise
         q = torch.where(active[:, None], kin.clip(q), torch.zeros_like(q))
         self.episode.root_pos[side][env_idx], self.episode.root_rot[side][env_idx] = root_pos, root_rot
         self.episode.hold_q[side][env_idx] = q

@@ -26,6 +26,8 @@ from collections.abc import Sequence
 import numpy as np
 import torch
 
+from src.config.schema import ObjectsConfig
+
 #: How long close() waits for a worker to exit cleanly before terminating it (s).
 CLOSE_TIMEOUT_S = 5.0
 #: While waiting for a reply, how often to check that the worker is still alive (s).
@@ -170,7 +172,8 @@ class ParallelHandObjectEnv:
         self.device = torch.device("cpu")
         self.gpu_sim_enabled = False
         self.seed = int(seed)
-        objects = env_kwargs.get("objects", ("box",))
+        cfg = env_kwargs.get("cfg")
+        objects = env_kwargs.get("objects") or (cfg.objects.names if cfg is not None else ObjectsConfig().names)
         objects = [objects] if isinstance(objects, str) else list(objects)
         self.worker_objects = [list(o) for o in (worker_objects or assign_objects(objects, self.num_workers))]
         if len(self.worker_objects) != self.num_workers:

@@ -4,7 +4,7 @@ It mirrors the task environment's physics (``src.envs``) without ManiSkill: 400 
 100 Hz control, 20 solver position iterations, one friction coefficient for every contact, hand
 links without gravity (ManiSkill's way of balancing the passive forces of a PD-driven robot),
 fixed hand roots with the six wrist joints driven in the root frame, the hands passing through
-the table and never colliding with themselves, hand PD gains from ``conf/hand/open.yaml``.
+the table and never colliding with themselves, hand PD gains of the config's defaults (``hand.gains``).
 
 Everything is in the canonical joint order of ``src.assets.hand.joint_names``; conversions to
 SAPIEN's order happen here. One :class:`HandObjectSim` is built per object and reused for every
@@ -15,18 +15,15 @@ only on the object's own trial sequence, never on other objects.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import sapien
-import yaml
 from sapien import physx
 
 from src.assets.hand import open_hand_geometry, contact_link_names, sapien_to_canonical_index
 from src.assets.registry import REPO_ROOT, ObjectAsset
 
 HAND_URDF = {side: REPO_ROOT / "assets" / "hands" / f"open_{side}.urdf" for side in ("right", "left")}
-HAND_CONFIG = REPO_ROOT / "conf" / "hand" / "open.yaml"
 TABLE_HALF_SIZE = (0.6, 0.6, 0.05)  # top at z = 0, as in the environment
 # Collision group 2 bits: shapes sharing one never collide (the environment's scheme).
 SELF_BIT = {"right": 1 << 24, "left": 1 << 23}
@@ -42,19 +39,20 @@ class SimSettings:
     control_freq: int = 100
     friction: float = 1.0
     solver_position_iterations: int = 20
-    hand_config: Path = HAND_CONFIG
+    gains: dict | None = None  # PD gains (hand.gains keys); None: the config's defaults
 
     @property
     def substeps(self) -> int:
         return self.sim_freq // self.control_freq
 
 
-def hand_gains(path: Path = HAND_CONFIG) -> dict:
-    """The ``gains`` block of a hand config: one place for every PD gain."""
-    cfg = yaml.safe_load(Path(path).read_text())
-    if not isinstance(cfg, dict) or not isinstance(cfg.get("gains"), dict):
-        raise ValueError(f"{path}: expected a 'gains' mapping (wrist_translation_p, ..., force_limit)")
-    return cfg["gains"]
+def hand_gains(settings: SimSettings) -> dict:
+    """The PD gains of ``settings``, else the config's defaults (src.config.schema.PDGains)."""
+    from dataclasses import asdict
+
+    from src.config.schema import PDGains
+
+    return dict(settings.gains) if settings.gains is not None else asdict(PDGains())
 
 
 def _configure_physx(settings: SimSettings) -> None:
@@ -155,7 +153,7 @@ class HandObjectSim:
         self.hinge = self.obj.get_active_joints()[0]
         self.hinge.set_friction(0.0)  # SAPIEN ignores URDF joint friction and would leave PhysX's 0.05
         self.parts = {link.name: link for link in self.obj.get_links()}
-        gains = hand_gains(settings.hand_config)
+        gains = hand_gains(settings)
         self.hands = {side: _Hand(self.scene, side, gains) for side in sides}
         self._link_of = {}
         for side, hand in self.hands.items():
