@@ -43,11 +43,17 @@ class TargetBase:
 
 
 @dataclass
-class SynthesisRates:
-    """Motion synthesis: fraction of the remaining object-pose error per step, min(1, rate x k)."""
+class Synthesis:
+    """Motion synthesis: how the wrists carry a held object to its target pose."""
 
-    position_rate: float = opt(0.001, at_least=0)
-    rotation_rate: float = opt(0.0005, at_least=0)
+    # profile: a minimum-jerk path of the base from where the stage found it to the target in
+    # `duration` s, wrists carried at their start offset (ours) | ramp: min(1, rate x k) of the
+    # remaining error per step (official), which tosses the object out of the hand near the target
+    # (docs/differences.md)
+    schedule: str = opt("profile", choices=("profile", "ramp"))
+    duration: float = opt(1.5, above=0)  # s, the profile's path
+    position_rate: float = opt(0.001, at_least=0)  # ramp only
+    rotation_rate: float = opt(0.0005, at_least=0)  # ramp only
 
 
 @dataclass
@@ -115,7 +121,8 @@ class TaskConfig:
     reward_terms: list[str] = opt(list(PAPER_REWARD_WEIGHTS))  # terms of this task (src/mdp/rewards.py), weighted by reward.weights
     target_angle_range: list[float] = opt(MISSING, length=2)  # rad, target angle ω̄ ~ U(lo, hi) per episode of an articulation reference
     target_base: TargetBase = field(default_factory=TargetBase)
-    synthesis: SynthesisRates = field(default_factory=SynthesisRates)
+    retarget_steps: Optional[int] = opt(None, at_least=1)  # draw a new target every this many steps (null: one per episode; pinned targets stay)
+    synthesis: Synthesis = field(default_factory=Synthesis)
     success: SuccessThresholds = field(default_factory=SuccessThresholds)
     init: InitPose = field(default_factory=InitPose)
     grasp_steps: Optional[int] = opt(None, at_least=1)  # control steps of a grasp stage before motion synthesis (grasp task; null: none)
@@ -179,10 +186,14 @@ class PDGains:
 @dataclass
 class SynthesisGains:
     """Wrist stiffness while motion synthesis carries the object (SPEC §2: P 1000), applied through
-    the drives by scaling the target error, so the switch is per env at run time; damping stays."""
+    the drives by scaling the target error, so the switch is per env at run time; damping stays.
+    The scaling is a feedback at the 100 Hz control rate: the rotation drives (P 50, D 0.5) settle
+    within one control step, so scaling their error by 1000/50 = 20 diverges (the wrist spins, the
+    object is dropped). They keep their own stiffness: ratio 1. The translation drives (time
+    constant ~5 steps) take 2.5x stably."""
 
     wrist_translation_p: float = opt(1000.0, above=0)
-    wrist_rotation_p: float = opt(1000.0, above=0)
+    wrist_rotation_p: float = opt(50.0, above=0)  # = gains.wrist_rotation_p
 
 
 @dataclass
@@ -208,6 +219,9 @@ class HandConfig:
     gains: PDGains = field(default_factory=PDGains)
     synthesis_gains: SynthesisGains = field(default_factory=SynthesisGains)
     residual_base: str = opt("current", choices=RESIDUAL_BASES)  # fingers/wrist rotation: residual on the current joints (paper) | on the reference
+    # wrist-translation residual: root (paper: the hand's root frame) | opening (the part's opening
+    # frame at the reference wrist: +x opens the part; CPU presets)
+    wrist_action_frame: str = opt("root", choices=("root", "opening"))
     action_scales: ActionScaleConfig = field(default_factory=ActionScaleConfig)
 
 
@@ -228,6 +242,17 @@ class Features:
 
 
 @dataclass
+class ScriptedControl:
+    """The scripted controller's law (method=scripted, src/eval/scripted.py)."""
+
+    feed_forward: float = opt(MISSING, at_least=0)  # m of wrist push along the opening direction, always on while opening
+    angle_gain: float = opt(MISSING, at_least=0)  # m per rad of target-angle error
+    velocity_gain: float = opt(MISSING, at_least=0)  # m per rad/s of opening speed (damping)
+    max_push: float = opt(MISSING, at_least=0)  # m, |push| cap
+    squeeze: float = opt(MISSING, at_least=0)  # grasps: extra finger flexion, a fraction of the reference angles
+
+
+@dataclass
 class MethodConfig:
     """The method: observation features and how the wrist follows the part."""
 
@@ -235,6 +260,7 @@ class MethodConfig:
     features: Features = field(default_factory=Features)
     wrist_angle_lead: float = opt(0.0, at_least=0)  # rad per step the wrist target leads the part toward ω̄ (0: guidance on the part as it is)
     residual_base: Optional[str] = opt(None, choices=RESIDUAL_BASES)  # overrides hand.residual_base when set (pd_ik: reference)
+    scripted: Optional[ScriptedControl] = None  # method=scripted: the controller's gains
 
 
 @dataclass
