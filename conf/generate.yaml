@@ -12,16 +12,7 @@ defaults:
 
 checkpoint: null             # a training run dir: its policies (null: zero residuals, PD+IK)
 motion: null                 # a motion file (.npz): draw its pictures only, nothing simulated
-task:
-  hands: [right, left]
-generate:
-  objects: [box, laptop]     # chained one after another (paper Fig. 8)
-  grasp_reference: 0         # which of each object's grasp references (index, wraps around)
-  articulation_reference: 0  # which of its articulation references
-  seed: 0                    # seeds object i's reset (seed + i): the dynamic task draws its target pose and angle
-  keyframes: 4               # frames side by side in <stem>_keyframes.png (matplotlib; 0: none)
-  video: auto                # <stem>.mp4 via SAPIEN's renderer: auto (where Vulkan exists) | true | false
-  fps: 25                    # video frames per second of motion time
+# generate: GenerateSettings in src/config/schema.py (generate.objects, generate.video, ...)
 
 hydra:
   run:

@@ -5,10 +5,7 @@ defaults:
 
 name: full
 phases:
-  - name: phase1
-    fix_base: true
-    shared_env: false
-    init_from_previous: false
+  - name: phase1             # fixed base, one env per hand (a Phase's defaults)
   - name: phase2
     fix_base: false
     shared_env: true

@@ -8,4 +8,3 @@ phases:
   - name: phase2
     fix_base: false
     shared_env: true
-    init_from_previous: false

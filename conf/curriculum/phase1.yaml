@@ -5,7 +5,4 @@ defaults:
 
 name: phase1
 phases:
-  - name: phase1
-    fix_base: true
-    shared_env: false
-    init_from_previous: false
+  - name: phase1             # fixed base, one env per hand, fresh policies (a Phase's defaults)

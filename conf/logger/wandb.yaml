@@ -2,6 +2,4 @@ defaults:
   - /schema/logger@_here_
   - _self_
 
-name: wandb
-project: artigrasp
-mode: offline                # set online (and log in) to upload
+name: wandb                  # logger.project, logger.mode: offline unless set online (and logged in)

@@ -9,4 +9,4 @@ defaults:
 name: dgrasp
 features:
   articulation: false        # no I_art in the observation
-wrist_angle_lead: 0.1         # articulation wrist by IK on the rotating part (rad per step toward ω̄)
+wrist_angle_lead: 0.1        # articulation wrist by IK on the rotating part (rad per step toward ω̄)

@@ -8,6 +8,4 @@ defaults:
 
 name: pd_ik
 residual_base: reference     # overrides hand.residual_base when the env is built for evaluation
-features:
-  articulation: true         # observation layout only; no policy reads it
-wrist_angle_lead: 0.1         # IK wrist: on the part turned this far (rad per step) toward ω̄
+wrist_angle_lead: 0.1        # IK wrist: on the part turned this far (rad per step) toward ω̄

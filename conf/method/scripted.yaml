@@ -9,10 +9,7 @@ defaults:
 
 name: scripted
 residual_base: reference     # overrides hand.residual_base when the env is built for evaluation
-features:
-  articulation: true         # the controller reads I_art (hinge axis, axis-to-wrist vector)
-wrist_angle_lead: 0.0
-scripted:
+scripted:                    # (the controller reads I_art: method.features.articulation stays true)
   feed_forward: 0.0025       # m: holds a lid against gravity (without it the box lid stops short)
   angle_gain: 0.3            # m per rad of target-angle error (steady error ~0.03 rad on the espresso machine)
   velocity_gain: 0.03        # m per rad/s of opening speed (damps the stiffer law)

@@ -9,5 +9,3 @@ names: [box, espressomachine, ketchup, laptop, microwave, mixer, notebook, waffl
 # References: <reference_dir>/<reference_split>/<object>.json, as prepare writes them
 # ($ARTIGRASP_DATA/arctic/references/{train,test}/). A run's saved config keeps the resolved path.
 reference_dir: ${oc.env:ARTIGRASP_DATA,${oc.env:HOME}/.artigrasp}/arctic/references
-reference_split: train       # train | test (evaluation on held-out references: objects.reference_split=test)
-friction: 1.0

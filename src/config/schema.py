@@ -238,6 +238,8 @@ class ObjectsConfig:
 
 @dataclass
 class Features:
+    """Which feature blocks the observation holds."""
+
     articulation: bool = True  # I_art in the observation (D-Grasp: false)
 
 
@@ -310,6 +312,8 @@ class EnvConfig:
 # --- training --------------------------------------------------------------------------------------
 @dataclass
 class Phase:
+    """One curriculum phase (its defaults: phase 1's setting)."""
+
     name: str = MISSING
     fix_base: bool = True  # base fixed to the table
     shared_env: bool = False  # both hands in one env (else one env per hand)
@@ -318,6 +322,8 @@ class Phase:
 
 @dataclass
 class CurriculumConfig:
+    """The training phases, in order; a run trains each for train.iterations."""
+
     name: str = MISSING
     phases: list[Phase] = opt(MISSING, non_empty=True)
 
@@ -370,6 +376,8 @@ class AgentConfig:
 
 @dataclass
 class LoggerConfig:
+    """Where the training scalars go (W&B offline unless set online)."""
+
     name: str = opt(MISSING, choices=("none", "tensorboard", "wandb"))  # where scalars go
     project: str = "artigrasp"  # wandb project
     mode: str = "offline"  # wandb: set online (and log in) to upload
@@ -377,6 +385,8 @@ class LoggerConfig:
 
 @dataclass
 class TrainSettings:
+    """The training loop (src.train)."""
+
     iterations: int = opt(1000, at_least=1)  # PPO iterations per phase (one rollout of agent.num_steps_per_env steps each)
     save_interval: int = opt(50, at_least=1)  # checkpoint every N iterations (and at the end)
     log_interval: int = opt(1, at_least=1)  # console line every N iterations
@@ -406,6 +416,8 @@ class EvalSettings:
 # --- other entry points --------------------------------------------------------------------------
 @dataclass
 class BenchSettings:
+    """The benchmark (src.bench): one row per run, appended to bench.csv in its run dir."""
+
     object: str = "box"
     hands: Optional[list[str]] = opt(["right"], non_empty=True, each_of=SIDES)  # null: task.hands
     fix_base: bool = True  # phase-1 setting
@@ -426,6 +438,8 @@ class BenchSettings:
 
 @dataclass
 class GenerateSettings:
+    """Generation (src.generate): the composed sequence once per object, chained."""
+
     objects: list[str] = opt(["box", "laptop"], non_empty=True)  # chained one after another (paper Fig. 8)
     grasp_reference: int = opt(0, at_least=0)  # which of each object's grasp references (index, wraps around)
     articulation_reference: int = opt(0, at_least=0)  # which of its articulation references
@@ -437,12 +451,16 @@ class GenerateSettings:
 
 @dataclass
 class ShippedAssets:
+    """src.prepare: rebuild the shipped open hands, procedural objects and their references."""
+
     enabled: Optional[bool] = None  # null: only when neither arctic.root nor mano.root is given
     root: Optional[str] = None  # null: the repository's assets/ (hands/, objects/procedural/, references/procedural/)
 
 
 @dataclass
 class Coacd:
+    """Convex decomposition of the imported parts."""
+
     threshold: float = opt(0.05, above=0)
     max_hulls: int = opt(16, at_least=1)
     seed: int = 0
@@ -450,6 +468,8 @@ class Coacd:
 
 @dataclass
 class Extraction:
+    """References from the ARCTIC sequences."""
+
     fps: float = opt(30.0, above=0)
     contact_threshold: float = opt(0.005, above=0)  # m, vertex to part surface
     speed_threshold: float = opt(0.05, above=0)  # m/s, base speed of a grasp
@@ -462,12 +482,16 @@ class Extraction:
 
 @dataclass
 class Split:
+    """Train/test split of the extracted references."""
+
     train_fraction: float = opt(0.65, above=0, at_most=1)
     seed: int = 0
 
 
 @dataclass
 class ArcticImport:
+    """src.prepare: ARCTIC objects and references from the user's download."""
+
     root: Optional[str] = None  # ARCTIC's data folder, the one holding meta/ and raw_seqs/
     seqs_dir: Optional[str] = None  # null: <root>/raw_seqs (references and rest poses); or image-based estimates in the same layout
     image_based: bool = False  # marks the references as image-based (provenance) and writes them apart
@@ -485,6 +509,8 @@ class ArcticImport:
 
 @dataclass
 class ManoImport:
+    """src.prepare: the MANO hands from the user's MANO_*.pkl."""
+
     root: Optional[str] = None  # the folder with MANO_RIGHT.pkl / MANO_LEFT.pkl (mano_v1_2/models)
     total_mass: float = opt(0.35, above=0)  # kg per hand, shared by the links by hull volume
 
