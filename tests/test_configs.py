@@ -73,9 +73,10 @@ def test_paper_hyperparameters():
             alg.max_grad_norm) == (0.996, 0.95, 5e-4, 0.2, 0.5, 0.0, 0.5)
     assert list(cfg.agent.actor.hidden_dims) == [128, 128]
     assert cfg.agent.num_steps_per_env == 300
-    assert dict(cfg.reward.weights) == {"keypoint_position": 3.0, "pose_error": 0.2, "contact_fraction": 1.5,
-                                        "contact_impulse": 1.5, "wrist_velocity": 0.5, "object_velocity": 0.2,
-                                        "angle_error": 1.5, "base_displacement": 0.2}
+    paper = {"keypoint_position": 3.0, "pose_error": 0.2, "contact_fraction": 1.5, "contact_impulse": 1.5,
+             "wrist_velocity": 0.5, "object_velocity": 0.2, "angle_error": 1.5, "base_displacement": 0.2}
+    weights = dict(cfg.reward.weights)
+    assert {t: w for t, w in weights.items() if w} == paper  # every other term is off
 
 
 def test_evaluation_takes_env_and_policy_settings_from_the_training_run(tmp_path):

@@ -104,6 +104,7 @@ PAPER_REWARD_WEIGHTS = {
     "wrist_velocity": 0.5,
     "object_velocity": 0.2,
     "angle_error": 1.5,
+    "angle_precision": 0.0,  # exp(−(ω̄ − ω)² / 0.1²): not in the paper; experiment=learn_track turns it on
     "base_displacement": 0.2,  # only while the base is free
 }
 
@@ -209,6 +210,15 @@ RESIDUAL_BASES = ("current", "reference")
 
 
 @dataclass
+class WristActionMode:
+    """How a wrist-translation action becomes the push."""
+
+    mode: str = opt("absolute", choices=("absolute", "integrated"))  # absolute (paper: the action is the push) | integrated (push += rate x action)
+    rate: float = opt(0.1, above=0)  # integrated: action units of push per unit action and step
+    limit: float = opt(4.0, above=0)  # integrated: |push| cap, action units
+
+
+@dataclass
 class HandConfig:
     """The hand: the shipped open hand (src/assets/hand.py) unless a file says otherwise."""
 
@@ -222,6 +232,7 @@ class HandConfig:
     # wrist-translation residual: root (paper: the hand's root frame) | opening (the part's opening
     # frame at the reference wrist: +x opens the part; CPU presets)
     wrist_action_frame: str = opt("root", choices=("root", "opening"))
+    wrist_action_mode: WristActionMode = field(default_factory=WristActionMode)
     action_scales: ActionScaleConfig = field(default_factory=ActionScaleConfig)
 
 
@@ -384,6 +395,15 @@ class LoggerConfig:
 
 
 @dataclass
+class ActionStd:
+    """Initial exploration std per action group (null: agent.actor.distribution_cfg.init_std)."""
+
+    wrist_translation: Optional[float] = opt(None, above=0)
+    wrist_rotation: Optional[float] = opt(None, above=0)
+    fingers: Optional[float] = opt(None, above=0)
+
+
+@dataclass
 class TrainSettings:
     """The training loop (src.train)."""
 
@@ -395,6 +415,7 @@ class TrainSettings:
     export: bool = True  # write TorchScript/ONNX policies at the end of each phase
     torch_threads: Optional[int] = opt(1, at_least=1)  # torch intra-op threads (null: torch's default)
     actor_output_gain: Optional[float] = opt(0.01, above=0)  # scale of the actor's last layer at init (null: rsl-rl's default init)
+    action_std: ActionStd = field(default_factory=ActionStd)
 
 
 @dataclass
