@@ -154,7 +154,7 @@ def run_benchmark(cfg: DictConfig, num_envs: int | None = None) -> dict:
     """One row; ``num_envs`` overrides ``sim.num_envs`` (a ``bench.scaling`` entry)."""
     from src.train import agent_train_cfg
 
-    measures = list(cfg.bench.get("measure") or ["env"])
+    measures = list(cfg.bench.measure)
     unknown = sorted(set(measures) - set(MEASURES))
     if unknown:
         raise ValueError(f"bench.measure has unknown entries {unknown}; choose from {list(MEASURES)}")
@@ -177,7 +177,7 @@ def run_benchmark(cfg: DictConfig, num_envs: int | None = None) -> dict:
         "hands": hands,
         "fix_base": bool(cfg.bench.fix_base),
         "backend": str(cfg.sim.backend),
-        "compile": bool(cfg.sim.get("compile", False)),
+        "compile": cfg.sim.compile,
         "num_envs": env.num_envs,
         "workers": int(getattr(env, "num_workers", 1)),
         "substeps_per_control_step": env._sim_steps_per_control,
@@ -240,8 +240,8 @@ def append_csv(path: Path, rows: list[dict]) -> None:
 def main(cfg: DictConfig) -> dict | list[dict]:
     out = Path(HydraConfig.get().runtime.output_dir)
     configure_torch(cfg)
-    path = Path(str(cfg.bench.csv)) if cfg.bench.get("csv") else out / "bench.csv"
-    scaling = cfg.bench.get("scaling")
+    path = Path(str(cfg.bench.csv)) if cfg.bench.csv else out / "bench.csv"
+    scaling = cfg.bench.scaling
     if not scaling:
         result = run_benchmark(cfg)
         print(json.dumps(result, indent=2))

@@ -1,9 +1,10 @@
-"""Checks of a composed config before anything is built: sizes, known names, files, combinations.
+"""Checks of a composed config that its schema cannot make: files, known names, combinations.
 
+Types, ranges and choices are the schema's (src/config/schema.py; :func:`validate` runs first).
 ``check_config(cfg, app)`` raises :class:`ConfigError` whose one-line message names the config key
-(or file) and the fix; ``app`` is the entry point (train, evaluate, bench, prepare) since each reads
-other keys. Files are read the way the run will read them, so a malformed URDF, reference or
-checkpoint fails here rather than minutes later inside an env or a worker process.
+(or file) and the fix; ``app`` is the entry point (train, evaluate, bench, prepare, generate) since
+each reads other keys. Files are read the way the run will read them, so a malformed URDF,
+reference or checkpoint fails here rather than minutes later inside an env or a worker process.
 """
 
 from __future__ import annotations
@@ -13,48 +14,16 @@ import io
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-from omegaconf import DictConfig, ListConfig, OmegaConf
-
-HAND_SIDES = ("right", "left")
-SIM_BACKENDS = ("physx_cpu", "cpu", "physx_cuda", "cuda", "gpu")
-CUDA_BACKENDS = ("physx_cuda", "cuda", "gpu")
-LOGGERS = ("none", "tensorboard", "wandb")
-START_METHODS = ("forkserver", "spawn")
-RESIDUAL_BASES = ("current", "reference")
-
+from omegaconf import DictConfig, OmegaConf
 
 from src.config.checks import ConfigError, validate  # noqa: F401  (ConfigError: this module's error type)
+
+SIM_BACKENDS = ("physx_cpu", "cpu", "physx_cuda", "cuda", "gpu")
+CUDA_BACKENDS = ("physx_cuda", "cuda", "gpu")
 
 
 def _value(cfg: DictConfig, key: str):
     return OmegaConf.select(cfg, key, default=None)
-
-
-def _count(cfg: DictConfig, key: str, minimum: int = 1, what: str = "") -> int | None:
-    """An integer ``key`` ≥ ``minimum`` (None where the config has no such key)."""
-    value = _value(cfg, key)
-    if value is None:
-        return None
-    ok = isinstance(value, int) and not isinstance(value, bool)
-    if isinstance(value, float) and value.is_integer():
-        value, ok = int(value), True
-    if not ok or value < minimum:
-        raise ConfigError(f"{key}={value} must be an integer >= {minimum}" + (f" ({what})" if what else ""))
-    return value
-
-
-def _positive(cfg: DictConfig, key: str, what: str = "") -> None:
-    value = _value(cfg, key)
-    if value is None:
-        return
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
-        raise ConfigError(f"{key}={value} must be a number > 0" + (f" ({what})" if what else ""))
-
-
-def _choice(cfg: DictConfig, key: str, choices, fix: str = "") -> None:
-    value = _value(cfg, key)
-    if value is not None and str(value) not in choices:
-        raise ConfigError(f"{key}={value} is unknown; choose one of {', '.join(choices)}" + (f" ({fix})" if fix else ""))
 
 
 # --- pieces --------------------------------------------------------------------------------------
@@ -63,10 +32,7 @@ def check_sim(cfg: DictConfig) -> None:
     base, _, device_id = backend.partition(":")
     if base not in SIM_BACKENDS or (device_id and (base not in CUDA_BACKENDS or not device_id.isdigit())):
         raise ConfigError(f"sim.backend={backend} is unknown; choose physx_cpu (sim=cpu) or physx_cuda (sim=gpu)")
-    _count(cfg, "sim.num_envs", what="parallel sub-scenes; on CPU one worker process each")
-    _count(cfg, "sim.solver_position_iterations")
-    _choice(cfg, "sim.start_method", START_METHODS)
-    device = str(_value(cfg, "sim.device") or "cpu")
+    device = str(_value(cfg, "sim.device"))
     if device != "cpu" and not device.startswith("cuda"):
         raise ConfigError(f"sim.device={device} is unknown; choose cpu or cuda (cuda:<index>)")
     if base in CUDA_BACKENDS or device.startswith("cuda"):
@@ -79,13 +45,8 @@ def check_sim(cfg: DictConfig) -> None:
 
 
 def check_hands(cfg: DictConfig, key: str = "task.hands") -> list[str]:
-    hands = _value(cfg, key)
-    if not isinstance(hands, (list, ListConfig)) or not hands:
-        raise ConfigError(f"{key}={hands} must be a non-empty list of hand sides, e.g. {key}=[right] or [right,left]")
-    hands = [str(h) for h in hands]
-    bad = [h for h in hands if h not in HAND_SIDES]
-    if bad:
-        raise ConfigError(f"{key}={hands} has unknown sides {bad}; choose from right, left (e.g. {key}=[right])")
+    """The hand sides of ``key`` (the schema has checked the names), each once."""
+    hands = [str(h) for h in _value(cfg, key)]
     if len(set(hands)) != len(hands):
         raise ConfigError(f"{key}={hands} names a side twice; each hand appears once")
     return hands
@@ -111,14 +72,9 @@ def check_urdf(path: Path, key: str, side: str, fix: str) -> None:
 
 
 def check_hand(cfg: DictConfig, hands: list[str]) -> None:
-    from src.assets.hand import check_hand_length
+    """The hand's files: a URDF per side with the 51 joints, its FK geometry where it has one."""
     from src.envs.agents import OPEN_HAND_URDF
 
-    _choice(cfg, "hand.residual_base", RESIDUAL_BASES)
-    try:
-        check_hand_length(_value(cfg, "hand.hand_length"))
-    except ValueError as e:
-        raise ConfigError(f"hand.hand_length: {e}") from None
     urdf, geometry = _value(cfg, "hand.urdf"), _value(cfg, "hand.geometry")
     mano = str(_value(cfg, "hand.name")) == "mano"
     fix = ("build the MANO hand with `python -m src.prepare hand=mano mano.root=<dir with MANO_*.pkl>`" if mano
@@ -141,18 +97,14 @@ def check_objects(cfg: DictConfig, names: list[str] | None = None, hands: list[s
     from src.references.schema import load_references
 
     source = str(_value(cfg, "objects.source"))
-    if source not in SOURCES:
-        raise ConfigError(f"objects.source={source} is unknown; choose one of {', '.join(SOURCES)} (objects=<source>)")
-    names = [str(n) for n in (names if names is not None else _value(cfg, "objects.names") or [])]
-    if not names:
-        raise ConfigError("objects.names is empty; name at least one object, e.g. objects.names=[box]")
+    names = [str(n) for n in (names if names is not None else _value(cfg, "objects.names"))]
     bad = [n for n in names if n not in SOURCES[source]]
     if bad:
         raise ConfigError(f"objects.names has unknown objects {bad}; known {source} objects: {', '.join(SOURCES[source])}")
     given_dir = _value(cfg, "objects.reference_dir")
     ref_dir = Path(str(given_dir or default_reference_dir(source)))
     ref_key = f"objects.reference_dir={given_dir}" if given_dir else f"references of {source} objects"
-    split = str(_value(cfg, "objects.reference_split") or "train")
+    split = str(_value(cfg, "objects.reference_split"))
     for name in dict.fromkeys(names):
         try:
             asset = object_asset(name, source)
@@ -180,15 +132,8 @@ def check_curriculum(cfg: DictConfig) -> None:
 
 
 def check_training_sizes(cfg: DictConfig) -> None:
-    _count(cfg, "task.episode_length", what="control steps per episode")
-    steps = _count(cfg, "agent.num_steps_per_env", what="steps per env per PPO iteration")
-    _count(cfg, "agent.algorithm.num_learning_epochs")
-    batches = _count(cfg, "agent.algorithm.num_mini_batches")
-    _positive(cfg, "agent.algorithm.learning_rate")
-    gamma = _value(cfg, "agent.algorithm.gamma")
-    if gamma is not None and not (isinstance(gamma, (int, float)) and 0 < gamma <= 1):
-        raise ConfigError(f"agent.algorithm.gamma={gamma} must be in (0, 1]")
-    num_envs = _count(cfg, "sim.num_envs") or 1
+    steps, batches = _value(cfg, "agent.num_steps_per_env"), _value(cfg, "agent.algorithm.num_mini_batches")
+    num_envs = _value(cfg, "sim.num_envs") or 1
     if steps and batches and batches > steps * num_envs:
         raise ConfigError(f"agent.algorithm.num_mini_batches={batches} is more than the {steps * num_envs} transitions "
                           f"per update (agent.num_steps_per_env x sim.num_envs); lower it or raise those")
@@ -197,32 +142,11 @@ def check_training_sizes(cfg: DictConfig) -> None:
 # --- per entry point -----------------------------------------------------------------------------
 def check_train(cfg: DictConfig) -> None:
     check_sim(cfg)
-    _count(cfg, "train.iterations", what="PPO iterations per phase")
-    _count(cfg, "train.save_interval", what="iterations between checkpoints")
-    _count(cfg, "train.log_interval", what="iterations between console lines")
     check_training_sizes(cfg)
-    _choice(cfg, "logger.name", LOGGERS, "logger=<name>")
     hands = check_hands(cfg)
     check_hand(cfg, hands)
     check_objects(cfg, hands=hands)
     check_curriculum(cfg)
-    if _value(cfg, "eval.after_train"):
-        check_eval_settings(cfg)
-
-
-def check_eval_settings(cfg: DictConfig) -> None:
-    angles = _value(cfg, "eval.target_angles")
-    if not isinstance(angles, (list, ListConfig)) or not angles:
-        raise ConfigError(f"eval.target_angles={angles} must be a non-empty list of angles in rad, e.g. [0.5,1.0]")
-    if not all(isinstance(a, (int, float)) and not isinstance(a, bool) for a in angles):
-        raise ConfigError(f"eval.target_angles={list(angles)} must hold numbers (rad)")
-    if _value(cfg, "eval.max_references") is not None:
-        _count(cfg, "eval.max_references")
-    protocols = _value(cfg, "eval.protocols")
-    if protocols is not None and (not isinstance(protocols, (list, ListConfig))
-                                  or any(str(p) not in ("grasp", "articulate", "dynamic") for p in protocols)):
-        raise ConfigError(f"eval.protocols={protocols} must list protocols from grasp, articulate, dynamic, "
-                          "e.g. [grasp,articulate]")
 
 
 def check_evaluate(cfg: DictConfig) -> None:
@@ -234,7 +158,6 @@ def check_evaluate(cfg: DictConfig) -> None:
 
     if not _value(cfg, "checkpoint") and _value(cfg, "method.name") in POLICY_FREE_METHODS:
         check_sim(cfg)  # PD+IK and the scripted controller have no policy: nothing to load
-        check_eval_settings(cfg)
         return
     if not _value(cfg, "checkpoint"):
         raise ConfigError("checkpoint is not set: pass checkpoint=<training run dir, phase dir or checkpoint dir>, "
@@ -244,7 +167,6 @@ def check_evaluate(cfg: DictConfig) -> None:
     except (OSError, ValueError) as e:
         raise ConfigError(f"checkpoint={cfg.checkpoint}: {e}") from None
     check_sim(cfg)
-    check_eval_settings(cfg)
     # task/hand/objects come from the training run's config (eval.use_run_config): checked there.
     if not _value(cfg, "eval.use_run_config"):
         hands = check_hands(cfg)
@@ -253,34 +175,16 @@ def check_evaluate(cfg: DictConfig) -> None:
 
 
 def check_bench(cfg: DictConfig) -> None:
-    from src.bench import MEASURES
-
     check_sim(cfg)
     check_training_sizes(cfg)
-    for key in ("bench.steps", "bench.repeats", "bench.rollout_steps", "bench.train_iterations"):
-        _count(cfg, key)
-    measures = [str(m) for m in (_value(cfg, "bench.measure") or [])]
-    unknown = [m for m in measures if m not in MEASURES]
-    if unknown:
-        raise ConfigError(f"bench.measure has unknown entries {unknown}; choose from {list(MEASURES)}")
-    for k in _value(cfg, "bench.scaling") or []:
-        if isinstance(k, bool) or not isinstance(k, int) or k < 1:
-            raise ConfigError(f"bench.scaling={list(cfg.bench.scaling)} must list integers >= 1 (sim.num_envs values)")
     hands = check_hands(cfg, "bench.hands") if _value(cfg, "bench.hands") else check_hands(cfg)
     check_hand(cfg, hands)
     check_objects(cfg, names=[str(cfg.bench.object)], hands=hands)
 
 
 def check_prepare(cfg: DictConfig) -> None:
-    # Inputs (arctic.root, mano.root, their files) are read and checked by src.prepare before it
-    # builds anything; here the numbers.
-    _positive(cfg, "mano.total_mass", "kg per hand")
-    fraction = _value(cfg, "arctic.split.train_fraction")
-    if fraction is not None and not (isinstance(fraction, (int, float)) and 0 < fraction <= 1):
-        raise ConfigError(f"arctic.split.train_fraction={fraction} must be in (0, 1]")
-    _positive(cfg, "arctic.extraction.fps")
-    _count(cfg, "arctic.extraction.min_frames")
-    _positive(cfg, "arctic.extraction.surface_spacing", "m")
+    """Inputs (arctic.root, mano.root, their files) are read and checked by src.prepare before it
+    builds anything; its numbers are the schema's."""
 
 
 def check_generate(cfg: DictConfig) -> None:
@@ -289,13 +193,7 @@ def check_generate(cfg: DictConfig) -> None:
         return  # pictures of a saved motion: its hands and objects come from the file (src.viz.replay)
     hands = check_hands(cfg)
     check_hand(cfg, hands)
-    names = _value(cfg, "generate.objects")
-    if not isinstance(names, (list, ListConfig)) or not names:
-        raise ConfigError(f"generate.objects={names} must be a non-empty list of objects, e.g. [box,laptop]")
-    check_objects(cfg, names=[str(n) for n in names], hands=hands)
-    for key in ("task.sequence.grasp_steps", "task.sequence.lift_steps", "task.sequence.relocate_steps",
-                "task.sequence.release_steps", "task.sequence.transit_steps", "task.sequence.articulate_steps"):
-        _count(cfg, key, what="control steps of a stage of the composed sequence")
+    check_objects(cfg, names=[str(n) for n in cfg.generate.objects], hands=hands)
 
 
 CHECKS = {"train": check_train, "evaluate": check_evaluate, "bench": check_bench, "prepare": check_prepare,

@@ -26,8 +26,7 @@ from src.eval.methods import POLICY_FREE_METHODS, policy_free_policy
 from src.eval.runner import run_trials
 from src.eval.sources import (CheckpointSource, curriculum_completed, explicit_keys, find_checkpoint, phase_fix_base,
                               training_config, with_run_config)
-from src.eval.trials import (ARTICULATION_TARGET_ANGLES, GRASP_POSES_PER_REFERENCE, GRASP_SYNTHESIS_STEPS, articulation_trials,
-                             dynamic_trials, grasp_trials)
+from src.eval.trials import articulation_trials, dynamic_trials, grasp_trials
 from src.rl.checkpoints import load_hand_state
 
 PROTOCOLS = ("grasp", "articulate", "dynamic")
@@ -52,7 +51,7 @@ def make_policy(cfg: DictConfig, checkpoint: Path | None, env):
     if checkpoint is None:
         return policy_free_policy(cfg, env)
     policies = load_policies(cfg, checkpoint, env)
-    stochastic = bool(cfg.eval.get("stochastic", False))
+    stochastic = cfg.eval.stochastic
     torch.manual_seed(int(cfg.seed))  # the policy samples with torch's global generator
 
     @torch.inference_mode()
@@ -90,13 +89,13 @@ def with_episode_length(cfg: DictConfig, protocol: str) -> DictConfig:
     cfg = cfg.copy()
     with open_dict(cfg):
         if protocol == "grasp":
-            synthesis = cfg.eval.get("synthesis_steps", GRASP_SYNTHESIS_STEPS)  # also for a training run's config
+            synthesis = cfg.eval.synthesis_steps
             if synthesis is not None:
-                cfg.task.episode_length = int(cfg.task.get("grasp_steps", cfg.task.episode_length)) + int(synthesis)
+                cfg.task.episode_length = int(cfg.task.grasp_steps or cfg.task.episode_length) + int(synthesis)
         elif protocol == "dynamic":
             from src.envs.dynamic import SEQUENCE
 
-            sequence = cfg.task.get("sequence")
+            sequence = cfg.task.sequence
             if sequence is None:
                 raise ValueError("protocol=dynamic needs task.sequence (conf/task/dynamic.yaml: the stages of the composed sequence)")
             sequence.compose = True
@@ -105,12 +104,13 @@ def with_episode_length(cfg: DictConfig, protocol: str) -> DictConfig:
 
 
 def make_trials(cfg: DictConfig, protocol: str, references, seed: int) -> list[dict]:
-    max_refs = cfg.eval.get("max_references")
+    """The protocol's trials; what they draw from is ``cfg.eval`` and the protocol's task config."""
+    max_refs = cfg.eval.max_references
     if protocol == "articulate":
-        return articulation_trials(references, list(cfg.eval.get("target_angles", ARTICULATION_TARGET_ANGLES)), max_refs)
+        return articulation_trials(references, list(cfg.eval.target_angles), max_refs)
     if protocol == "grasp":
-        return grasp_trials(references, int(cfg.eval.get("grasp_poses", GRASP_POSES_PER_REFERENCE)), seed, max_refs)
-    return dynamic_trials(references, seed, max_refs)
+        return grasp_trials(references, cfg.eval.grasp_poses, cfg.task.target_base, seed, max_refs)
+    return dynamic_trials(references, cfg.task.sequence, seed, max_refs)
 
 
 def ablation_composed(cfg: DictConfig) -> str | None:
@@ -132,10 +132,9 @@ def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, pr
     out_dir = Path(out_dir)
     hands = list(cfg.task.hands)
     method = str(cfg.method.name)
-    residual_base = str(cfg.method.get("residual_base") or cfg.hand.get("residual_base", "current"))
     cfg = with_episode_length(cfg, protocol)
     steps = int(cfg.task.episode_length)
-    save_motions = bool(cfg.eval.get("save_motions", False))
+    save_motions = cfg.eval.save_motions
     checkpoint = source.checkpoint if source is not None else None
     print(f"[eval] protocol {protocol}, method {method}, base {'fixed' if fix_base else 'free'}, hands {hands}, "
           f"{steps} steps per trial, " + (f"checkpoint {checkpoint}" + (f" ({source.phase})" if source.phase else "")
@@ -143,7 +142,7 @@ def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, pr
     rows, reference_dirs, reference_files, n_references = [], [], [], 0
     for oi, name in enumerate(cfg.objects.names):
         seed = int(cfg.seed) + OBJECT_SEED_STRIDE * oi
-        env = make_batched_env(cfg, hands, fix_base, seed=seed, objects=(name,), residual_base=residual_base)
+        env = make_batched_env(cfg, hands, fix_base, seed=seed, objects=(name,))  # method.residual_base: the env's
         try:
             bank = env_attr(env, "bank")
             references = bank.references
@@ -154,7 +153,7 @@ def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, pr
             reference_dirs.append(reference_dir)
             n_references += len(references)
             trials = make_trials(cfg, protocol, references, seed)
-            print(f"[eval] {name}: references {reference_dir} (split {cfg.objects.get('reference_split', 'n/a')}), "
+            print(f"[eval] {name}: references {reference_dir} (split {cfg.objects.reference_split}), "
                   f"{len(references)} references -> {len(trials)} trials on {env.num_envs} envs", flush=True)
             policy = make_policy(cfg, checkpoint, env)
 
@@ -173,10 +172,10 @@ def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, pr
         # curriculum phases that trained the policies to their end.
         "method": method, "ablation": ablation_composed(cfg), "curriculum_completed": curriculum_completed(source),
         "base": "fixed" if fix_base else "free",
-        "actions": "none" if checkpoint is None else ("stochastic" if cfg.eval.get("stochastic", False) else "deterministic"),
+        "actions": "none" if checkpoint is None else ("stochastic" if cfg.eval.stochastic else "deterministic"),
         "objects": list(cfg.objects.names), "hands": hands, "seed": int(cfg.seed),
         "checkpoint": str(checkpoint) if checkpoint else None, "phase": source.phase if source else None,
-        "reference_dir": sorted(set(reference_dirs)), "reference_split": cfg.objects.get("reference_split"),
+        "reference_dir": sorted(set(reference_dirs)), "reference_split": cfg.objects.reference_split,
         "reference_files": reference_files,
         "n_references": n_references, "episode_steps": steps,
     }
@@ -226,7 +225,7 @@ def main(cfg: DictConfig) -> dict:
         if method in POLICY_FREE_METHODS and "method" in explicit_keys(overrides):
             raise ValueError(f"method={method} has no learned policy: drop checkpoint=")
         source = find_checkpoint(str(cfg.checkpoint))
-        if cfg.eval.get("use_run_config", True):
+        if cfg.eval.use_run_config:
             cfg = with_run_config(cfg, source.checkpoint, overrides)
     elif method not in POLICY_FREE_METHODS:
         raise ValueError("pass checkpoint=<training run dir, phase dir or checkpoint dir>, "
@@ -241,7 +240,7 @@ def default_fix_base(cfg: DictConfig, source: CheckpointSource | None, protocol:
     """``eval.fix_base`` if given; else a free base for grasp and dynamic trials (the object is
     lifted) and, for articulation, the setting of the checkpoint's phase (phase 1 fixed, phase 2
     free; without a checkpoint, the last phase of ``curriculum``)."""
-    if cfg.eval.get("fix_base") is not None:
+    if cfg.eval.fix_base is not None:
         return bool(cfg.eval.fix_base)
     if protocol != "articulate":
         return False

@@ -134,7 +134,7 @@ def cpu_scale_hint(cfg) -> str | None:
     if backend not in ("physx_cpu", "cpu"):
         return None
     transitions = int(cfg.sim.num_envs) * int(cfg.agent.num_steps_per_env)
-    if str(cfg.agent.algorithm.get("schedule")) != "adaptive" or transitions >= SMALL_BATCH_TRANSITIONS:
+    if str(cfg.agent.algorithm.schedule) != "adaptive" or transitions >= SMALL_BATCH_TRANSITIONS:
         return None
     return (f"the paper's PPO settings barely learn at {transitions} transitions per update "
             f"(the paper: 420k on a GPU); for a CPU-scale run use experiment=learn_box (~10 min)")

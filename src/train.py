@@ -204,7 +204,7 @@ def train(cfg: DictConfig, dist: DistInfo = SINGLE) -> dict:
 
         # eval.protocols: the protocols a table needs (Table I: grasp and articulate); the task's own
         # writes run_dir/metrics.json, any other run_dir/eval_<protocol>/metrics.json
-        for protocol in [str(p) for p in (cfg.eval.get("protocols") or [cfg.task.name])]:
+        for protocol in [str(p) for p in (cfg.eval.protocols or [cfg.task.name])]:
             own = protocol == str(cfg.task.name)
             out = run_dir / ("metrics.json" if own else f"eval_{protocol}/metrics.json")
             # as src.evaluate: articulation in the last phase's setting, grasp and dynamic trials lift the base

@@ -9,6 +9,7 @@ from types import SimpleNamespace
 import pytest
 import torch
 
+from src.config.schema import EvalSettings, GraspTask
 from src.eval.metrics import PROTOCOL_KEYS
 from src.eval.runner import run_trials, zero_policy
 from src.eval.trials import articulation_trials, grasp_trials
@@ -93,7 +94,7 @@ def score_all(results):
 
 def test_articulation_trials_batched_and_padded_on_the_fake_env():
     env = FakeContractEnv(num_envs=3)
-    trials = articulation_trials(env.bank.references)  # 2 references x 5 angles = 10 trials
+    trials = articulation_trials(env.bank.references, EvalSettings().target_angles)  # 2 references x 5 angles = 10 trials
     results = run_trials(env, trials, zero_policy(3), STEPS, "articulate", seed=7, progress=False)
     assert len(results) == 10
     batches = env.resets
@@ -111,7 +112,7 @@ def test_articulation_trials_batched_and_padded_on_the_fake_env():
 
 def test_grasp_targets_reach_the_env_and_the_metrics_on_the_fake_env():
     env = FakeContractEnv(num_envs=4, kind="grasp")
-    trials = grasp_trials(env.bank.references, poses_per_reference=3, seed=1)
+    trials = grasp_trials(env.bank.references, 3, GraspTask().target_base, seed=1)
     results = run_trials(env, trials, zero_policy(4), STEPS, "grasp", seed=0, progress=False)
     sent = torch.cat([r["target_base_offset"] for r in env.resets])[:6]
     torch.testing.assert_close(sent, torch.tensor([t["target_base_offset"] for t in trials]))
@@ -137,7 +138,10 @@ def test_evaluate_writes_metrics_trials_and_motions_that_score_the_same(tmp_path
                        f"task.episode_length={STEPS}"], config_name="evaluate")
     doc = evaluate.evaluate(cfg, None, tmp_path / "eval", "articulate", fix_base=False)
     assert [b["objects"] for b in built] == [("box",), ("laptop",)]
-    assert all(b["residual_base"] == "reference" and b["fix_base"] is False for b in built)  # PD+IK, free base
+    assert all(b["fix_base"] is False for b in built)  # free base
+    from src.envs.factory import gym_kwargs
+
+    assert gym_kwargs(cfg, ["right"], False)["cfg"].method.residual_base == "reference"  # PD+IK: the env's own
     written = json.loads((tmp_path / "eval" / "metrics.json").read_text())
     assert written["n_trials"] == 20 and written["method"] == "pd_ik" and written["base"] == "free"
     assert written["suc_a"] == pytest.approx(0.5) and set(written["per_object"]) == {"box", "laptop"}

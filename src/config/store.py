@@ -62,17 +62,5 @@ def option_config(group: str, option: str) -> DictConfig:
 
 
 def upgrade_saved(cfg: DictConfig) -> DictConfig:
-    """A run config saved before a key moved, in today's keys (the runs it came from stay usable).
-
-    ``task.reward_terms`` + ``reward.weights`` (before the per-task weights map) become
-    ``task.reward_weights``.
-    """
-    task, reward = cfg.get("task"), cfg.get("reward")
-    if task is not None and "reward_terms" in task:
-        weights = reward.get("weights", {}) if reward is not None else {}
-        with open_dict(cfg):
-            task.reward_weights = {str(t): weights.get(t) for t in task.reward_terms}
-            del task["reward_terms"]
-            if reward is not None and "weights" in reward:
-                del reward["weights"]
+    """A run config saved before a key moved, in today's keys (the runs it came from stay usable)."""
     return cfg

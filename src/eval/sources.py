@@ -14,6 +14,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf, open_dict
 
+from src.config.store import typed
 from src.rl.checkpoints import CHECKPOINT_DIR, list_checkpoints
 
 #: Config entries that define the env and the policies; evaluation takes them from the training run.
@@ -28,11 +29,14 @@ class CheckpointSource:
 
 
 def training_config(path: Path) -> DictConfig | None:
-    """The resolved config of the training run a path belongs to (``.hydra/config.yaml`` at or above it)."""
+    """The resolved config of the training run a path belongs to (``.hydra/config.yaml`` at or above it),
+    in today's keys (:func:`src.config.store.upgrade_saved`)."""
+    from src.config.store import upgrade_saved
+
     for d in (path, *path.parents):
         cfg_path = d / ".hydra" / "config.yaml"
         if cfg_path.is_file():
-            return OmegaConf.load(cfg_path)
+            return upgrade_saved(OmegaConf.load(cfg_path))
     return None
 
 
@@ -157,8 +161,8 @@ def with_run_config(cfg: DictConfig, checkpoint: Path, overrides=()) -> DictConf
     merged = cfg.copy()
     with open_dict(merged):
         for key in RUN_GROUPS:
-            if key in run_cfg:
-                merged[key] = run_cfg[key]
+            if key in run_cfg:  # on its schema: keys added since the run take their defaults
+                merged[key] = typed(key, run_cfg[key])
         kept = []
         for key in explicit_keys(overrides):
             if key.split(".")[0] not in RUN_GROUPS:

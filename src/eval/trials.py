@@ -7,7 +7,9 @@ applied to the initial orientation) of the target base pose relative to the obje
 
 References are anything with ``.kind`` ("grasp" | "articulate"), ``.object`` and ``.name``; a
 trial's ``reference_index`` is the reference's position in the list it was drawn from (the env's
-``bank.references``).
+``bank.references``). The numbers a protocol draws from are the config's (SPEC §10 by default):
+``eval.target_angles``, ``eval.grasp_poses`` and ``task.target_base`` of the grasp task,
+``task.sequence.target_base`` and ``task.sequence.target_angle_range`` of the dynamic task.
 """
 
 from __future__ import annotations
@@ -15,21 +17,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-
-#: SPEC §10: target angles of the articulation protocol (rad).
-ARTICULATION_TARGET_ANGLES = (0.5, 0.75, 1.0, 1.25, 1.5)
-#: SPEC §10 grasp: target poses per reference and their ranges (m, rad).
-GRASP_POSES_PER_REFERENCE = 30
-GRASP_XY_RANGE = (-0.15, 0.15)
-GRASP_Z_RANGE = (0.15, 0.45)
-GRASP_ROTATION_NOISE = 0.3
-#: motion-synthesis steps after the grasp steps (official evaluation: 300 + 300)
-GRASP_SYNTHESIS_STEPS = 300
-#: SPEC §10 dynamic: relocation target (x, y, yaw about the world z axis, z back on the table) and ω̄.
-DYNAMIC_XY_RANGE = (-0.1, -0.05)
-DYNAMIC_YAW_RANGE = (-0.4, 0.4)
-DYNAMIC_ANGLE_RANGE = (0.5, 0.6)
-
 
 def reference_label(ref, index: int) -> str:
     return ref.name or f"{ref.object}[{index}]"
@@ -54,7 +41,7 @@ def _capped(references: Sequence, kind: str, max_per_object: int | None) -> list
     return out
 
 
-def articulation_trials(references: Sequence, target_angles: Sequence[float] = ARTICULATION_TARGET_ANGLES,
+def articulation_trials(references: Sequence, target_angles: Sequence[float],
                         max_per_object: int | None = None) -> list[dict]:
     """Every articulation reference × every target angle; the base target is its initial pose."""
     return [{"reference_index": index, "reference": reference_label(ref, index), "object": ref.object,
@@ -62,35 +49,43 @@ def articulation_trials(references: Sequence, target_angles: Sequence[float] = A
             for index, ref in _capped(references, "articulate", max_per_object) for angle in target_angles]
 
 
-def grasp_offsets(count: int, rng: np.random.Generator) -> np.ndarray:
-    """(count, 6) target base offsets: x, y ~ U(−0.15, 0.15) m, z ~ U(0.15, 0.45) m, rotation vector
-    components ~ U(−0.3, 0.3) rad each."""
-    pos = np.column_stack((rng.uniform(*GRASP_XY_RANGE, size=(count, 2)), rng.uniform(*GRASP_Z_RANGE, size=count)))
-    rot = rng.uniform(-GRASP_ROTATION_NOISE, GRASP_ROTATION_NOISE, size=(count, 3))
+def grasp_offsets(count: int, rng: np.random.Generator, target_base) -> np.ndarray:
+    """(count, 6) target base offsets: x, y, z ~ U(``target_base.position_range``) m, rotation vector
+    components ~ U(−r, r) rad each, r = ``target_base.rotation_noise``."""
+    (xlo, xhi), (ylo, yhi), (zlo, zhi) = target_base.position_range
+    xy = rng.uniform([xlo, ylo], [xhi, yhi], size=(count, 2))
+    pos = np.column_stack((xy, rng.uniform(zlo, zhi, size=count)))
+    noise = target_base.rotation_noise
+    rot = rng.uniform(-noise, noise, size=(count, 3))
     return np.concatenate((pos, rot), axis=1)
 
 
-def grasp_trials(references: Sequence, poses_per_reference: int = GRASP_POSES_PER_REFERENCE, seed: int = 0,
+def grasp_trials(references: Sequence, poses_per_reference: int, target_base, seed: int = 0,
                  max_per_object: int | None = None) -> list[dict]:
-    """Every grasp reference × ``poses_per_reference`` target poses drawn with ``seed``; target angle 0."""
+    """Every grasp reference × ``poses_per_reference`` target poses (``target_base``: the grasp
+    task's ranges) drawn with ``seed``; target angle 0."""
     rng = np.random.default_rng(seed)
     trials = []
     for index, ref in _capped(references, "grasp", max_per_object):
-        for offset in grasp_offsets(poses_per_reference, rng):
+        for offset in grasp_offsets(poses_per_reference, rng, target_base):
             trials.append({"reference_index": index, "reference": reference_label(ref, index), "object": ref.object,
                            "hands": reference_hands(ref), "target_angle": 0.0, "target_base_offset": [float(v) for v in offset]})
     return trials
 
 
-def dynamic_trials(references: Sequence, seed: int = 0, max_per_object: int | None = None) -> list[dict]:
+def dynamic_trials(references: Sequence, sequence, seed: int = 0, max_per_object: int | None = None) -> list[dict]:
     """Every grasp reference × every articulation reference of the same object.
 
-    Each pair gets a relocation target x, y ~ U(−0.1, −0.05) m, z 0 (back on the table), yaw
-    ~ U(−0.4, 0.4) rad about the world z axis (rotation vector (0, 0, yaw)), and ω̄ ~ U(0.5, 0.6) rad.
-    ``reference_index`` (the grasp) and ``articulation_reference_index`` index ``references``: the
-    dynamic env's reset options.
+    Each pair gets a relocation target x, y (and z) ~ U(``sequence.target_base.position_range``) m,
+    yaw ~ U(−r, r) rad about the world z axis (rotation vector (0, 0, yaw)), r =
+    ``sequence.target_base.yaw_range``, and ω̄ ~ U(``sequence.target_angle_range``): the dynamic
+    task's composed sequence (SPEC §10: x, y in [−0.1, −0.05] m, back on the table, yaw ±0.4 rad,
+    ω̄ in [0.5, 0.6] rad). ``reference_index`` (the grasp) and ``articulation_reference_index``
+    index ``references``: the dynamic env's reset options.
     """
     rng = np.random.default_rng(seed)
+    target = sequence.target_base
+    (xlo, xhi), (ylo, yhi), (zlo, zhi) = target.position_range
     grasps = _capped(references, "grasp", max_per_object)
     articulations = _capped(references, "articulate", max_per_object)
     trials = []
@@ -98,11 +93,14 @@ def dynamic_trials(references: Sequence, seed: int = 0, max_per_object: int | No
         for ai, a in articulations:
             if a.object != g.object:
                 continue
-            x, y = rng.uniform(*DYNAMIC_XY_RANGE, size=2)
-            yaw = rng.uniform(*DYNAMIC_YAW_RANGE)
+            x, y = rng.uniform([xlo, ylo], [xhi, yhi], size=2)
+            # z is drawn only when its range is open: the protocol's (back on the table, z 0) draws
+            # x, y, yaw, angle per pair, and its seeded trials stay those of earlier versions.
+            z = rng.uniform(zlo, zhi) if zhi > zlo else zlo
+            yaw = rng.uniform(-target.yaw_range, target.yaw_range)
             trials.append({"reference_index": gi, "articulation_reference_index": ai, "object": g.object,
                            "reference": f"{reference_label(g, gi)}+{reference_label(a, ai)}",
                            "hands": reference_hands(g, a),
-                           "target_angle": float(rng.uniform(*DYNAMIC_ANGLE_RANGE)),
-                           "target_base_offset": [float(x), float(y), 0.0, 0.0, 0.0, float(yaw)]})
+                           "target_angle": float(rng.uniform(*sequence.target_angle_range)),
+                           "target_base_offset": [float(x), float(y), float(z), 0.0, 0.0, float(yaw)]})
     return trials

@@ -31,7 +31,7 @@ def phases_from_config(cfg: DictConfig) -> list[Phase]:
     if not phases:
         raise ValueError(f"curriculum={cfg.curriculum.name} has no phases")
     first = phases[0]
-    if first.init_from_previous and not cfg.train.get("init_from"):
+    if first.init_from_previous and not cfg.train.init_from:
         raise ValueError(
             f"curriculum={cfg.curriculum.name} starts from phase-1 policies: pass train.init_from=<phase-1 run dir> "
             "(or use curriculum=full to run both phases, or curriculum=none to train phase 2 from scratch)"

@@ -92,9 +92,13 @@ class RunLogger:
         elif backend == "wandb":
             import wandb
 
-            cfg = wandb_cfg or {}
-            os.environ.setdefault("WANDB_MODE", str(cfg.get("mode", "offline")))
-            self._wandb = wandb.init(project=cfg.get("project", "artigrasp"), dir=str(self.run_dir),
+            from dataclasses import asdict
+
+            from src.config.schema import LoggerConfig
+
+            cfg = {**asdict(LoggerConfig(name="wandb")), **(wandb_cfg or {})}  # the schema's project and mode
+            os.environ.setdefault("WANDB_MODE", str(cfg["mode"]))
+            self._wandb = wandb.init(project=cfg["project"], dir=str(self.run_dir),
                                      name=f"{self.run_dir.name}-{prefix}", reinit=True)
         elif backend != "none":
             raise ValueError(f"logger.name={backend!r} is unknown; choose none, tensorboard or wandb")
