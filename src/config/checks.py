@@ -129,12 +129,18 @@ def validate(cfg: DictConfig, prefix: str = "") -> None:
 
 
 def schema_error(exc: BaseException) -> ConfigError | None:
-    """OmegaConf's type error somewhere in ``exc``'s chain as one line naming the key, else None."""
-    from omegaconf.errors import ValidationError
+    """OmegaConf's type error, or a key no schema has, somewhere in ``exc``'s chain as one line
+    naming the key, else None."""
+    from omegaconf.errors import ConfigKeyError, ValidationError
 
     seen = set()
     while exc is not None and id(exc) not in seen:
         seen.add(id(exc))
+        schema = getattr(exc, "object_type", None)
+        if isinstance(exc, ConfigKeyError) and getattr(exc, "full_key", None) and field_specs(schema):
+            key = str(exc.full_key)
+            return ConfigError(f"{key} is not an option of {key.rsplit('.', 1)[0] if '.' in key else 'the config'}; "
+                               f"its options: {', '.join(field_specs(schema))}")
         if isinstance(exc, ValidationError) and getattr(exc, "full_key", None):
             key, schema = str(exc.full_key), getattr(exc, "object_type", None)
             spec = field_specs(schema).get(key.rsplit(".", 1)[-1])

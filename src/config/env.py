@@ -11,6 +11,7 @@ merges into what is there, anything else replaces it. :data:`ALIASES` keeps a fe
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 from collections.abc import Mapping
 
@@ -77,7 +78,14 @@ def env_config(task: str, cfg=None, keywords: dict | None = None) -> EnvConfig:
         for p in parents:
             node = node.setdefault(p, {})
         node[leaf] = _plain(keywords.pop(name))
-    merged = OmegaConf.structured(EnvConfig(task=TASKS[task]()))
+    if isinstance(cfg, EnvConfig) and type(cfg.task) is TASKS[task]:
+        # Already an env's config, checked when it was made (the factory's, a worker's): only the
+        # keywords are new. Building a structured config costs tens of ms; a copy costs nothing.
+        if not overrides:
+            return copy.deepcopy(cfg)
+        merged, cfg = OmegaConf.structured(cfg), None
+    else:
+        merged = OmegaConf.structured(EnvConfig(task=TASKS[task]()))
     try:
         if cfg is not None:
             parts = _sections(cfg)

@@ -287,6 +287,25 @@ class RewardConfig:
 
 
 @dataclass
+class GpuMemory:
+    """PhysX's GPU buffers, sized once for all sub-scenes together (ManiSkill's GPUMemoryConfig, passed
+    as the env's sim config). PhysX only warns when one is too small ("Contact buffer overflow
+    detected", "Patch buffer overflow detected", "... foundLostPairsCapacity ...", "Collision stack
+    overflow detected") and then drops contacts or pairs: raise the one it names, e.g.
+    sim.gpu_memory.max_rigid_contact_count=8388608. The first three are raised from ManiSkill's
+    defaults as a start, not yet measured at 4096 envs; the rest are ManiSkill's."""
+
+    max_rigid_contact_count: int = opt(2**22, at_least=1)  # (ManiSkill: 2^19)
+    max_rigid_patch_count: int = opt(2**20, at_least=1)  # (ManiSkill: 2^18)
+    found_lost_pairs_capacity: int = opt(2**26, at_least=1)  # (ManiSkill: 2^25)
+    temp_buffer_capacity: int = opt(2**24, at_least=1)  # "PxgPinnedHostLinearMemoryAllocator: overflowing initial allocation size"
+    heap_capacity: int = opt(2**26, at_least=1)
+    found_lost_aggregate_pairs_capacity: int = opt(2**10, at_least=1)
+    total_aggregate_pairs_capacity: int = opt(2**10, at_least=1)
+    collision_stack_size: int = opt(64 * 64 * 1024, at_least=1)
+
+
+@dataclass
 class SimConfig:
     """The simulator and where the learners run."""
 
@@ -296,6 +315,7 @@ class SimConfig:
     device: str = "cpu"  # where the learners run: cpu | cuda (cuda:<index>)
     solver_position_iterations: int = opt(20, at_least=1)
     compile: bool = False  # torch.compile the per-step math into one fused kernel (same results; the first build compiles)
+    gpu_memory: GpuMemory = field(default_factory=GpuMemory)  # GPU backend only
 
 
 @dataclass
@@ -439,7 +459,7 @@ class EvalSettings:
 class BenchSettings:
     """The benchmark (src.bench): one row per run, appended to bench.csv in its run dir."""
 
-    object: str = "box"
+    object: Optional[str] = "box"  # null: every object of objects.names, sub-scene i holding object i mod their count
     hands: Optional[list[str]] = opt(["right"], non_empty=True, each_of=SIDES)  # null: task.hands
     fix_base: bool = True  # phase-1 setting
     # env: our env vs raw PhysX of the same trajectory; physx: PhysX substeps alone, hands holding
@@ -452,6 +472,7 @@ class BenchSettings:
     rollout_steps: int = opt(100, at_least=1)  # train: steps per env per PPO iteration (agent.num_steps_per_env)
     train_iterations: int = opt(3, at_least=1)  # train: timed iterations, after one warm-up iteration
     csv: Optional[str] = None  # also append to this CSV (e.g. bench.csv at the repo root)
+    jsonl: Optional[str] = None  # also append each measure's JSON line here as it finishes (what a timeout keeps)
     # e.g. [1,2,4]: one row per sim.num_envs value (on CPU: worker processes), instead of one row
     # at sim.num_envs. For K workers raw_steps_per_s = steps / (sum of worker PhysX seconds / K).
     scaling: Optional[list[int]] = opt(None, non_empty=True, at_least=1)

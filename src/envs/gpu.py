@@ -13,14 +13,24 @@ articulation each:
   (``Articulation.merge``) is cleared once for all the sub-scenes it covers.
 
 Both also run on the CPU backend (where a "view" is the one articulation), so the CPU tests cover
-the bookkeeping; the GPU tests cover the effect.
+the bookkeeping; the GPU tests cover the effect. :func:`gpu_memory_config` turns ``sim.gpu_memory``
+into the PhysX GPU buffer sizes.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import torch
+from mani_skill.utils.structs.types import GPUMemoryConfig
+
+
+def gpu_memory_config(values: Mapping[str, int]) -> GPUMemoryConfig:
+    """ManiSkill's ``GPUMemoryConfig`` from ``sim.gpu_memory`` (src.config.schema.GpuMemory: its
+    fields, checked there). PhysX sizes these buffers once for all sub-scenes together and only warns
+    (then drops contacts or pairs) when one overflows, so they are set from the config, where a run
+    can raise the one PhysX names without a code change."""
+    return GPUMemoryConfig(**values)
 
 
 def apply_drive_targets(scene) -> None:

@@ -28,7 +28,7 @@ import sapien
 import torch
 from mani_skill.envs.sapien_env import BaseEnv
 from mani_skill.utils.structs.pose import Pose
-from mani_skill.utils.structs.types import DefaultMaterialsConfig, GPUMemoryConfig, SceneConfig, SimConfig
+from mani_skill.utils.structs.types import DefaultMaterialsConfig, SceneConfig, SimConfig
 
 from src.assets.hand import (TIP_KEYPOINT_INDICES, canonical_to_sapien_index, check_side, contact_link_names,
                              open_hand_geometry, sapien_to_canonical_index)
@@ -38,7 +38,8 @@ from src.envs.agents import OPEN_HAND_URDF, HandGains, make_hand_agent
 from src.envs.cameras import CameraMixin, render_backend_for
 from src.envs.contract import GymContract
 from src.envs.episodes import EpisodeTensors, approach_pose, pose_from_vector, target_base_pose
-from src.envs.gpu import apply_drive_targets, clear_sim_state
+from src.envs.gpu import apply_drive_targets, clear_sim_state, gpu_memory_config
+from src.envs.physx_gpu import prepare_gpu_backend
 from src.envs.references import ReferenceBank, default_reference_dir
 from src.envs.scene import (CpuContactReader, GpuContactReader, build_table, closed_centre, filter_hand_collisions,
                             load_objects)
@@ -63,6 +64,11 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
 
     def __init__(self, *args, hands: Sequence[str] = ("right",), fix_base: bool = True, cfg=None, **kwargs):
         self.cfg = cfg = env_config(self.task_name, cfg, kwargs)  # takes the config keywords out of kwargs
+        kwargs.setdefault("num_envs", cfg.sim.num_envs)
+        kwargs.setdefault("sim_backend", cfg.sim.backend)
+        # GPU PhysX's library and driver first: without them, one line now rather than a hang or a
+        # traceback deep inside SAPIEN once the scene is being built (src.envs.physx_gpu).
+        prepare_gpu_backend(kwargs["sim_backend"], kwargs["num_envs"])
         self.sides = tuple(check_side(s) for s in hands)
         if len(set(self.sides)) != len(self.sides) or not self.sides:
             raise ValueError(f"hands must be a non-empty list of distinct sides from ('right', 'left'), got {list(hands)}")
@@ -95,8 +101,6 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         # More objects than sub-scenes (a CPU env holds one): rebuild the scene at every reset,
         # cycling through the objects, so every object is trained on.
         self._scene_builds = 0
-        kwargs.setdefault("num_envs", cfg.sim.num_envs)
-        kwargs.setdefault("sim_backend", cfg.sim.backend)
         if len(self.object_names) > int(kwargs["num_envs"]):
             kwargs.setdefault("reconfiguration_freq", 1)
         kwargs.setdefault("obs_mode", "state_dict")
@@ -116,8 +120,7 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
             scene_config=SceneConfig(solver_position_iterations=self.cfg.sim.solver_position_iterations),
             default_materials_config=DefaultMaterialsConfig(static_friction=self.cfg.objects.friction,
                                                             dynamic_friction=self.cfg.objects.friction),
-            gpu_memory_config=GPUMemoryConfig(max_rigid_contact_count=2**21, max_rigid_patch_count=2**19,
-                                              found_lost_pairs_capacity=2**26),
+            gpu_memory_config=gpu_memory_config(dataclasses.asdict(self.cfg.sim.gpu_memory)),
         )
 
     @property
