@@ -131,6 +131,17 @@ def check_curriculum(cfg: DictConfig) -> None:
         check_checkpoint(init_source(cfg, phases, 0, run_dir=Path(".")))
 
 
+def check_reward_terms(cfg: DictConfig) -> None:
+    """Every term ``task.reward_weights`` weights is a registered function (src/mdp/rewards.py)."""
+    from src.mdp.terms import RewardTerms
+
+    weights = {str(t): w for t, w in (_value(cfg, "task.reward_weights") or {}).items() if w is not None}
+    try:
+        RewardTerms(weights)
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
+
+
 def check_training_sizes(cfg: DictConfig) -> None:
     steps, batches = _value(cfg, "agent.num_steps_per_env"), _value(cfg, "agent.algorithm.num_mini_batches")
     num_envs = _value(cfg, "sim.num_envs") or 1
@@ -143,6 +154,7 @@ def check_training_sizes(cfg: DictConfig) -> None:
 def check_train(cfg: DictConfig) -> None:
     check_sim(cfg)
     check_training_sizes(cfg)
+    check_reward_terms(cfg)
     hands = check_hands(cfg)
     check_hand(cfg, hands)
     check_objects(cfg, hands=hands)

@@ -75,8 +75,9 @@ def test_paper_hyperparameters():
     assert cfg.agent.num_steps_per_env == 300
     paper = {"keypoint_position": 3.0, "pose_error": 0.2, "contact_fraction": 1.5, "contact_impulse": 1.5,
              "wrist_velocity": 0.5, "object_velocity": 0.2, "angle_error": 1.5, "base_displacement": 0.2}
-    weights = dict(cfg.reward.weights)
-    assert {t: w for t, w in weights.items() if w} == paper  # every other term is off
+    for task in options("task"):  # every task's reward is the paper's; terms outside it are off
+        weights = dict(compose_cfg([f"task={task}"]).task.reward_weights)
+        assert {t: w for t, w in weights.items() if w} == paper, task
 
 
 def test_evaluation_takes_env_and_policy_settings_from_the_training_run(tmp_path):
@@ -95,23 +96,35 @@ def test_evaluation_takes_env_and_policy_settings_from_the_training_run(tmp_path
 
 
 @pytest.mark.parametrize("task", options("task"))
-def test_every_reward_term_a_task_names_resolves_to_a_registered_function(task):
-    from src.mdp.registry import REWARD_TERMS
+def test_every_term_a_task_weights_is_a_registered_function(task):
     from src.mdp.terms import RewardTerms
 
-    cfg = compose_cfg([f"task={task}"])
-    env_cfg = env_config(task, cfg)
-    assert set(env_cfg.task.reward_terms) <= set(REWARD_TERMS)
-    RewardTerms({t: env_cfg.reward.weights[t] for t in env_cfg.task.reward_terms})  # constructs: every name is known
+    weights = env_config(task, compose_cfg([f"task={task}"])).task.reward_weights
+    RewardTerms({t: w for t, w in weights.items() if w is not None})  # constructs: every name is known
 
 
-def test_a_task_naming_an_unknown_term_is_an_error_naming_it():
-    from src.mdp.terms import RewardTerms
+def test_a_weight_for_an_unknown_term_is_an_error_naming_it():
+    from src.config_check import ConfigError, check_config
 
-    cfg = compose_cfg(["task=grasp", "+reward.weights.grip_strength=1.0", "task.reward_terms=[grip_strength]"])
-    with pytest.raises(ValueError, match="grip_strength"):
-        env_cfg = env_config("grasp", cfg)
-        RewardTerms({t: env_cfg.reward.weights[t] for t in env_cfg.task.reward_terms})
+    with pytest.raises(ConfigError, match=r"task.reward_weights has unknown terms \['grip_strength'\]"):
+        check_config(compose_cfg(["task=grasp", "+task.reward_weights.grip_strength=1.0"]), "train")
+    check_config(compose_cfg(["task=grasp", "+task.reward_weights.grip_strength=null"]), "train")  # off: nothing to find
+
+
+def test_a_run_saved_with_a_term_list_is_read_in_todays_keys(tmp_path):
+    """Runs trained before the weights map (task.reward_terms + reward.weights) still evaluate."""
+    from src.eval.sources import with_run_config
+
+    old = OmegaConf.to_container(compose_cfg(["experiment=learn_box"]), resolve=True)
+    old["task"].pop("reward_weights")
+    old["task"]["reward_terms"] = ["keypoint_position", "angle_error"]
+    old["reward"]["weights"] = {"keypoint_position": 3.0, "angle_error": 1.5, "pose_error": 0.2}
+    (tmp_path / ".hydra").mkdir()
+    OmegaConf.save(OmegaConf.create(old), tmp_path / ".hydra" / "config.yaml")
+    merged = with_run_config(compose_cfg(["checkpoint=/x"], config_name="evaluate"), tmp_path)
+    weights = {t: w for t, w in merged.task.reward_weights.items() if w is not None}
+    assert weights == {"keypoint_position": 3.0, "angle_error": 1.5}  # the run's terms, no others
+    assert "weights" not in merged.reward
 
 
 def _diff(a, b, prefix=""):

@@ -139,3 +139,33 @@ def test_the_baselines_ik_wrist_opens_the_lid_where_the_attached_wrist_does_not(
         angles[lead] = float(info["angle"])
         env.close()
     assert angles[0.0] < 0.1 and angles[0.1] > 0.3
+
+
+def test_a_new_reward_term_is_its_function_and_one_weight():
+    """Adding a term is two edits: its function, registered with @reward_term (its argument names
+    are step inputs the env already provides), and one line of a weights map (here the task's, as a
+    config override); a null weight turns a term off. No test lists the terms."""
+    from src.mdp.registry import REWARD_TERMS, reward_term
+    from tests.conftest import compose_cfg
+
+    @reward_term
+    def steady_bonus(angle: torch.Tensor) -> torch.Tensor:  # 1 per step, whatever the angle
+        return torch.ones_like(angle)
+
+    steps = {}
+    try:
+        for name, overrides in {"added": ["+task.reward_weights.steady_bonus=2.0"],
+                                "angle off": ["task.reward_weights.angle_error=null"]}.items():
+            env = make(cfg=compose_cfg(overrides))  # the env reads the run config as it is
+            env.reset(seed=0, options={"noise": False, "target_angle": 1.0})
+            _, reward, _, _, info = env.step({"right": torch.zeros(1, 51)})
+            env.close()
+            steps[name] = (float(reward), {k: float(v) for k, v in info["reward_terms"]["right"].items()})
+    finally:
+        del REWARD_TERMS["steady_bonus"]
+    (r_added, added), (r_off, off) = steps["added"], steps["angle off"]
+    assert added["reward/steady_bonus"] == 2.0 and r_added == pytest.approx(sum(added.values()), abs=1e-5)
+    assert "reward/steady_bonus" not in off  # registered, but no weight: not computed
+    assert added["reward/angle_error"] < 0 and "reward/angle_error" not in off  # null: off
+    # The same state and action: the rewards differ by exactly the two terms that differ.
+    assert r_added - 2.0 - added["reward/angle_error"] == pytest.approx(r_off, abs=1e-4)

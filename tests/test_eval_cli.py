@@ -129,13 +129,15 @@ def doc_commands(page: str, module: str, placeholders: dict) -> list[list[str]]:
 
 
 def test_the_evaluation_docs_commands_compose(tmp_path):
+    from src.eval.methods import POLICY_FREE_METHODS
+
     placeholders = {"<run dir>": str(tmp_path / "run"), "<motion file or folder>": str(tmp_path / "motions")}
     commands = doc_commands("evaluation.md", "src.evaluate", placeholders)
     assert len(commands) >= 7
     for args in commands:
         assert not [a for a in args if "<" in a], args
         cfg = compose_cfg(args, config_name="evaluate")
-        assert cfg.checkpoint or cfg.score or cfg.method.name == "pd_ik", args
+        assert cfg.checkpoint or cfg.score or cfg.method.name in POLICY_FREE_METHODS, args
     trains = doc_commands("evaluation.md", "src.train", placeholders)
     assert trains and all(compose_cfg(args).method.name == "dgrasp" for args in trains)
 

@@ -26,10 +26,7 @@ hand:
                              # gravity holds it open and the fingers cannot pull it back
 task:
   retarget_steps: 100
-  reward_terms: [keypoint_position, pose_error, contact_fraction, contact_impulse, wrist_velocity,
-                 object_velocity, angle_error, angle_precision, base_displacement]
-reward:
-  weights:
+  reward_weights:
     angle_error: 3.0
     angle_precision: 2.0
 agent:

@@ -95,7 +95,8 @@ class ComposedSequence:
 
 
 #: r = r_im + r_task (paper eq. 2-8, Table III): term (src/mdp/rewards.py) -> positive weight of its
-#: signed value.
+#: signed value. Every task's ``reward_weights`` starts from this map: a term every task uses is one
+#: line here; a term one task uses, one line of its conf/task/<task>.yaml (``reward_weights:``).
 PAPER_REWARD_WEIGHTS = {
     "keypoint_position": 3.0,  # x reward.tip_ratio on fingertips -> 12.0
     "pose_error": 0.2,
@@ -120,7 +121,7 @@ class TaskConfig:
     reference_kinds: list[str] = opt(MISSING, non_empty=True, each_of=REFERENCE_KINDS)  # which references of objects.reference_dir the episodes draw
     episode_length: int = opt(300, at_least=1)  # control steps (100 Hz)
     terminate_on_success: bool = False  # gym.make's `terminated`: fail only (true: success too); training ignores success
-    reward_terms: list[str] = opt(list(PAPER_REWARD_WEIGHTS))  # terms of this task (src/mdp/rewards.py), weighted by reward.weights
+    reward_weights: dict[str, Optional[float]] = opt(PAPER_REWARD_WEIGHTS)  # term (src/mdp/rewards.py) -> weight; null or 0: off
     target_angle_range: list[float] = opt(MISSING, length=2)  # rad, target angle ω̄ ~ U(lo, hi) per episode of an articulation reference
     target_base: TargetBase = field(default_factory=TargetBase)
     retarget_steps: Optional[int] = opt(None, at_least=1)  # draw a new target every this many steps (null: one per episode; pinned targets stay)
@@ -279,9 +280,8 @@ class MethodConfig:
 
 @dataclass
 class RewardConfig:
-    """Weights and parameters of the reward terms."""
+    """Parameters of the reward terms (their weights: the task's reward_weights)."""
 
-    weights: dict[str, float] = opt(PAPER_REWARD_WEIGHTS)  # term -> weight; base_displacement only while the base is free
     tip_ratio: float = opt(4.0, above=0)  # fingertip keypoints weigh this much more in keypoint_position
     impulse_cap_per_kg: float = opt(5.0, above=0)  # lambda: impulse cap = lambda x m_o (N s per substep)
     clip: Optional[float] = opt(10.0, above=0)  # each weighted term clipped to [-clip, clip] (null: no clip)

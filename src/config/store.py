@@ -12,7 +12,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-from src.config.schema import GROUPS, SECTIONS, TASKS
+from src.config.schema import GROUPS, PAPER_REWARD_WEIGHTS, SECTIONS, TASKS
 
 CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
 
@@ -62,5 +62,20 @@ def option_config(group: str, option: str) -> DictConfig:
 
 
 def upgrade_saved(cfg: DictConfig) -> DictConfig:
-    """A run config saved before a key moved, in today's keys (the runs it came from stay usable)."""
+    """A run config saved before a key moved, in today's keys (the runs it came from stay usable).
+
+    ``task.reward_terms`` + ``reward.weights`` (before the per-task weights map) become
+    ``task.reward_weights``: the terms the task named, with their weights, every other term off
+    (null, so the schema's map does not add it back).
+    """
+    task, reward = cfg.get("task"), cfg.get("reward")
+    if task is not None and "reward_terms" in task:
+        weights = reward.get("weights") or {} if reward is not None else {}
+        with open_dict(cfg):
+            task.reward_weights = {**dict.fromkeys(PAPER_REWARD_WEIGHTS),
+                                   **{str(t): weights.get(t) for t in task.reward_terms}}
+            del task["reward_terms"]
+    if reward is not None and "weights" in reward:
+        with open_dict(cfg):
+            del reward["weights"]
     return cfg

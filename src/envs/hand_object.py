@@ -85,7 +85,8 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         self.gains = HandGains(**dataclasses.asdict(hand.gains))
         self.action_scales = ActionScales(**dataclasses.asdict(hand.action_scales))
         self.residual_base = cfg.method.residual_base or hand.residual_base  # a method's (pd_ik) wins
-        self.reward_terms = RewardTerms({t: cfg.reward.weights[t] for t in cfg.task.reward_terms}, clip=cfg.reward.clip)
+        self.reward_terms = RewardTerms({t: w for t, w in cfg.task.reward_weights.items() if w is not None},
+                                        clip=cfg.reward.clip, where="task.reward_weights")
         self.stages = self._stage_plan()
         if len(self.sides) > 1:  # how often a shared env's episode is bi-manual (phase 2)
             self.episode_metrics = (*type(self).episode_metrics, "both_hands")

@@ -2,8 +2,9 @@
 
 A term is registered where it is defined (``@reward_term`` in ``src.mdp.rewards``). Its argument
 names are the names of the per-step inputs the step math provides (``StepMath.term_inputs``), so
-adding a term is one function here plus one weight in ``conf/reward/*.yaml``; a task picks its
-terms by name (``task.reward_terms``).
+adding a term is one function here plus one weight in a task's weights map, ``task.reward_weights``
+(``PAPER_REWARD_WEIGHTS`` in src/config/schema.py for every task, or one line of a task's config
+file); a null weight turns a term off.
 """
 
 from __future__ import annotations

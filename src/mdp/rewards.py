@@ -1,9 +1,9 @@
 """Reward terms (paper eq. 2–8, SPEC §7), each a pure function of batched tensors returning (N,).
 
-Every term returns its *signed* value (penalties are ≤ 0); weights are positive and live in
-``conf/reward/*.yaml``. Each function is registered under its name (``src.mdp.registry``); its
+Every term returns its *signed* value (penalties are ≤ 0); weights are positive and live in the
+task's weights map (``task.reward_weights``). Each function is registered under its name (``src.mdp.registry``); its
 argument names are the step-math inputs it reads (``src.envs.step_math.StepMath.term_inputs``).
-:class:`src.mdp.terms.RewardTerms` evaluates the terms a task names, weights, clips and logs them.
+:class:`src.mdp.terms.RewardTerms` evaluates the terms a task weights, weights, clips and logs them.
 """
 
 from __future__ import annotations

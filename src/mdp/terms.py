@@ -9,20 +9,22 @@ import torch
 from src.mdp import rewards  # noqa: F401  (registers the terms)
 from src.mdp.registry import REWARD_TERMS
 
-#: The terms :class:`RewardTerms` knows. Config keys outside this set are rejected by name.
+#: The terms registered by ``src.mdp.rewards`` (a term registered later is known too).
 TERM_NAMES = tuple(REWARD_TERMS)
 
 
 class RewardTerms:
     """r = Σₖ wₖ · termₖ, each weighted term clipped to [−clip, clip] (the official code clips at ±10).
 
-    ``weights`` maps term names (``src.mdp.registry.REWARD_TERMS``) to weights: the terms a task uses.
+    ``weights`` maps term names (``src.mdp.registry.REWARD_TERMS``) to weights: the terms a task uses
+    (a task's ``task.reward_weights``, its null entries left out).
     """
 
-    def __init__(self, weights: Mapping[str, float], clip: float | None = 10.0, where: str = "reward.weights"):
-        unknown = sorted(set(weights) - set(TERM_NAMES))
+    def __init__(self, weights: Mapping[str, float], clip: float | None = 10.0, where: str = "task.reward_weights"):
+        unknown = sorted(set(weights) - set(REWARD_TERMS))
         if unknown:
-            raise ValueError(f"{where} has unknown terms {unknown}; known terms: {list(TERM_NAMES)}")
+            raise ValueError(f"{where} has unknown terms {unknown}; known terms: {list(REWARD_TERMS)} "
+                             "(a term is a function registered with @reward_term in src/mdp/rewards.py)")
         self.weights = {k: float(v) for k, v in weights.items()}
         self.clip = clip
 
