@@ -257,7 +257,7 @@ def prepare_physx_gpu(cfg: DictConfig) -> bool:
     """``physx_gpu_lib=<file>`` installs the library from a file, ``physx_gpu=true`` downloads it; False if neither."""
     from src.envs import physx_gpu
 
-    source, fetch = cfg.get("physx_gpu_lib"), cfg.get("physx_gpu", False)
+    source, fetch = cfg.physx_gpu_lib, cfg.physx_gpu
     if not isinstance(fetch, bool):
         raise ValueError(f"physx_gpu={fetch!r} must be true or false (true: download SAPIEN's PhysX GPU library)")
     if source is None and not fetch:

@@ -79,9 +79,9 @@ def dynamic_trials(references: Sequence, sequence, seed: int = 0, max_per_object
     Each pair gets a relocation target x, y (and z) ~ U(``sequence.target_base.position_range``) m,
     yaw ~ U(−r, r) rad about the world z axis (rotation vector (0, 0, yaw)), r =
     ``sequence.target_base.yaw_range``, and ω̄ ~ U(``sequence.target_angle_range``): the dynamic
-    task's composed sequence (SPEC §10: x, y in [−0.1, −0.05] m, back on the table, yaw ±0.4 rad,
-    ω̄ in [0.5, 0.6] rad). ``reference_index`` (the grasp) and ``articulation_reference_index``
-    index ``references``: the dynamic env's reset options.
+    task's composed sequence (by default SPEC §10's: back on the table, yaw only).
+    ``reference_index`` (the grasp) and ``articulation_reference_index`` index ``references``: the
+    dynamic env's reset options.
     """
     rng = np.random.default_rng(seed)
     target = sequence.target_base
