@@ -98,7 +98,7 @@ def with_episode_length(cfg: DictConfig, protocol: str) -> DictConfig:
 
             sequence = cfg.task.sequence
             if sequence is None:
-                raise ValueError("protocol=dynamic needs task.sequence (conf/task/dynamic.yaml: the stages of the composed sequence)")
+                raise ValueError("protocol=dynamic needs task.sequence (the dynamic task's: the stages of the composed sequence)")
             sequence.compose = True
             cfg.task.episode_length = sum(int(sequence[f"{stage}_steps"]) for stage in SEQUENCE)
     return cfg

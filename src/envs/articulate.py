@@ -11,7 +11,7 @@ from src.envs.hand_object import HandObjectEnv
 
 @register_env("ArtiGrasp-Articulate-v1", max_episode_steps=ArticulateTask.episode_length)
 class ArticulateEnv(HandObjectEnv):
-    """Hands open the object's top part to ω̄ ~ U(task.target_angle_range) (conf/task/articulate.yaml).
+    """Hands open the object's top part to ω̄ ~ U(task.target_angle_range) (task=articulate, src.config.schema.ArticulateTask).
 
     Success (SPEC §10, Suc.A): the part is opened by more than ``success.open_threshold`` and the
     base has not slipped more than ``success.slip_distance``. Only contacts with the part a hand

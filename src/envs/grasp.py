@@ -13,7 +13,7 @@ from src.envs.step_math import CONTROL_POLICY, CONTROL_SYNTHESIS, STAGE_SYNTHESI
 
 @register_env("ArtiGrasp-Grasp-v1", max_episode_steps=GraspTask.episode_length)
 class GraspEnv(HandObjectEnv):
-    """Grasp references (conf/task/grasp.yaml): contacts with the whole object count, target angle 0.
+    """Grasp references (task=grasp, src.config.schema.GraspTask): contacts with the whole object count, target angle 0.
 
     Stages: GRASP for ``grasp_steps`` control steps (the policy moves wrist and fingers), then, if
     the episode is longer, SYNTHESIS: the motion synthesis module drives the wrists toward the

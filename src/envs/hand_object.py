@@ -1,7 +1,7 @@
 """HandObjectEnv: one or two MANO-topology hands and one articulated object on a table.
 
 The shared base of the grasp, articulate and dynamic tasks (ManiSkill ``BaseEnv``). A task is a thin
-subclass: its ``task_name`` (whose ``conf/task/<name>.yaml`` holds its defaults), its success test
+subclass: its ``task_name`` (whose schema, ``src.config.schema.TASKS[name]``, holds its defaults), its success test
 (``_success``) and, where it has stages, ``_advance_stages``. Everything else — scene, references,
 episodes as per-env tensors (``src.envs.episodes``), residual actions, features and the reward
 terms the task's config names — lives here or in ``src.mdp``. ``evaluate()`` feeds both the

@@ -11,7 +11,7 @@ from src.mdp.rotations import mat_mul, mat_vec, matrix_to_euler_xyz, matrix_to_r
 
 @dataclass(frozen=True)
 class ActionScales:
-    """Residual scales per unit action (values in ``conf/hand/*.yaml``, ``hand.action_scales``)."""
+    """Residual scales per unit action (the config's ``hand.action_scales``)."""
 
     wrist_translation: float  # m, around the reference wrist position
     wrist_rotation: float  # rad, around the current wrist angles
