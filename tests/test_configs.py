@@ -157,3 +157,33 @@ def test_ablation_none_is_the_full_method_and_each_ablation_differs_beyond_its_n
 def test_the_default_run_is_phase1_and_an_explicit_curriculum_wins_over_an_ablation_preset():
     assert compose_cfg([]).curriculum.name == "phase1"
     assert compose_cfg(["ablation=none", "curriculum=phase1"]).curriculum.name == "phase1"
+
+
+@pytest.mark.parametrize("task", options("task"))
+def test_gym_make_and_the_shipped_config_build_the_env_from_the_same_defaults(task):
+    """An env made without Hydra gets the schema's defaults, which are what the shipped files
+    compose to: they differ only in the objects (the files name the paper's eight, gym.make one)."""
+    import dataclasses
+
+    shipped, plain = env_config(task, compose_cfg([f"task={task}"])), env_config(task)
+    assert plain.objects.names == ["box"] and len(shipped.objects.names) == 8
+    assert dataclasses.replace(shipped, objects=plain.objects) == plain
+
+
+def test_keywords_set_single_options_a_mapping_merges_and_bad_values_name_the_key():
+    from src.config.checks import ConfigError
+    from src.config.schema import InitPose
+
+    cfg = env_config("articulate", keywords={"init": {"pregrasp_offset": 0.5}, "residual_base": "reference",
+                                             "objects": ("laptop",), "gains": {"finger_p": 80.0}})
+    assert cfg.task.init.pregrasp_offset == 0.5 and cfg.task.init.finger_scale == InitPose().finger_scale
+    assert cfg.hand.residual_base == "reference" and cfg.objects.names == ["laptop"]
+    assert cfg.hand.gains.finger_p == 80.0 and cfg.hand.gains.wrist_translation_p == 400.0
+    keywords = {"grasp_steps": 5, "render_mode": "rgb_array"}
+    assert env_config("grasp", keywords=keywords).task.grasp_steps == 5 and keywords == {"render_mode": "rgb_array"}
+    for keywords, message in (({"episode_length": "ten"}, "task.episode_length=ten must be an integer >= 1"),
+                              ({"init": {"noise_xy": -1.0}}, "task.init.noise_xy=-1 must be a number >= 0"),
+                              ({"residual_base": "target"}, "hand.residual_base=target is unknown; choose one of current"),
+                              ({"init": {"noise": 1.0}}, "task.init.noise is not an option of task.init")):
+        with pytest.raises(ConfigError, match=message):
+            env_config("grasp", keywords=keywords)
