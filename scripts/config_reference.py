@@ -17,6 +17,7 @@ import inspect
 import io
 import sys
 import tokenize
+import types
 import typing
 from pathlib import Path
 
@@ -101,9 +102,13 @@ def _dict_docs(module, value: dict) -> dict[str, str]:
     return {}
 
 
+def _optional(tp) -> bool:
+    return typing.get_origin(tp) in (typing.Union, types.UnionType) and type(None) in typing.get_args(tp)
+
+
 def _type_name(tp) -> str:
     args = [a for a in typing.get_args(tp) if a is not type(None)]
-    if typing.get_origin(tp) is typing.Union and len(args) == 1:
+    if _optional(tp) and len(args) == 1:
         return f"{_type_name(args[0])} or null"
     if typing.get_origin(tp) in (list, dict):
         return f"{typing.get_origin(tp).__name__}[{', '.join(_type_name(a) for a in typing.get_args(tp))}]"
@@ -129,7 +134,7 @@ def _shown(value) -> str:
 def _schema_of(tp):
     """The dataclass a field holds (directly, optionally, or as list entries), else None."""
     args = [a for a in typing.get_args(tp) if a is not type(None)]
-    if typing.get_origin(tp) is typing.Union and len(args) == 1:
+    if _optional(tp) and len(args) == 1:
         tp = args[0]
     if typing.get_origin(tp) is list and dataclasses.is_dataclass(typing.get_args(tp)[0]):
         return typing.get_args(tp)[0]

@@ -28,12 +28,12 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import gymnasium as gym  # noqa: E402
-import torch  # noqa: E402
+import gymnasium as gym
+import torch
 
-import src.envs  # noqa: E402,F401
-from src.envs.state import SimReadout  # noqa: E402
-from src.mdp.kinematics import HandKinematics  # noqa: E402
+import src.envs  # noqa: F401
+from src.envs.state import SimReadout
+from src.mdp.kinematics import HandKinematics
 
 TASK_IDS = {"articulate": "ArtiGrasp-Articulate-v1", "grasp": "ArtiGrasp-Grasp-v1", "dynamic": "ArtiGrasp-Dynamic-v1"}
 
@@ -147,8 +147,9 @@ def main(argv=None) -> int:
             out = fn(readout, episode)
             actions = {s: torch.randn(n, 51, generator=gen).to(args.device) for s in sides}
             line = {"measure": "step_math", "mode": mode, "num_envs": n, **identity,
-                    "step_math_us": round(timed(lambda: fn(readout, episode), args.calls, args.device), 1),
-                    "action_math_us": round(timed(lambda: action_math(actions, readout.q, out, episode), args.calls,
+                    # timed() calls the lambdas at once, in this iteration: the loop variables they read are this one's
+                    "step_math_us": round(timed(lambda: fn(readout, episode), args.calls, args.device), 1),  # noqa: B023
+                    "action_math_us": round(timed(lambda: action_math(actions, readout.q, out, episode), args.calls,  # noqa: B023
                                                   args.device), 1),
                     "compile_s": compile_s}
             line["rows_per_s"] = round(n / (line["step_math_us"] * 1e-6))

@@ -46,11 +46,11 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from src.cli import hydra_app
+from src.config.schema import BENCH_MEASURES as MEASURES
 from src.envs.factory import configure_torch, make_batched_env
-from src.rl.multi_agent import MultiHandRunner
+from src.rl.multi_agent import MultiHandRunner, agent_train_cfg
 from src.rl.vecenv import HandGroupEnv
 
-MEASURES = ("env", "physx", "inference", "train")
 #: The keys of a row that say which run a per-measure JSON line belongs to.
 IDENTITY = ("task", "object", "hands", "fix_base", "backend", "compile", "num_envs", "workers", "device",
             "learner_device")
@@ -160,8 +160,6 @@ def measure_train(runner: MultiHandRunner, iterations: int) -> dict:
 def run_benchmark(cfg: DictConfig, num_envs: int | None = None, emit=None) -> dict:
     """One row; ``num_envs`` overrides ``sim.num_envs`` (a ``bench.scaling`` entry). ``emit(line)`` gets
     each measure's figures as it finishes, with the run's identity (and, on GPU, the memory in use)."""
-    from src.train import agent_train_cfg
-
     measures = list(cfg.bench.measure)
     unknown = sorted(set(measures) - set(MEASURES))
     if unknown:

@@ -16,10 +16,11 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
-from src.config.checks import ConfigError, validate  # noqa: F401  (ConfigError: this module's error type)
+from src.config.checks import ConfigError, validate
 
 SIM_BACKENDS = ("physx_cpu", "cpu", "physx_cuda", "cuda", "gpu")
 CUDA_BACKENDS = ("physx_cuda", "cuda", "gpu")
+CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 
 
 def _value(cfg: DictConfig, key: str):
@@ -159,6 +160,37 @@ def check_train(cfg: DictConfig) -> None:
     check_hand(cfg, hands)
     check_objects(cfg, hands=hands)
     check_curriculum(cfg)
+    if _value(cfg, "eval.after_train"):
+        check_after_train_protocols(cfg)
+
+
+def _protocols() -> list[str]:
+    from src.eval.protocols import PROTOCOLS
+
+    return list(PROTOCOLS)
+
+
+def check_protocol(cfg: DictConfig) -> None:
+    """``protocol=`` (src.evaluate) names a registered protocol."""
+    protocol = _value(cfg, "protocol")
+    if protocol is not None and str(protocol) not in _protocols():
+        raise ConfigError(f"protocol={protocol} is unknown; choose one of {', '.join(_protocols())} "
+                          "(src/eval/protocols.py registers them)")
+
+
+def check_after_train_protocols(cfg: DictConfig) -> None:
+    """The protocols ``eval.after_train`` will run (``eval.protocols``, else the task's own) are
+    registered and, where not the trained task, have the task config their trials run on."""
+    task = str(_value(cfg, "task.name"))
+    listed = _value(cfg, "eval.protocols")
+    key = "eval.protocols" if listed else f"task={task} (eval.after_train runs its protocol)"
+    for protocol in [str(p) for p in (listed or [task])]:
+        if protocol not in _protocols():
+            raise ConfigError(f"{key}: protocol {protocol!r} is not registered; choose from {', '.join(_protocols())}, "
+                              "register it in src/eval/protocols.py (register_protocol), or set eval.after_train=false")
+        path = CONF_DIR / "task" / f"{protocol}.yaml"
+        if protocol != task and not path.is_file():
+            raise ConfigError(f"{key}: protocol {protocol!r} runs on the task config {path}, which does not exist")
 
 
 def check_evaluate(cfg: DictConfig) -> None:
@@ -170,6 +202,7 @@ def check_evaluate(cfg: DictConfig) -> None:
 
     if not _value(cfg, "checkpoint") and _value(cfg, "method.name") in POLICY_FREE_METHODS:
         check_sim(cfg)  # PD+IK and the scripted controller have no policy: nothing to load
+        check_protocol(cfg)
         return
     if not _value(cfg, "checkpoint"):
         raise ConfigError("checkpoint is not set: pass checkpoint=<training run dir, phase dir or checkpoint dir>, "
@@ -179,6 +212,7 @@ def check_evaluate(cfg: DictConfig) -> None:
     except (OSError, ValueError) as e:
         raise ConfigError(f"checkpoint={cfg.checkpoint}: {e}") from None
     check_sim(cfg)
+    check_protocol(cfg)
     # task/hand/objects come from the training run's config (eval.use_run_config): checked there.
     if not _value(cfg, "eval.use_run_config"):
         hands = check_hands(cfg)

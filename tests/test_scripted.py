@@ -43,7 +43,7 @@ def test_the_opening_direction_read_from_the_features_is_the_hinge_tangent_in_th
 
 
 def test_scripted_articulation_tracks_the_target_on_the_held_out_box_reference(tmp_path):
-    from src.evaluate import evaluate
+    from src.eval.evaluation import evaluate
 
     cfg = compose_cfg(["method=scripted", "task.hands=[right]", "objects.names=[box]", "objects.reference_split=test",
                        "eval.target_angles=[0.5,1.25]", "eval.max_references=1"], config_name="evaluate")
@@ -54,7 +54,7 @@ def test_scripted_articulation_tracks_the_target_on_the_held_out_box_reference(t
 
 
 def test_scripted_grasp_lifts_and_carries_the_box_to_its_target_pose(tmp_path):
-    from src.evaluate import evaluate
+    from src.eval.evaluation import evaluate
 
     cfg = compose_cfg(["method=scripted", "task=grasp", "task.hands=[right]", "objects.names=[box]",
                        "objects.reference_split=test", "eval.grasp_poses=1", "eval.max_references=1"],

@@ -45,10 +45,10 @@ def _is_number(value) -> bool:
 
 def accepts(field_type, checks: dict) -> str:
     """What a field accepts, as the end of "<key>=<value> must be ..." ("an integer >= 1")."""
-    base = getattr(field_type, "__origin__", None)
-    args = [a for a in getattr(field_type, "__args__", ()) if a is not type(None)]
-    if base is not None and base not in (list, dict) and len(args) == 1:  # Optional[X]
-        field_type, base = args[0], getattr(args[0], "__origin__", None)
+    base = typing.get_origin(field_type)
+    args = [a for a in typing.get_args(field_type) if a is not type(None)]
+    if base is not None and base not in (list, dict) and len(args) == 1:  # X | None
+        field_type, base = args[0], typing.get_origin(args[0])
     if "choices" in checks:
         return "one of " + ", ".join(str(c) for c in checks["choices"])
     bounds = [f"{op} {checks[k]}" for k, op in (("at_least", ">="), ("above", ">"), ("at_most", "<=")) if k in checks]

@@ -19,7 +19,8 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from src.config.checks import ConfigError, schema_error, validate
-from src.config.schema import TASKS, EnvConfig
+from src.config.compose import task_defaults
+from src.config.schema import EnvConfig
 
 #: the run-config sections an env reads
 SECTIONS = tuple(f.name for f in dataclasses.fields(EnvConfig))
@@ -34,7 +35,7 @@ def keyword_keys(task: str) -> dict[str, str]:
     """keyword -> dotted config key: every field of a section whose name is unique across sections."""
     owners: dict[str, list[str]] = {}
     for section in dataclasses.fields(EnvConfig):
-        schema = TASKS[task] if section.name == "task" else section.default_factory
+        schema = type(task_defaults(task)) if section.name == "task" else section.default_factory
         for f in dataclasses.fields(schema):
             owners.setdefault(f.name, []).append(f"{section.name}.{f.name}")
     keys = {name: paths[0] for name, paths in owners.items() if len(paths) == 1 and name not in RESERVED}
@@ -78,23 +79,24 @@ def env_config(task: str, cfg=None, keywords: dict | None = None) -> EnvConfig:
         for p in parents:
             node = node.setdefault(p, {})
         node[leaf] = _plain(keywords.pop(name))
-    if isinstance(cfg, EnvConfig) and type(cfg.task) is TASKS[task]:
+    defaults = task_defaults(task)
+    if isinstance(cfg, EnvConfig) and type(cfg.task) is type(defaults) and cfg.task.name == defaults.name:
         # Already an env's config, checked when it was made (the factory's, a worker's): only the
         # keywords are new. Building a structured config costs tens of ms; a copy costs nothing.
         if not overrides:
             return copy.deepcopy(cfg)
         merged, cfg = OmegaConf.structured(cfg), None
     else:
-        merged = OmegaConf.structured(EnvConfig(task=TASKS[task]()))
+        merged = OmegaConf.structured(EnvConfig(task=copy.deepcopy(defaults)))
     try:
         if cfg is not None:
             parts = _sections(cfg)
             given = parts.get("task")
             if given is not None and OmegaConf.is_config(given):
                 given_type = OmegaConf.get_type(given)
-                if isinstance(given_type, type) and given_type not in (dict, TASKS[task]):
+                if isinstance(given_type, type) and given_type not in (dict, type(defaults)):
                     raise ConfigError(f"task: cfg holds the {OmegaConf.select(given, 'name')} task's config, "
-                                      f"not the {task} task's; build {TASKS[task].env_id} with task={task}")
+                                      f"not the {task} task's; build {defaults.env_id} with task={task}")
             merged = OmegaConf.merge(merged, parts)
         merged = OmegaConf.merge(merged, overrides)
         validate(merged)

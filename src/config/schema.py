@@ -10,7 +10,7 @@ what differs from it. The env is built from these objects as they are (:class:`E
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Optional
+from typing import Any
 
 from omegaconf import MISSING
 
@@ -18,7 +18,8 @@ from src.config.checks import opt
 
 SIDES = ("right", "left")
 REFERENCE_KINDS = ("grasp", "articulate")
-PROTOCOLS = ("grasp", "articulate", "dynamic")
+#: what src.bench can time (bench.measure)
+BENCH_MEASURES = ("env", "physx", "inference", "train")
 
 
 # --- task ------------------------------------------------------------------------------------------
@@ -121,15 +122,15 @@ class TaskConfig:
     reference_kinds: list[str] = opt(MISSING, non_empty=True, each_of=REFERENCE_KINDS)  # which references of objects.reference_dir the episodes draw
     episode_length: int = opt(300, at_least=1)  # control steps (100 Hz)
     terminate_on_success: bool = False  # gym.make's `terminated`: fail only (true: success too); training ignores success
-    reward_weights: dict[str, Optional[float]] = opt(PAPER_REWARD_WEIGHTS)  # term (src/mdp/rewards.py) -> weight; null or 0: off
+    reward_weights: dict[str, float | None] = opt(PAPER_REWARD_WEIGHTS)  # term (src/mdp/rewards.py) -> weight; null or 0: off
     target_angle_range: list[float] = opt(MISSING, length=2)  # rad, target angle ω̄ ~ U(lo, hi) per episode of an articulation reference
     target_base: TargetBase = field(default_factory=TargetBase)
-    retarget_steps: Optional[int] = opt(None, at_least=1)  # draw a new target every this many steps (null: one per episode; pinned targets stay)
+    retarget_steps: int | None = opt(None, at_least=1)  # draw a new target every this many steps (null: one per episode; pinned targets stay)
     synthesis: Synthesis = field(default_factory=Synthesis)
     success: SuccessThresholds = field(default_factory=SuccessThresholds)
     init: InitPose = field(default_factory=InitPose)
-    grasp_steps: Optional[int] = opt(None, at_least=1)  # control steps of a grasp stage before motion synthesis (grasp task; null: none)
-    sequence: Optional[ComposedSequence] = None  # the composed sequence (dynamic task; null: none)
+    grasp_steps: int | None = opt(None, at_least=1)  # control steps of a grasp stage before motion synthesis (grasp task; null: none)
+    sequence: ComposedSequence | None = None  # the composed sequence (dynamic task; null: none)
 
 
 @dataclass
@@ -150,7 +151,7 @@ class GraspTask(TaskConfig):
     name: str = "grasp"
     env_id: str = "ArtiGrasp-Grasp-v1"
     reference_kinds: list[str] = opt(["grasp"], non_empty=True, each_of=REFERENCE_KINDS)
-    grasp_steps: Optional[int] = opt(300, at_least=1)  # control steps of the grasp stage; training, as in the paper, is this stage only
+    grasp_steps: int | None = opt(300, at_least=1)  # control steps of the grasp stage; training, as in the paper, is this stage only
     target_angle_range: list[float] = opt([0.0, 0.0], length=2)  # keep the part closed
     target_base: TargetBase = field(default_factory=lambda: TargetBase(  # SPEC §10 grasp protocol
         position_range=[[-0.15, 0.15], [-0.15, 0.15], [0.15, 0.45]], rotation_noise=0.3))
@@ -165,7 +166,7 @@ class DynamicTask(TaskConfig):
     env_id: str = "ArtiGrasp-Dynamic-v1"
     reference_kinds: list[str] = opt(["grasp", "articulate"], non_empty=True, each_of=REFERENCE_KINDS)
     target_angle_range: list[float] = opt([0.5, 1.5], length=2)  # articulation references in training; grasp references keep 0
-    sequence: Optional[ComposedSequence] = field(default_factory=ComposedSequence)
+    sequence: ComposedSequence | None = field(default_factory=ComposedSequence)
 
 
 #: task name -> its schema (conf/task/<name>.yaml starts from it; the env of that name defaults to it)
@@ -226,8 +227,8 @@ class HandConfig:
 
     name: str = "open"
     hand_length: float = opt(0.19, at_least=0.12, at_most=0.26)  # m, wrist to middle fingertip; open-hand URDFs are regenerated if it differs
-    urdf: Optional[str] = None  # URDF per side ({side} is replaced); null: assets/hands/open_<side>.urdf
-    geometry: Optional[str] = None  # FK geometry JSON per side ({side}); null: computed from hand_length
+    urdf: str | None = None  # URDF per side ({side} is replaced); null: assets/hands/open_<side>.urdf
+    geometry: str | None = None  # FK geometry JSON per side ({side}); null: computed from hand_length
     gains: PDGains = field(default_factory=PDGains)
     synthesis_gains: SynthesisGains = field(default_factory=SynthesisGains)
     residual_base: str = opt("current", choices=RESIDUAL_BASES)  # fingers/wrist rotation: residual on the current joints (paper) | on the reference
@@ -244,7 +245,7 @@ class ObjectsConfig:
 
     source: str = opt("procedural", choices=("procedural", "arctic"))  # procedural (shipped) | arctic (imported by src.prepare)
     names: list[str] = opt(["box"], non_empty=True)  # objects of the source; gym.make's default is the smallest env
-    reference_dir: Optional[str] = None  # <dir>/<reference_split>/<object>.json; null: assets/references/<source>
+    reference_dir: str | None = None  # <dir>/<reference_split>/<object>.json; null: assets/references/<source>
     reference_split: str = opt("train", choices=("train", "test"))  # train | test (held-out references)
     friction: float = opt(1.0, at_least=0)  # static and dynamic friction of every contact
 
@@ -274,8 +275,8 @@ class MethodConfig:
     name: str = "artigrasp"
     features: Features = field(default_factory=Features)
     wrist_angle_lead: float = opt(0.0, at_least=0)  # rad per step the wrist target leads the part toward ω̄ (0: guidance on the part as it is)
-    residual_base: Optional[str] = opt(None, choices=RESIDUAL_BASES)  # overrides hand.residual_base when set (pd_ik: reference)
-    scripted: Optional[ScriptedControl] = None  # method=scripted: the controller's gains
+    residual_base: str | None = opt(None, choices=RESIDUAL_BASES)  # overrides hand.residual_base when set (pd_ik: reference)
+    scripted: ScriptedControl | None = None  # method=scripted: the controller's gains
 
 
 @dataclass
@@ -284,7 +285,7 @@ class RewardConfig:
 
     tip_ratio: float = opt(4.0, above=0)  # fingertip keypoints weigh this much more in keypoint_position
     impulse_cap_per_kg: float = opt(5.0, above=0)  # lambda: impulse cap = lambda x m_o (N s per substep)
-    clip: Optional[float] = opt(10.0, above=0)  # each weighted term clipped to [-clip, clip] (null: no clip)
+    clip: float | None = opt(10.0, above=0)  # each weighted term clipped to [-clip, clip] (null: no clip)
 
 
 @dataclass
@@ -387,7 +388,7 @@ class ModelConfig:
     hidden_dims: list[int] = opt([128, 128], non_empty=True, at_least=1)
     activation: str = "lrelu"
     obs_normalization: bool = True  # the official code used none; rsl-rl's running normaliser helps here
-    distribution_cfg: Optional[dict[str, Any]] = None  # the actor's action distribution (rsl-rl's keys)
+    distribution_cfg: dict[str, Any] | None = None  # the actor's action distribution (rsl-rl's keys)
 
 
 def _actor() -> ModelConfig:
@@ -419,9 +420,9 @@ class LoggerConfig:
 class ActionStd:
     """Initial exploration std per action group (null: agent.actor.distribution_cfg.init_std)."""
 
-    wrist_translation: Optional[float] = opt(None, above=0)
-    wrist_rotation: Optional[float] = opt(None, above=0)
-    fingers: Optional[float] = opt(None, above=0)
+    wrist_translation: float | None = opt(None, above=0)
+    wrist_rotation: float | None = opt(None, above=0)
+    fingers: float | None = opt(None, above=0)
 
 
 @dataclass
@@ -432,10 +433,10 @@ class TrainSettings:
     save_interval: int = opt(50, at_least=1)  # checkpoint every N iterations (and at the end)
     log_interval: int = opt(1, at_least=1)  # console line every N iterations
     resume: bool = True  # continue from the last complete checkpoint in this run dir
-    init_from: Optional[str] = None  # a phase-1 run dir (or checkpoint dir) to initialise phase 2 from
+    init_from: str | None = None  # a phase-1 run dir (or checkpoint dir) to initialise phase 2 from
     export: bool = True  # write TorchScript/ONNX policies at the end of each phase
-    torch_threads: Optional[int] = opt(1, at_least=1)  # torch intra-op threads (null: torch's default)
-    actor_output_gain: Optional[float] = opt(0.01, above=0)  # scale of the actor's last layer at init (null: rsl-rl's default init)
+    torch_threads: int | None = opt(1, at_least=1)  # torch intra-op threads (null: torch's default)
+    actor_output_gain: float | None = opt(0.01, above=0)  # scale of the actor's last layer at init (null: rsl-rl's default init)
     action_std: ActionStd = field(default_factory=ActionStd)
 
 
@@ -444,13 +445,13 @@ class EvalSettings:
     """The evaluation protocols (SPEC §10), after training and in src.evaluate."""
 
     after_train: bool = False  # run the task's evaluation protocol on the final policies
-    protocols: Optional[list[str]] = opt(None, each_of=PROTOCOLS)  # after_train: these protocols (e.g. [grasp,articulate]; null: the task's)
+    protocols: list[str] | None = opt(None, non_empty=True)  # after_train: these protocols (src/eval/protocols.py; e.g. [grasp,articulate]; null: the task's)
     target_angles: list[float] = opt([0.5, 0.75, 1.0, 1.25, 1.5], non_empty=True)  # rad, the articulation protocol's ω̄ per reference
-    max_references: Optional[int] = opt(None, at_least=1)  # cap references per object (null: all)
+    max_references: int | None = opt(None, at_least=1)  # cap references per object (null: all)
     stochastic: bool = False  # false: the policy's mean action (paper protocol); true: sample from it
     grasp_poses: int = opt(30, at_least=1)  # target 6-DoF poses per grasp reference, drawn from task.target_base
-    synthesis_steps: Optional[int] = opt(300, at_least=0)  # grasp protocol: motion-synthesis steps after task.grasp_steps (null: the task's episode_length)
-    fix_base: Optional[bool] = None  # src.evaluate: null: the setting of the checkpoint's phase (phase 1 fixed, phase 2 free)
+    synthesis_steps: int | None = opt(300, at_least=0)  # grasp protocol: motion-synthesis steps after task.grasp_steps (null: the task's episode_length)
+    fix_base: bool | None = None  # src.evaluate: null: the setting of the checkpoint's phase (phase 1 fixed, phase 2 free)
     use_run_config: bool = True  # src.evaluate: take the env and policy settings from the run's .hydra/config.yaml
     save_motions: bool = False  # src.evaluate: one motion file per trial under <run dir>/motions/ (src/eval/motion.py)
 
@@ -460,23 +461,22 @@ class EvalSettings:
 class BenchSettings:
     """The benchmark (src.bench): one row per run, appended to bench.csv in its run dir."""
 
-    object: Optional[str] = "box"  # null: every object of objects.names, sub-scene i holding object i mod their count
-    hands: Optional[list[str]] = opt(["right"], non_empty=True, each_of=SIDES)  # null: task.hands
+    object: str | None = "box"  # null: every object of objects.names, sub-scene i holding object i mod their count
+    hands: list[str] | None = opt(["right"], non_empty=True, each_of=SIDES)  # null: task.hands
     fix_base: bool = True  # phase-1 setting
     # env: our env vs raw PhysX of the same trajectory; physx: PhysX substeps alone, hands holding
     # still (in-process envs only); inference: + the actors' forward pass; train: whole PPO
     # iterations (rollout, returns, updates). Any subset, in this order. The scene build is always timed.
-    measure: list[str] = opt(["env", "physx", "inference", "train"], non_empty=True,
-                             each_of=("env", "physx", "inference", "train"))
+    measure: list[str] = opt(list(BENCH_MEASURES), non_empty=True, each_of=BENCH_MEASURES)
     steps: int = opt(300, at_least=1)  # control steps per repeat (env) and in total (inference)
     repeats: int = opt(3, at_least=1)
     rollout_steps: int = opt(100, at_least=1)  # train: steps per env per PPO iteration (agent.num_steps_per_env)
     train_iterations: int = opt(3, at_least=1)  # train: timed iterations, after one warm-up iteration
-    csv: Optional[str] = None  # also append to this CSV (e.g. bench.csv at the repo root)
-    jsonl: Optional[str] = None  # also append each measure's JSON line here as it finishes (what a timeout keeps)
+    csv: str | None = None  # also append to this CSV (e.g. bench.csv at the repo root)
+    jsonl: str | None = None  # also append each measure's JSON line here as it finishes (what a timeout keeps)
     # e.g. [1,2,4]: one row per sim.num_envs value (on CPU: worker processes), instead of one row
     # at sim.num_envs. For K workers raw_steps_per_s = steps / (sum of worker PhysX seconds / K).
-    scaling: Optional[list[int]] = opt(None, non_empty=True, at_least=1)
+    scaling: list[int] | None = opt(None, non_empty=True, at_least=1)
 
 
 @dataclass
@@ -496,8 +496,8 @@ class GenerateSettings:
 class ShippedAssets:
     """src.prepare: rebuild the shipped open hands, procedural objects and their references."""
 
-    enabled: Optional[bool] = None  # null: only when neither arctic.root nor mano.root is given
-    root: Optional[str] = None  # null: the repository's assets/ (hands/, objects/procedural/, references/procedural/)
+    enabled: bool | None = None  # null: only when neither arctic.root nor mano.root is given
+    root: str | None = None  # null: the repository's assets/ (hands/, objects/procedural/, references/procedural/)
 
 
 @dataclass
@@ -535,8 +535,8 @@ class Split:
 class ArcticImport:
     """src.prepare: ARCTIC objects and references from the user's download."""
 
-    root: Optional[str] = None  # ARCTIC's data folder, the one holding meta/ and raw_seqs/
-    seqs_dir: Optional[str] = None  # null: <root>/raw_seqs (references and rest poses); or image-based estimates in the same layout
+    root: str | None = None  # ARCTIC's data folder, the one holding meta/ and raw_seqs/
+    seqs_dir: str | None = None  # null: <root>/raw_seqs (references and rest poses); or image-based estimates in the same layout
     image_based: bool = False  # marks the references as image-based (provenance) and writes them apart
     references: bool = True  # extract references (needs mano.root too)
     masses: dict[str, Any] = opt({})  # per-object overrides, e.g. {box: {top: 0.13, bottom: 1.0}}; default: ArtiGrasp's table
@@ -545,7 +545,7 @@ class ArcticImport:
     # in the sequences' first frames, else on its largest flat face
     rest_quats: dict[str, Any] = opt({})
     coacd: Coacd = field(default_factory=Coacd)
-    cache_dir: Optional[str] = None  # CoACD hull cache; null: <out>/cache/coacd
+    cache_dir: str | None = None  # CoACD hull cache; null: <out>/cache/coacd
     extraction: Extraction = field(default_factory=Extraction)
     split: Split = field(default_factory=Split)
 
@@ -554,7 +554,7 @@ class ArcticImport:
 class ManoImport:
     """src.prepare: the MANO hands from the user's MANO_*.pkl."""
 
-    root: Optional[str] = None  # the folder with MANO_RIGHT.pkl / MANO_LEFT.pkl (mano_v1_2/models)
+    root: str | None = None  # the folder with MANO_RIGHT.pkl / MANO_LEFT.pkl (mano_v1_2/models)
     total_mass: float = opt(0.35, above=0)  # kg per hand, shared by the links by hull volume
 
 

@@ -1,9 +1,9 @@
 """HandObjectEnv: one or two MANO-topology hands and one articulated object on a table.
 
 The shared base of the grasp, articulate and dynamic tasks (ManiSkill ``BaseEnv``). A task is a thin
-subclass: its ``task_name`` (whose schema, ``src.config.schema.TASKS[name]``, holds its defaults), its success test
-(``_success``) and, where it has stages, ``_advance_stages``. Everything else — scene, references,
-episodes as per-env tensors (``src.envs.episodes``), residual actions, features and the reward
+subclass: its ``task_name`` (its defaults: ``src.config.compose.task_defaults(name)``), its success test
+(``_success``) and, where it has stages, ``_stage_plan`` and ``_on_enter_stage``. Everything else —
+scene, references, episodes as per-env tensors (``src.envs.episodes``), residual actions, features and the reward
 terms the task's config names — lives here or in ``src.mdp``. ``evaluate()`` feeds both the
 reward and the success flag.
 
@@ -43,8 +43,8 @@ from src.envs.physx_gpu import prepare_gpu_backend
 from src.envs.references import ReferenceBank, default_reference_dir
 from src.envs.scene import (CpuContactReader, GpuContactReader, build_table, closed_centre, filter_hand_collisions,
                             load_objects)
-from src.envs.state import CpuSimReader, EnvState, read_sim_batched
 from src.envs.stages import Stage
+from src.envs.state import CpuSimReader, EnvState, read_sim_batched
 from src.envs.step_math import CONTROL_POLICY, CONTROL_SYNTHESIS, ActionMath, StepMath, episode_state
 from src.mdp.control import ActionScales
 from src.mdp.kinematics import HandKinematics
@@ -58,7 +58,7 @@ STAGES = ("read", "step_math", "action_math", "drive_targets", "physics")
 class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
     SUPPORTED_OBS_MODES = ("state_dict", "state", "none")
     SUPPORTED_REWARD_MODES = ("dense", "normalized_dense", "sparse", "none")
-    task_name = "articulate"  # its config's schema: src.config.schema.TASKS[task_name]
+    task_name = "articulate"  # its defaults: its schema, src.config.schema.TASKS[task_name] (or conf/task/<name>.yaml)
     #: info keys the trainer averages over finished episodes (``episode/<key>`` in the logs).
     episode_metrics: tuple[str, ...] = ("success", "base_displacement")
 

@@ -215,7 +215,7 @@ class ParallelHandObjectEnv:
 
     # ------------------------------------------------------------------ plumbing
     @property
-    def unwrapped(self) -> "ParallelHandObjectEnv":
+    def unwrapped(self) -> ParallelHandObjectEnv:
         return self
 
     @property

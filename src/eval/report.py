@@ -9,8 +9,9 @@ import math
 from collections.abc import Sequence
 from pathlib import Path
 
-from src.eval.metrics import PROTOCOL_KEYS, aggregate, is_finite_metrics, tracking_summary, trial_metrics
+from src.eval.metrics import METRIC_KEYS, METRIC_NAMES, RATE_KEYS, SUMMARY_NAMES, is_finite_metrics
 from src.eval.motion import Motion, save_motion
+from src.eval.protocols import get_protocol, summarise, trial_metrics
 from src.fileio import atomic_write_text
 
 #: trials.csv columns before the per-trial metrics
@@ -28,7 +29,7 @@ def score_motion(index: int, motion: Motion, flags: dict | None = None, motion_f
     flags = flags or {}
     if flags.get("nan"):
         # The simulation broke: scored up to its last finite step, but never a success.
-        for key in ("suc_g", "suc_a", "suc_t", "track_g", "track_a"):
+        for key in RATE_KEYS:
             if key in row:
                 row[key] = 0.0
     row.update({k: flags[k] for k in ("env_success", "nan") if k in flags})
@@ -58,17 +59,14 @@ def metrics_document(rows: Sequence[dict], protocol: str, info: dict) -> dict:
     """metrics.json: the protocol's metrics (other protocols' keys absent), ``n_trials``, the run's
     identity (``info``: method, objects, seed, ...) and the same metrics per object."""
     objects = list(dict.fromkeys(r["object"] for r in rows))
-    def summary(subset):
-        return {**aggregate(subset, protocol), **tracking_summary(subset, protocol)}
-
-    doc = {**summary(rows), "n_trials": len(rows), "protocol": protocol, **info,
+    doc = {**summarise(rows, protocol), "n_trials": len(rows), "protocol": protocol, **info,
            "units": "m, rad",
-           "per_object": {o: {**summary([r for r in rows if r["object"] == o]),
+           "per_object": {o: {**summarise([r for r in rows if r["object"] == o], protocol),
                               "n_trials": sum(r["object"] == o for r in rows)} for o in objects}}
     doc.setdefault("objects", objects)
     doc["nan_trials"] = sum(bool(r.get("nan")) for r in rows)
     if not is_finite_metrics(doc):
-        bad = [k for k in PROTOCOL_KEYS[protocol] if doc[k] is not None and not math.isfinite(doc[k])]
+        bad = [k for k in METRIC_KEYS if doc.get(k) is not None and not math.isfinite(doc[k])]
         raise ValueError(f"metrics {bad} are not finite; trials.csv rows hold the per-trial values")
     return doc
 
@@ -83,9 +81,7 @@ def write_results(out_dir: Path, rows: Sequence[dict], protocol: str, info: dict
 
 
 def summary_line(doc: dict) -> str:
-    names = {"suc_g": "Suc.G", "pe": "PE", "ae": "AE", "suc_a": "Suc.A", "aae": "AAE", "sd": "SD",
-             "suc_t": "Suc.T", "track_g": "track.G", "track_a": "track.A"}
-    keys = list(PROTOCOL_KEYS[doc["protocol"]]) + [k for k in ("angle_slope",) if k in doc]
-    names["angle_slope"] = "slope"
+    names = {**METRIC_NAMES, **SUMMARY_NAMES}
+    keys = [*get_protocol(doc["protocol"]).metric_keys, *(k for k in SUMMARY_NAMES if k in doc)]
     values = "  ".join(f"{names[k]} " + ("–" if doc[k] is None else f"{doc[k]:.3f}") for k in keys)
     return f"[eval] {doc['protocol']} ({doc.get('method', '?')}, {doc['n_trials']} trials): {values}"

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-from src.config.store import typed
+from src.config.compose import typed, upgrade_saved
 from src.rl.checkpoints import CHECKPOINT_DIR, list_checkpoints
 
 #: Config entries that define the env and the policies; evaluation takes them from the training run.
@@ -31,12 +31,13 @@ class CheckpointSource:
 def training_config(path: Path) -> DictConfig | None:
     """The resolved config of the training run a path belongs to (``.hydra/config.yaml`` at or above it),
     in today's keys (:func:`src.config.store.upgrade_saved`)."""
-    from src.config.store import upgrade_saved
-
     for d in (path, *path.parents):
         cfg_path = d / ".hydra" / "config.yaml"
         if cfg_path.is_file():
-            return upgrade_saved(OmegaConf.load(cfg_path))
+            cfg = OmegaConf.load(cfg_path)
+            if not isinstance(cfg, DictConfig):
+                raise ValueError(f"{cfg_path}: a run config is a mapping of config keys, not a list")
+            return upgrade_saved(cfg)
     return None
 
 

@@ -514,8 +514,7 @@ def write_examples(out: str | Path) -> list[Path]:
 
     from src.cli import compose
     from src.fileio import atomic_write_text
-    from src.generate import main as generate
-    from src.viz.figures import pd_ik_motion
+    from src.viz.commands import pd_ik_motion, run_command
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -525,8 +524,8 @@ def write_examples(out: str | Path) -> list[Path]:
         cfg = compose("generate", ["task.hands=[right]"])
         written = [export_motion(cfg, load_motion(trial), out / "articulate_box.glb", "articulate_box.npz")]
         run = work / "sequence"
-        generate(["generate.objects=[box]", "task.hands=[right]", "generate.keyframes=0", "generate.video=false",
-                  f"hydra.run.dir={run}"])
+        run_command("src.generate", "generate.objects=[box]", "task.hands=[right]", "generate.keyframes=0",
+                    "generate.video=false", f"hydra.run.dir={run}")
         written.append(Path(shutil.copyfile(run / "chain.glb", out / "sequence_box.glb")))
         summary = json.loads((run / "sequence.json").read_text())
         keep = {k: v for k, v in summary.items() if k not in ("pictures", "viewer")}  # paths of a temporary run dir

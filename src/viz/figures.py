@@ -16,19 +16,20 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-from mani_skill.utils.structs.pose import Pose  # noqa: E402
-from PIL import Image  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import torch
+from mani_skill.utils.structs.pose import Pose
+from PIL import Image
 
-from src.cli import compose  # noqa: E402
-from src.envs.factory import make_env  # noqa: E402
-from src.eval.motion import load_motion  # noqa: E402
-from src.viz.curves import plot_curves  # noqa: E402
-from src.viz.geometry import scene_meshes  # noqa: E402
-from src.viz.keyframes import draw_meshes, keyframe_figure  # noqa: E402
-from src.viz.motion_figures import motion_keyframes  # noqa: E402
+from src.cli import compose
+from src.envs.factory import make_env
+from src.eval.motion import load_motion
+from src.viz.commands import pd_ik_motion, run_command
+from src.viz.curves import plot_curves
+from src.viz.geometry import scene_meshes
+from src.viz.keyframes import draw_meshes, keyframe_figure
+from src.viz.motion_figures import motion_keyframes
 
 REPO = Path(__file__).resolve().parents[2]
 FIGURES = ("home", "hand", "objects", "references", "features", "rewards", "curriculum", "tasks")
@@ -53,17 +54,6 @@ def save(fig, path: Path, dpi: int = 80) -> Path:
     plt.close(fig)
     tmp.replace(path)
     return small_png(path)
-
-
-def pd_ik_motion(protocol: str, work: Path, extra: Sequence[str] = ()) -> Path:
-    """One PD+IK trial of ``protocol`` on the box (right hand) saved as a motion file."""
-    from src.evaluate import main as evaluate
-
-    out = work / f"pd_ik_{protocol}"
-    evaluate(["method=pd_ik", f"protocol={protocol}", "task.hands=[right]", "objects.names=[box]",
-              "eval.max_references=1", "eval.target_angles=[1.0]", "eval.grasp_poses=1", "eval.save_motions=true",
-              *extra, f"hydra.run.dir={out}"])
-    return sorted((out / "motions").glob("*.npz"))[0]
 
 
 def hand_figure(out: Path) -> Path:
@@ -164,22 +154,19 @@ def rewards_figure(terms: dict, dt: float, out: Path) -> Path:
 
 def curriculum_figure(work: Path, out: Path, iterations: int = 30) -> Path:
     """Training curves of a short phase 1 -> phase 2 run (the CPU-scale preset)."""
-    from src.train import main as train
-
     run = work / "curriculum_run"
-    train(["experiment=quickstart", "curriculum=full", f"train.iterations={iterations}", "train.save_interval=1000",
-           "eval.after_train=false", "train.export=false", "logger=none", f"hydra.run.dir={run}"])
+    run_command("src.train", "experiment=quickstart", "curriculum=full", f"train.iterations={iterations}",
+                "train.save_interval=1000", "eval.after_train=false", "train.export=false", "logger=none",
+                f"hydra.run.dir={run}")
     path = plot_curves(run, out / "curriculum.png")
     return small_png(path)
 
 
 def tasks_figure(work: Path, out: Path) -> Path:
     """The dynamic task's composed sequence on the box (PD+IK), one frame per stage."""
-    from src.generate import main as generate
-
     run = work / "sequence"
-    generate(["generate.objects=[box]", "task.hands=[right]", "generate.keyframes=0", "generate.video=false",
-              f"hydra.run.dir={run}"])
+    run_command("src.generate", "generate.objects=[box]", "task.hands=[right]", "generate.keyframes=0",
+                "generate.video=false", f"hydra.run.dir={run}")
     motion = load_motion(run / "chain.npz")
     cfg = compose("generate", ["task.hands=[right]"])
     return small_png(motion_keyframes(cfg, motion, out / "tasks.png", count=6))

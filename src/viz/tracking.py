@@ -20,10 +20,10 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from src.viz.curves import finite, progress_files, read_progress  # noqa: E402
+from src.viz.curves import finite, progress_files, read_progress
 
 #: iterations in each running mean of the curves
 WINDOW = 50
