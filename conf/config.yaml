@@ -5,6 +5,7 @@ defaults:
   - /schema/train@train       # the sections' schemas (src/config/schema.py)
   - /schema/faults@faults
   - /schema/eval@eval
+  - /schema/references@references
   - task: articulate        # articulate (grasp, dynamic: later)
   - curriculum: phase1      # phase1 | phase2 | full | none
   - method: artigrasp       # artigrasp | dgrasp
@@ -20,7 +21,7 @@ defaults:
 
 seed: 0
 
-# train, faults and eval: their schemas' defaults (src/config/schema.py, docs/reference/configuration.md)
+# train, references, faults and eval: their schemas' defaults (src/config/schema.py, docs/reference/configuration.md)
 
 hydra:
   run:

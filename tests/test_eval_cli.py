@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 from omegaconf import OmegaConf
 
+from src.eval.methods import POLICY_FREE_METHODS
 from src.eval.sources import find_checkpoint, phase_fix_base, training_config, with_run_config
 from tests.conftest import compose_cfg
 
@@ -129,8 +130,6 @@ def doc_commands(page: str, module: str, placeholders: dict) -> list[list[str]]:
 
 
 def test_the_evaluation_docs_commands_compose(tmp_path):
-    from src.eval.methods import POLICY_FREE_METHODS
-
     placeholders = {"<run dir>": str(tmp_path / "run"), "<motion file or folder>": str(tmp_path / "motions")}
     commands = doc_commands("evaluation.md", "src.evaluate", placeholders)
     assert len(commands) >= 7

@@ -441,6 +441,14 @@ class TrainSettings:
 
 
 @dataclass
+class ReferenceNoise:
+    """References perturbed as an image-based estimator would (Table IV without image predictions)."""
+
+    noise: str | None = None  # a preset of src/references/noise.py (arcticnet_sf), or an errors.json (null: the references as they are)
+    noise_seed: int = 0  # the draw of that noise (per reference; the run's seed does not change it)
+
+
+@dataclass
 class EvalSettings:
     """The evaluation protocols (SPEC §10), after training and in src.evaluate."""
 
@@ -539,6 +547,9 @@ class ArcticImport:
     seqs_dir: str | None = None  # null: <root>/raw_seqs (references and rest poses); or image-based estimates in the same layout
     image_based: bool = False  # marks the references as image-based (provenance) and writes them apart
     references: bool = True  # extract references (needs mano.root too)
+    # ARCTIC's extracted predictions (logs/<exp>/eval, extract_predicts.py): image-based references
+    # and their mocap twins, arctic/predictions/{image,mocap}/test (Table IV)
+    predictions: str | None = None
     masses: dict[str, Any] = opt({})  # per-object overrides, e.g. {box: {top: 0.13, bottom: 1.0}}; default: ArtiGrasp's table
     limits: dict[str, Any] = opt({})  # per-object [lower, upper] rad; default [0, pi], espresso 1.5, ketchup 2.5
     # per-object rest orientation (w, x, y, z), canonical -> world; default: as the object stands
@@ -559,7 +570,7 @@ class ManoImport:
 
 
 #: run-config sections outside the groups (conf/<entry point>.yaml) -> their schema
-SECTIONS: dict[str, type] = {"train": TrainSettings, "faults": FaultChecks, "eval": EvalSettings,
+SECTIONS: dict[str, type] = {"train": TrainSettings, "references": ReferenceNoise, "faults": FaultChecks, "eval": EvalSettings,
                              "bench": BenchSettings, "generate": GenerateSettings, "shipped": ShippedAssets,
                              "arctic": ArcticImport, "mano": ManoImport}
 #: config group -> its schema (the task group's is per option: TASKS)

@@ -5,18 +5,22 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import gymnasium as gym
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 import src.envs  # noqa: F401  (registers the ArtiGrasp-* env ids)
 from src.config.env import env_config
+from src.envs.references import configured_reference_dir
 
 
 def gym_kwargs(cfg: DictConfig, hands: Sequence[str], fix_base: bool) -> dict:
     """Keyword arguments of ``gym.make(cfg.task.env_id, **kwargs)`` for one env of the run config
     ``cfg``: the env's config (its sections of ``cfg``, checked), the hands it simulates, whether
     the object base is fixed, and gym's time limit."""
-    return dict(cfg=env_config(str(cfg.task.name), cfg), hands=tuple(hands), fix_base=bool(fix_base),
-                max_episode_steps=int(cfg.task.episode_length))
+    kwargs = dict(cfg=env_config(str(cfg.task.name), cfg), hands=tuple(hands), fix_base=bool(fix_base),
+                  max_episode_steps=int(cfg.task.episode_length))
+    if OmegaConf.select(cfg, "references.noise") is not None:  # a perturbed copy of the references, made once here
+        kwargs["reference_dir"] = configured_reference_dir(cfg)
+    return kwargs
 
 
 def make_env(cfg: DictConfig, hands: Sequence[str], fix_base: bool, **overrides):

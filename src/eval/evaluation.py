@@ -17,6 +17,7 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 
 from src.config.compose import option_config
 from src.envs.factory import make_batched_env
+from src.envs.references import reference_source
 from src.eval.motion import load_motion, motion_files
 from src.eval.policy import make_policy
 from src.eval.protocols import get_protocol
@@ -93,6 +94,7 @@ def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, pr
     rows: list[dict] = []
     reference_dirs: list[str] = []
     reference_files: list[str] = []
+    pose_sources: list[str] = []
     n_references = 0
     for oi, name in enumerate(cfg.objects.names):
         seed = int(cfg.seed) + OBJECT_SEED_STRIDE * oi
@@ -106,6 +108,7 @@ def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, pr
             reference_dir = str(Path(files[0]).parent) if files else str(env_attr(env, "reference_dir"))
             reference_dirs.append(reference_dir)
             n_references += len(references)
+            pose_sources += getattr(bank, "reference_source", "mocap").split("+")
             trials = entry.trials(cfg, references, seed)
             print(f"[eval] {name}: references {reference_dir} (split {cfg.objects.reference_split}), "
                   f"{len(references)} references -> {len(trials)} trials on {env.num_envs} envs", flush=True)
@@ -130,7 +133,7 @@ def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, pr
         "objects": list(cfg.objects.names), "hands": hands, "seed": int(cfg.seed),
         "checkpoint": str(checkpoint) if checkpoint else None, "phase": source.phase if source else None,
         "reference_dir": sorted(set(reference_dirs)), "reference_split": cfg.objects.reference_split,
-        "reference_files": reference_files,
+        "reference_files": reference_files, "reference_source": reference_source(pose_sources),
         "n_references": n_references, "episode_steps": steps,
     }
     doc = write_results(out_dir, rows, protocol, info)
