@@ -46,7 +46,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from src.cli import hydra_app
-from src.config_check import BENCH_MEASURES as MEASURES
+from src.config.schema import BENCH_MEASURES as MEASURES
 from src.envs.factory import configure_torch, make_batched_env
 from src.rl.multi_agent import MultiHandRunner, agent_train_cfg
 from src.rl.vecenv import HandGroupEnv
@@ -160,7 +160,7 @@ def measure_train(runner: MultiHandRunner, iterations: int) -> dict:
 def run_benchmark(cfg: DictConfig, num_envs: int | None = None, emit=None) -> dict:
     """One row; ``num_envs`` overrides ``sim.num_envs`` (a ``bench.scaling`` entry). ``emit(line)`` gets
     each measure's figures as it finishes, with the run's identity (and, on GPU, the memory in use)."""
-    measures = list(cfg.bench.get("measure") or ["env"])
+    measures = list(cfg.bench.measure)
     unknown = sorted(set(measures) - set(MEASURES))
     if unknown:
         raise ValueError(f"bench.measure has unknown entries {unknown}; choose from {list(MEASURES)}")
@@ -184,7 +184,7 @@ def run_benchmark(cfg: DictConfig, num_envs: int | None = None, emit=None) -> di
         "hands": hands,
         "fix_base": bool(cfg.bench.fix_base),
         "backend": str(cfg.sim.backend),
-        "compile": bool(cfg.sim.get("compile", False)),
+        "compile": cfg.sim.compile,
         "num_envs": env.num_envs,
         "workers": int(getattr(env, "num_workers", 1)),
         "substeps_per_control_step": env._sim_steps_per_control,
@@ -269,9 +269,9 @@ def measure_printer(jsonl: str | None):
 def main(cfg: DictConfig) -> dict | list[dict]:
     out = Path(HydraConfig.get().runtime.output_dir)
     configure_torch(cfg)
-    path = Path(str(cfg.bench.csv)) if cfg.bench.get("csv") else out / "bench.csv"
-    emit = measure_printer(cfg.bench.get("jsonl"))
-    scaling = cfg.bench.get("scaling")
+    path = Path(str(cfg.bench.csv)) if cfg.bench.csv else out / "bench.csv"
+    emit = measure_printer(cfg.bench.jsonl)
+    scaling = cfg.bench.scaling
     if not scaling:
         result = run_benchmark(cfg, emit=emit)
         print(json.dumps(result, indent=2))

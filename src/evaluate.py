@@ -36,7 +36,7 @@ def main(cfg: DictConfig) -> dict:
         if method in POLICY_FREE_METHODS and "method" in explicit_keys(overrides):
             raise ValueError(f"method={method} has no learned policy: drop checkpoint=")
         source = find_checkpoint(str(cfg.checkpoint))
-        if cfg.eval.get("use_run_config", True):
+        if cfg.eval.use_run_config:
             cfg = with_run_config(cfg, source.checkpoint, overrides)
     elif method not in POLICY_FREE_METHODS:
         raise ValueError("pass checkpoint=<training run dir, phase dir or checkpoint dir>, "

@@ -7,7 +7,8 @@ from pathlib import Path
 import pytest
 from omegaconf import OmegaConf
 
-from src.envs.factory import env_kwargs
+from src.config.env import env_config
+from src.envs.factory import gym_kwargs
 from src.rl.curriculum import phases_from_config
 from tests.conftest import CONF_DIR, compose_cfg
 
@@ -27,8 +28,8 @@ def test_every_group_option_composes(group, option):
     OmegaConf.resolve(cfg)
     assert cfg.task.name and cfg.curriculum.phases
     assert phases_from_config(cfg)
-    kwargs = env_kwargs(cfg, list(cfg.task.hands), fix_base=True)
-    assert kwargs["hands"] == tuple(cfg.task.hands)
+    kwargs = gym_kwargs(cfg, list(cfg.task.hands), fix_base=True)
+    assert kwargs["hands"] == tuple(cfg.task.hands) and kwargs["cfg"].task.name == cfg.task.name
 
 
 def test_evaluate_config_composes():
@@ -51,9 +52,11 @@ def test_phase2_without_phase1_checkpoint_names_the_fix():
 
 
 def test_unknown_object_names_the_field():
+    from src.config_check import check_config
+
     cfg = compose_cfg(["objects.names=[box,teapot]"])
     with pytest.raises(ValueError, match=r"objects.names.*teapot"):
-        env_kwargs(cfg, ["right"], True)
+        check_config(cfg, "train")
 
 
 def test_unknown_reward_term_names_it():
@@ -70,11 +73,11 @@ def test_paper_hyperparameters():
             alg.max_grad_norm) == (0.996, 0.95, 5e-4, 0.2, 0.5, 0.0, 0.5)
     assert list(cfg.agent.actor.hidden_dims) == [128, 128]
     assert cfg.agent.num_steps_per_env == 300
-    assert dict(cfg.reward.weights) == {"keypoint_position": 3.0, "pose_error": 0.2, "contact_fraction": 1.5,
-                                        "contact_impulse": 1.5, "wrist_velocity": 0.5, "object_velocity": 0.2,
-                                        "angle_error": 1.5, "base_displacement": 0.2,
-                                        # ours, off in the paper's setting
-                                        "angle_progress": 0.0, "angle_precision": 0.0}
+    paper = {"keypoint_position": 3.0, "pose_error": 0.2, "contact_fraction": 1.5, "contact_impulse": 1.5,
+             "wrist_velocity": 0.5, "object_velocity": 0.2, "angle_error": 1.5, "base_displacement": 0.2}
+    for task in options("task"):  # every task's reward is the paper's; terms outside it are off
+        weights = dict(compose_cfg([f"task={task}"]).task.reward_weights)
+        assert {t: w for t, w in weights.items() if w} == paper, task
 
 
 def test_evaluation_takes_env_and_policy_settings_from_the_training_run(tmp_path):
@@ -93,25 +96,35 @@ def test_evaluation_takes_env_and_policy_settings_from_the_training_run(tmp_path
 
 
 @pytest.mark.parametrize("task", options("task"))
-def test_every_reward_term_a_task_names_resolves_to_a_registered_function(task):
-    from src.mdp.registry import REWARD_TERMS
+def test_every_term_a_task_weights_is_a_registered_function(task):
     from src.mdp.terms import RewardTerms
 
-    cfg = compose_cfg([f"task={task}"])
-    kwargs = env_kwargs(cfg, ["right"], fix_base=False)
-    assert set(kwargs["reward_weights"]) == set(cfg.task.reward_terms) <= set(REWARD_TERMS)
-    RewardTerms(kwargs["reward_weights"])  # constructs: every name is known
+    weights = env_config(task, compose_cfg([f"task={task}"])).task.reward_weights
+    RewardTerms({t: w for t, w in weights.items() if w is not None})  # constructs: every name is known
 
 
-def test_a_task_naming_an_unknown_term_is_an_error_naming_it():
-    cfg = compose_cfg(["task=grasp", "task.reward_terms=[keypoint_position,grip_strength]"])
-    with pytest.raises(ValueError, match="grip_strength"):
-        env_kwargs(cfg, ["right"], fix_base=True)
-    cfg = compose_cfg(["task=grasp", "+reward.weights.grip_strength=1.0", "task.reward_terms=[grip_strength]"])
-    with pytest.raises(ValueError, match="grip_strength"):
-        from src.mdp.terms import RewardTerms
+def test_a_weight_for_an_unknown_term_is_an_error_naming_it():
+    from src.config_check import ConfigError, check_config
 
-        RewardTerms(env_kwargs(cfg, ["right"], fix_base=True)["reward_weights"])
+    with pytest.raises(ConfigError, match=r"task.reward_weights has unknown terms \['grip_strength'\]"):
+        check_config(compose_cfg(["task=grasp", "+task.reward_weights.grip_strength=1.0"]), "train")
+    check_config(compose_cfg(["task=grasp", "+task.reward_weights.grip_strength=null"]), "train")  # off: nothing to find
+
+
+def test_a_run_saved_with_a_term_list_is_read_in_todays_keys(tmp_path):
+    """Runs trained before the weights map (task.reward_terms + reward.weights) still evaluate."""
+    from src.eval.sources import with_run_config
+
+    old = OmegaConf.to_container(compose_cfg(["experiment=learn_box"]), resolve=True)
+    old["task"].pop("reward_weights")
+    old["task"]["reward_terms"] = ["keypoint_position", "angle_error"]
+    old["reward"]["weights"] = {"keypoint_position": 3.0, "angle_error": 1.5, "pose_error": 0.2}
+    (tmp_path / ".hydra").mkdir()
+    OmegaConf.save(OmegaConf.create(old), tmp_path / ".hydra" / "config.yaml")
+    merged = with_run_config(compose_cfg(["checkpoint=/x"], config_name="evaluate"), tmp_path)
+    weights = {t: w for t, w in merged.task.reward_weights.items() if w is not None}
+    assert weights == {"keypoint_position": 3.0, "angle_error": 1.5}  # the run's terms, no others
+    assert "weights" not in merged.reward
 
 
 def _diff(a, b, prefix=""):
@@ -144,3 +157,33 @@ def test_ablation_none_is_the_full_method_and_each_ablation_differs_beyond_its_n
 def test_the_default_run_is_phase1_and_an_explicit_curriculum_wins_over_an_ablation_preset():
     assert compose_cfg([]).curriculum.name == "phase1"
     assert compose_cfg(["ablation=none", "curriculum=phase1"]).curriculum.name == "phase1"
+
+
+@pytest.mark.parametrize("task", options("task"))
+def test_gym_make_and_the_shipped_config_build_the_env_from_the_same_defaults(task):
+    """An env made without Hydra gets the schema's defaults, which are what the shipped files
+    compose to: they differ only in the objects (the files name the paper's eight, gym.make one)."""
+    import dataclasses
+
+    shipped, plain = env_config(task, compose_cfg([f"task={task}"])), env_config(task)
+    assert plain.objects.names == ["box"] and len(shipped.objects.names) == 8
+    assert dataclasses.replace(shipped, objects=plain.objects) == plain
+
+
+def test_keywords_set_single_options_a_mapping_merges_and_bad_values_name_the_key():
+    from src.config.checks import ConfigError
+    from src.config.schema import InitPose
+
+    cfg = env_config("articulate", keywords={"init": {"pregrasp_offset": 0.5}, "residual_base": "reference",
+                                             "objects": ("laptop",), "gains": {"finger_p": 80.0}})
+    assert cfg.task.init.pregrasp_offset == 0.5 and cfg.task.init.finger_scale == InitPose().finger_scale
+    assert cfg.hand.residual_base == "reference" and cfg.objects.names == ["laptop"]
+    assert cfg.hand.gains.finger_p == 80.0 and cfg.hand.gains.wrist_translation_p == 400.0
+    keywords = {"grasp_steps": 5, "render_mode": "rgb_array"}
+    assert env_config("grasp", keywords=keywords).task.grasp_steps == 5 and keywords == {"render_mode": "rgb_array"}
+    for keywords, message in (({"episode_length": "ten"}, "task.episode_length=ten must be an integer >= 1"),
+                              ({"init": {"noise_xy": -1.0}}, "task.init.noise_xy=-1 must be a number >= 0"),
+                              ({"residual_base": "target"}, "hand.residual_base=target is unknown; choose one of current"),
+                              ({"init": {"noise": 1.0}}, "task.init.noise is not an option of task.init")):
+        with pytest.raises(ConfigError, match=message):
+            env_config("grasp", keywords=keywords)

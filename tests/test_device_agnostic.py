@@ -207,9 +207,8 @@ TASKS = {  # id: env id, kwargs, the dynamic task's composed sequence (its stage
 def test_reset_and_step_run_on_a_non_cpu_device(task, kwargs, compose, monkeypatch):
     extra = {}
     if compose:
-        from src.envs.defaults import task_defaults
 
-        extra["sequence"] = {**task_defaults("dynamic")["sequence"], "compose": True}
+        extra["sequence"] = {"compose": True}  # merged into the dynamic task's sequence
     env = gym.make(task, num_envs=1, sim_backend="physx_cpu", objects=TWIN_OBJECTS, **kwargs, **extra).unwrapped
     env.reset(seed=0)
     real = dict(scene=env.scene, obj=env.obj, agent=env.agent)

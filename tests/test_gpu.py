@@ -21,7 +21,6 @@ import torch
 
 import src.envs  # noqa: F401
 from src.assets.registry import PROCEDURAL_OBJECTS, object_asset
-from src.envs.defaults import task_defaults
 from src.mdp.features import feature_dim
 
 REPO = Path(__file__).resolve().parents[1]
@@ -98,7 +97,7 @@ def test_each_env_row_holds_its_own_object():
     """
     names = list(PROCEDURAL_OBJECTS)
     # Hands start 50 cm out and hold still there, clear of every object.
-    init = {**task_defaults("articulate")["init"], "pregrasp_offset": 0.5}  # `init` replaces the whole dict
+    init = {"pregrasp_offset": 0.5}  # merged into the task's init
     env = make("physx_cuda", N, objects=names, fix_base=False, init=init)
     env.reset(seed=0)
     assert [o.name for o in env.obj._objs] == [f"scene-{i}_object-{i}" for i in range(N)]

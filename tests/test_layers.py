@@ -25,6 +25,7 @@ LAYERS: list[tuple[str, tuple[str, ...], bool]] = [
     ("evaluation", ("src.eval",), False),
     ("tasks and learning", ("src.envs", "src.rl"), True),
     ("reference data", ("src.references",), False),
+    ("typed config", ("src.config",), False),
     ("assets and math", ("src.assets", "src.mdp"), True),
     ("utilities", ("src.fileio", "src.progress", "src.run_config"), False),
 ]

@@ -42,7 +42,7 @@ def test_the_paper_default_reads_the_wrist_push_in_the_root_frame():
     assert compose_cfg([]).hand.wrist_action_frame == "root"
     env = articulate()  # the same push in the root frame is not the opening direction of this grasp
     try:
-        assert env.wrist_action_frame == "root"
+        assert env.cfg.hand.wrist_action_frame == "root"
         assert final_angle(env, torch.tensor([2.0, 0.0, 0.0]), 150) < 0.1
     finally:
         env.close()
@@ -56,7 +56,7 @@ def test_drawn_targets_are_drawn_again_every_retarget_steps_and_pinned_ones_stay
         for _ in range(9):
             _, _, _, _, info = env.step({"right": torch.zeros(1, 51)})
             targets.append(float(info["target_angle"][0]))
-        lo, hi = env.target_angle_range
+        lo, hi = env.cfg.task.target_angle_range
         assert len(set(targets[0:3])) == 1 and targets[3] != targets[2] and targets[7] != targets[6]
         assert all(lo <= t <= hi for t in targets)
         env.reset(seed=0, options={"target_angle": 0.9})  # evaluation pins its target
@@ -92,7 +92,7 @@ def test_action_std_sets_each_group_and_rejects_unknown_groups():
 @pytest.mark.parametrize("experiment", ["learn_track", "learn_lift"])
 def test_the_cpu_learning_presets_compose(experiment):
     cfg = compose_cfg([f"experiment={experiment}"])
-    assert cfg.hand.residual_base == "reference" and cfg.train.action_std is not None
+    assert cfg.hand.residual_base == "reference" and cfg.train.action_std.wrist_translation is not None
     assert cfg.task.name == ("articulate" if experiment == "learn_track" else "grasp")
 
 
@@ -112,5 +112,5 @@ def test_an_integrated_push_sums_rate_times_the_actions_up_to_its_limit_and_rese
         assert float(env.episode.wrist_push["right"].abs().max()) == 0.0
     finally:
         env.close()
-    with pytest.raises(ValueError, match="wrist_action_mode.mode='velocity'"):
+    with pytest.raises(ValueError, match="wrist_action_mode.mode=velocity is unknown"):
         articulate(wrist_action_mode={"mode": "velocity", "rate": 0.1, "limit": 1.0})

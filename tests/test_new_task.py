@@ -24,9 +24,9 @@ from omegaconf import OmegaConf
 REPO = Path(__file__).resolve().parents[1]
 PAGE = REPO / "docs" / "architecture.md"
 SECTION = "## Adding a term and a task"
-#: everything the example may touch: the term's two files, the task's two, the registry
-EXPECTED_EDITS = {"src/mdp/rewards.py", "conf/reward/paper.yaml", "src/envs/lift.py", "conf/task/lift.yaml",
-                  "src/eval/protocols.py"}
+#: everything the example may touch: the term's function, the task's config (with the term's weight)
+#: and env module, the registry
+EXPECTED_EDITS = {"src/mdp/rewards.py", "src/envs/lift.py", "conf/task/lift.yaml", "src/eval/protocols.py"}
 
 
 def example_steps() -> list[tuple[str, str, str]]:

@@ -257,11 +257,11 @@ def test_gpu_memory_config_reaches_the_sim_config():
                    gpu_memory={"max_rigid_contact_count": 2**23}).unwrapped
     try:
         config = env.sim_config.gpu_memory_config
-        assert config.max_rigid_contact_count == 2**23 and config.max_rigid_patch_count == 2**18  # the rest: ManiSkill's
+        assert config.max_rigid_contact_count == 2**23 and config.max_rigid_patch_count == 2**20  # the rest: the config's
     finally:
         env.close()
     shipped = gym.make("ArtiGrasp-Articulate-v1", num_envs=1, sim_backend="physx_cpu").unwrapped
-    try:  # gym.make's defaults are conf/sim/gpu.yaml's block
+    try:  # gym.make's defaults are the schema's (sim.gpu_memory)
         assert shipped.sim_config.gpu_memory_config.max_rigid_contact_count == 2**22
         assert shipped.sim_config.gpu_memory_config.max_rigid_patch_count == 2**20
     finally:
@@ -269,11 +269,11 @@ def test_gpu_memory_config_reaches_the_sim_config():
 
 
 def test_gpu_memory_override_from_the_command_line_and_bad_fields():
-    from src.envs.defaults import env_kwargs
+    from src.config.env import env_config
 
     cfg = compose_cfg(["sim=gpu", "sim.gpu_memory.collision_stack_size=8388608"])
-    assert env_kwargs(cfg, ["right"], True)["gpu_memory"]["collision_stack_size"] == 2**23
-    with pytest.raises(ValueError, match=r"sim.gpu_memory has unknown fields \['max_contacts'\]"):
+    assert env_config("articulate", cfg).sim.gpu_memory.collision_stack_size == 2**23
+    with pytest.raises(ValueError, match=r"sim.gpu_memory.max_contacts is not an option of sim.gpu_memory"):
         gym.make("ArtiGrasp-Articulate-v1", num_envs=1, sim_backend="physx_cpu", gpu_memory={"max_contacts": 1})
-    with pytest.raises(ValueError, match=r"sim.gpu_memory.heap_capacity=0 must be a positive whole number"):
+    with pytest.raises(ValueError, match=r"sim.gpu_memory.heap_capacity=0 must be an integer >= 1"):
         gym.make("ArtiGrasp-Articulate-v1", num_envs=1, sim_backend="physx_cpu", gpu_memory={"heap_capacity": 0})

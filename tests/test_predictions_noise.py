@@ -73,26 +73,26 @@ def test_a_preset_is_a_name_or_a_measured_file_and_bad_ones_are_named(tmp_path):
 
 
 def test_the_config_key_gives_the_env_a_perturbed_copy_of_its_references(tmp_path, monkeypatch):
-    from src.envs.defaults import env_kwargs
+    from src.envs.factory import gym_kwargs
 
     monkeypatch.setenv("ARTIGRASP_DATA", str(tmp_path))
-    clean = env_kwargs(compose_cfg(["objects.names=[box]"]), ["right"], True)
-    assert clean["reference_dir"] is None  # the shipped references, untouched
+    clean = gym_kwargs(compose_cfg(["objects.names=[box]"]), ["right"], True)
+    assert "reference_dir" not in clean and clean["cfg"].objects.reference_dir is None  # the shipped references, untouched
     cfg = compose_cfg(["objects.names=[box]", "objects.reference_split=test", "references.noise=arcticnet_sf"])
-    noisy = Path(env_kwargs(cfg, ["right"], True)["reference_dir"])
+    noisy = Path(gym_kwargs(cfg, ["right"], True)["reference_dir"])
     assert noisy.parent == tmp_path / "cache" / "references_noise" and noisy.name.startswith("arcticnet_sf-")
     refs, originals = load_references(noisy / "test" / "box.json"), load_references(SHIPPED / "test" / "box.json")
     assert [r.provenance["twin"] for r in refs] == [r.name for r in originals]
     assert all(a.hands[s].finger_q != b.hands[s].finger_q for a, b in zip(refs, originals) for s in a.active_sides)
-    assert Path(env_kwargs(cfg, ["right"], True)["reference_dir"]) == noisy  # cached, the same draw
+    assert Path(gym_kwargs(cfg, ["right"], True)["reference_dir"]) == noisy  # cached, the same draw
     other = compose_cfg(["objects.names=[box]", "objects.reference_split=test", "references.noise=arcticnet_sf",
                          "references.noise_seed=1"])
-    assert Path(env_kwargs(other, ["right"], True)["reference_dir"]) != noisy
+    assert Path(gym_kwargs(other, ["right"], True)["reference_dir"]) != noisy
     bank = ReferenceBank(["box"], noisy, ["grasp", "articulate"], ["right", "left"], split="test")
     assert bank.reference_source == "noise:arcticnet_sf"
     assert ReferenceBank(["box"], SHIPPED, ["grasp"], ["right", "left"], split="test").reference_source == "mocap"
     with pytest.raises(ValueError, match="references.noise='typo' is unknown"):
-        env_kwargs(compose_cfg(["objects.names=[box]", "references.noise=typo"]), ["right"], True)
+        gym_kwargs(compose_cfg(["objects.names=[box]", "references.noise=typo"]), ["right"], True)
     with pytest.raises(FileNotFoundError, match=r"references.noise=arcticnet_sf: reference file .*nowhere"):
         noisy_reference_dir({"box": tmp_path / "nowhere" / "box.json"}, "test", "arcticnet_sf")
 

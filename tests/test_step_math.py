@@ -46,8 +46,9 @@ def test_every_reward_term_is_logged_per_hand_and_sums_to_the_hand_reward():
     trace = rollout(env, steps=5)
     env.close()
     _, reward, hand_reward, terms, _ = trace[-1]
-    # Fixed base: every term the task names but the base displacement.
-    assert set(terms["right"]) == {f"reward/{t}" for t in env.reward_terms.weights if t != "base_displacement"}
+    # Fixed base: every term the task weights but the base displacement.
+    weighted = {t for t, w in env.reward_terms.weights.items() if w and t != "base_displacement"}
+    assert weighted and set(terms["right"]) == {f"reward/{t}" for t in weighted}
     torch.testing.assert_close(sum(terms["right"].values()), hand_reward["right"])
     torch.testing.assert_close(reward, hand_reward["right"])
 

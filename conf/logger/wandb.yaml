@@ -1,3 +1,5 @@
-name: wandb
-project: artigrasp
-mode: offline                # set online (and log in) to upload
+defaults:
+  - /schema/logger@_here_
+  - _self_
+
+name: wandb                  # logger.project, logger.mode: offline unless set online (and logged in)

@@ -30,18 +30,16 @@ def reference_file(reference_dir: str | Path, split: str, name: str) -> Path:
 
 def configured_reference_dir(cfg) -> str | None:
     """``objects.reference_dir``, or with ``references.noise`` set, the perturbed copy of its files
-    (src.references.noise)."""
-    base = cfg.objects.get("reference_dir")
-    refs_cfg = cfg.get("references")
-    preset = refs_cfg.get("noise") if refs_cfg is not None else None
-    if preset is None:
+    (src.references.noise) for every object of ``objects.names`` (a run config's sections)."""
+    base, noise = cfg.objects.reference_dir, cfg.references
+    if noise.noise is None:
         return base
     from src.references.noise import noisy_reference_dir
 
     base = base or default_reference_dir(str(cfg.objects.source))
-    split = str(cfg.objects.get("reference_split", "train"))
+    split = str(cfg.objects.reference_split)
     sources = {name: reference_file(base, split, name) for name in dict.fromkeys(cfg.objects.names)}
-    return str(noisy_reference_dir(sources, split, preset, int(refs_cfg.get("noise_seed", 0))))
+    return str(noisy_reference_dir(sources, split, noise.noise, int(noise.noise_seed)))
 
 
 def pose_source(ref: Reference) -> str:

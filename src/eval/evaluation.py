@@ -15,6 +15,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf, open_dict
 
+from src.config.compose import option_config
 from src.envs.factory import make_batched_env
 from src.envs.references import reference_source
 from src.eval.motion import load_motion, motion_files
@@ -25,7 +26,6 @@ from src.eval.runner import run_trials
 from src.eval.sources import (CheckpointSource, curriculum_completed, explicit_keys, find_checkpoint, phase_fix_base,
                               training_config)
 
-CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
 #: what is done with an evaluation's saved motion files once it is scored: (config, paths) -> anything
 MotionExport = Callable[[DictConfig, list[Path]], object]
 #: stride between the seeds of consecutive objects' trials and episodes
@@ -33,17 +33,15 @@ OBJECT_SEED_STRIDE = 100_003
 
 
 def protocol_config(cfg: DictConfig, protocol: str, overrides=()) -> DictConfig:
-    """``cfg`` with the task config of ``protocol`` (conf/task/<protocol>.yaml) when the run trained
-    another task; the run's hands and the command line's ``task.*`` keys are kept."""
+    """``cfg`` with the task config of ``protocol`` (task=<protocol>: its schema and
+    conf/task/<protocol>.yaml) when the run trained another task; the run's hands and the command
+    line's ``task.*`` keys are kept."""
     get_protocol(protocol)
     if str(cfg.task.name) == protocol:
         return cfg
-    path = CONF_DIR / "task" / f"{protocol}.yaml"
-    if not path.is_file():
-        raise ValueError(f"protocol={protocol} needs the task config {path} (its env id and episode settings)")
     given, cfg = cfg, cfg.copy()
     with open_dict(cfg):
-        cfg.task = OmegaConf.load(path)
+        cfg.task = option_config("task", protocol)
         cfg.task.hands = list(given.task.hands)
         for key in explicit_keys(overrides):
             if key.startswith("task."):
@@ -85,10 +83,9 @@ def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, pr
     entry = get_protocol(protocol)
     hands = list(cfg.task.hands)
     method = str(cfg.method.name)
-    residual_base = str(cfg.method.get("residual_base") or cfg.hand.get("residual_base", "current"))
     cfg = with_episode_length(cfg, protocol)
     steps = int(cfg.task.episode_length)
-    save_motions = bool(cfg.eval.get("save_motions", False))
+    save_motions = cfg.eval.save_motions
     checkpoint = source.checkpoint if source is not None else None
     policy_from = (f"no checkpoint ({method}: no learned policy, residuals on the reference pose)" if source is None
                    else f"checkpoint {source.checkpoint}" + (f" ({source.phase})" if source.phase else ""))
@@ -101,7 +98,7 @@ def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, pr
     n_references = 0
     for oi, name in enumerate(cfg.objects.names):
         seed = int(cfg.seed) + OBJECT_SEED_STRIDE * oi
-        env = make_batched_env(cfg, hands, fix_base, seed=seed, objects=(name,), residual_base=residual_base)
+        env = make_batched_env(cfg, hands, fix_base, seed=seed, objects=(name,))  # method.residual_base: the env's
         try:
             bank = env_attr(env, "bank")
             references = bank.references
@@ -113,7 +110,7 @@ def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, pr
             n_references += len(references)
             pose_sources += getattr(bank, "reference_source", "mocap").split("+")
             trials = entry.trials(cfg, references, seed)
-            print(f"[eval] {name}: references {reference_dir} (split {cfg.objects.get('reference_split', 'n/a')}), "
+            print(f"[eval] {name}: references {reference_dir} (split {cfg.objects.reference_split}), "
                   f"{len(references)} references -> {len(trials)} trials on {env.num_envs} envs", flush=True)
             policy = make_policy(cfg, checkpoint, env)
 
@@ -132,10 +129,10 @@ def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, pr
         # curriculum phases that trained the policies to their end.
         "method": method, "ablation": ablation_composed(cfg), "curriculum_completed": curriculum_completed(source),
         "base": "fixed" if fix_base else "free",
-        "actions": "none" if checkpoint is None else ("stochastic" if cfg.eval.get("stochastic", False) else "deterministic"),
+        "actions": "none" if checkpoint is None else ("stochastic" if cfg.eval.stochastic else "deterministic"),
         "objects": list(cfg.objects.names), "hands": hands, "seed": int(cfg.seed),
         "checkpoint": str(checkpoint) if checkpoint else None, "phase": source.phase if source else None,
-        "reference_dir": sorted(set(reference_dirs)), "reference_split": cfg.objects.get("reference_split"),
+        "reference_dir": sorted(set(reference_dirs)), "reference_split": cfg.objects.reference_split,
         "reference_files": reference_files, "reference_source": reference_source(pose_sources),
         "n_references": n_references, "episode_steps": steps,
     }
@@ -164,7 +161,7 @@ def evaluate_after_training(cfg: DictConfig, run_dir: Path, checkpoint, trained_
 
     Returns protocol -> metrics, or the one protocol's metrics when there is one."""
     results = {}
-    for protocol in [str(p) for p in (cfg.eval.get("protocols") or [cfg.task.name])]:
+    for protocol in [str(p) for p in (cfg.eval.protocols or [cfg.task.name])]:
         own = protocol == str(cfg.task.name)
         out = Path(run_dir) / ("metrics.json" if own else f"eval_{protocol}/metrics.json")
         fix_base = get_protocol(protocol, "eval.protocols").fix_base(trained_fix_base)
@@ -176,7 +173,7 @@ def default_fix_base(cfg: DictConfig, source: CheckpointSource | None, protocol:
     """``eval.fix_base`` if given; else the protocol's base rule (grasp and dynamic: free, the object
     is lifted; articulate: the setting of the checkpoint's phase, phase 1 fixed and phase 2 free,
     without a checkpoint the last phase of ``curriculum``)."""
-    if cfg.eval.get("fix_base") is not None:
+    if cfg.eval.fix_base is not None:
         return bool(cfg.eval.fix_base)
     entry = get_protocol(protocol)
     if entry.base != "trained":

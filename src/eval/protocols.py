@@ -5,7 +5,8 @@ trials, episode and base: :mod:`src.eval.evaluation`), the metrics it writes (:f
 :func:`aggregate`), the motion-file check (``metadata["protocol"]``), the preflight check of
 ``protocol=`` and ``eval.protocols``, and the tables. A protocol runs on the task config of its name
 (``conf/task/<name>.yaml``) when the checkpoint trained another task, so a new task that is its own
-protocol is one env module, one task YAML and one :func:`register_protocol` line below
+protocol is one env module, one task YAML (on an existing task's schema) and one
+:func:`register_protocol` line below
 (docs/architecture.md shows one).
 """
 
@@ -94,36 +95,36 @@ def summarise(per_trial: Sequence[dict], protocol: str) -> dict[str, float | Non
 
 
 # --- the paper's protocols ----------------------------------------------------------------------
+# What the trials draw from is the config's: eval.* sizes them, the protocol's task config
+# (task.target_base, task.sequence) holds the ranges that training draws from as well.
 def _grasp_trials(cfg: DictConfig, references: Sequence, seed: int) -> list[dict]:
-    return trials.grasp_trials(references, int(cfg.eval.get("grasp_poses", trials.GRASP_POSES_PER_REFERENCE)), seed,
-                               cfg.eval.get("max_references"))
+    return trials.grasp_trials(references, cfg.eval.grasp_poses, cfg.task.target_base, seed, cfg.eval.max_references)
 
 
 def _articulation_trials(cfg: DictConfig, references: Sequence, seed: int) -> list[dict]:
-    return trials.articulation_trials(references, list(cfg.eval.get("target_angles", trials.ARTICULATION_TARGET_ANGLES)),
-                                      cfg.eval.get("max_references"))
+    return trials.articulation_trials(references, list(cfg.eval.target_angles), cfg.eval.max_references)
 
 
 def _dynamic_trials(cfg: DictConfig, references: Sequence, seed: int) -> list[dict]:
-    return trials.dynamic_trials(references, seed, cfg.eval.get("max_references"))
+    return trials.dynamic_trials(references, cfg.task.sequence, seed, cfg.eval.max_references)
 
 
 def _grasp_episode(cfg: DictConfig) -> dict:
     """``task.grasp_steps`` of grasping, then ``eval.synthesis_steps`` of motion synthesis (SPEC §10:
     300 + 300; training runs the grasp stage only)."""
-    synthesis = cfg.eval.get("synthesis_steps", trials.GRASP_SYNTHESIS_STEPS)  # also for a training run's config
+    synthesis = cfg.eval.synthesis_steps
     if synthesis is None:
         return {}
-    return {"episode_length": int(cfg.task.get("grasp_steps", cfg.task.episode_length)) + int(synthesis)}
+    return {"episode_length": int(cfg.task.grasp_steps or cfg.task.episode_length) + int(synthesis)}
 
 
 def _dynamic_episode(cfg: DictConfig) -> dict:
     """The composed sequence (``task.sequence.compose=true``), as long as the sum of its stages."""
     from src.envs.dynamic import SEQUENCE  # the env's stage names; imported here to keep this module light
 
-    sequence = cfg.task.get("sequence")
+    sequence = cfg.task.sequence
     if sequence is None:
-        raise ValueError("protocol=dynamic needs task.sequence (conf/task/dynamic.yaml: the stages of the composed sequence)")
+        raise ValueError("protocol=dynamic needs task.sequence (the dynamic task's: the stages of the composed sequence)")
     return {"sequence.compose": True, "episode_length": sum(int(sequence[f"{stage}_steps"]) for stage in SEQUENCE)}
 
 
