@@ -8,11 +8,9 @@ repos:
         name: ruff check
         language: python
         additional_dependencies: ["ruff==0.17.7"]
-        entry: ruff check --fix --extend-ignore I001
+        entry: ruff check --fix
         types_or: [python, pyi]
         require_serial: true
-      # Manual until the one-time `make format` lands (`pre-commit run --hook-stage manual ruff-format`);
-      # then it joins the commit stage and ruff-check drops --extend-ignore I001.
       - id: ruff-format
         name: ruff format
         language: python
@@ -20,7 +18,6 @@ repos:
         entry: ruff format
         types_or: [python, pyi]
         require_serial: true
-        stages: [manual]
       - id: mypy
         name: mypy (src/mdp, src/eval)
         language: system

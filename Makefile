@@ -27,15 +27,13 @@ test: setup
 test-fast: setup
 	$(PY) -m pytest -q
 
-# Lint (CI runs it before the tests): ruff's rules and mypy on src/mdp and src/eval, as configured
-# in pyproject.toml. The code is not yet in ruff format's layout: until the one-time `make format`
-# lands, the format check and the layout of import blocks (I001) run only with LINT_FORMAT=1.
-LINT_FORMAT ?= 0
+# Lint (CI runs it before the tests): ruff's rules, ruff format's layout and mypy on src/mdp and
+# src/eval, as configured in pyproject.toml. `make format` rewrites the code into that layout.
 LINT_PATHS := src tests scripts
 
 lint: setup
-	$(VENV)/bin/ruff check $(if $(filter 1,$(LINT_FORMAT)),,--extend-ignore I001) $(LINT_PATHS)
-	$(if $(filter 1,$(LINT_FORMAT)),$(VENV)/bin/ruff format --check $(LINT_PATHS))
+	$(VENV)/bin/ruff check $(LINT_PATHS)
+	$(VENV)/bin/ruff format --check $(LINT_PATHS)
 	$(VENV)/bin/mypy
 
 # Rewrite the code into ruff format's layout (imports sorted and wrapped, then formatted).

@@ -54,8 +54,11 @@ def site_pages(site: Path) -> list[str]:
 @contextlib.contextmanager
 def serve(site: Path):
     port = free_port()
-    server = subprocess.Popen([sys.executable, "-m", "http.server", str(port), "--bind", "127.0.0.1", "--directory",
-                               str(site)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    server = subprocess.Popen(
+        [sys.executable, "-m", "http.server", str(port), "--bind", "127.0.0.1", "--directory", str(site)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
         for _ in range(100):
             with contextlib.suppress(OSError):
@@ -73,11 +76,25 @@ def browser(binary: str):
     """Headless Chromium with DevTools on a free local port -> the page target's websocket URL."""
     profile = Path(tempfile.mkdtemp(prefix="chromium-profile-"))
     port = free_port()
-    proc = subprocess.Popen([binary, "--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
-                             "--no-first-run", "--no-default-browser-check", "--hide-scrollbars",
-                             f"--remote-debugging-port={port}", "--remote-debugging-address=127.0.0.1",
-                             f"--user-data-dir={profile}", "--window-size=1280,900", "about:blank"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [
+            binary,
+            "--headless=new",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-dev-shm-usage",
+            "--no-first-run",
+            "--no-default-browser-check",
+            "--hide-scrollbars",
+            f"--remote-debugging-port={port}",
+            "--remote-debugging-address=127.0.0.1",
+            f"--user-data-dir={profile}",
+            "--window-size=1280,900",
+            "about:blank",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
         targets = []
         for _ in range(200):
@@ -179,8 +196,9 @@ async def check_pages(ws_url: str, base: str, pages: list[str], shots: Path | No
             await tools.call("Page.navigate", url=base + page)
             await tools.wait_event("Page.loadEventFired")
             await tools.drain(0.7)
-            probe = json.loads((await tools.call("Runtime.evaluate", expression=PAGE_PROBE,
-                                                 returnByValue=True))["result"]["value"])
+            probe = json.loads(
+                (await tools.call("Runtime.evaluate", expression=PAGE_PROBE, returnByValue=True))["result"]["value"]
+            )
             report = {"page": page or "(home)", "url": base + page, **probe, "errors": errors_of(tools.events)}
             if shots is not None:
                 shot = await tools.call("Page.captureScreenshot", format="png", captureBeyondViewport=True)
@@ -211,10 +229,15 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
     reports = check_site(args.site, args.screenshots)
     for r in reports:
-        print(f"{r['page']:40s} images {len(r['images'])}  tables {len(r['tables'])}  "
-              + ("OK" if not r["problems"] else "PROBLEMS: " + "; ".join(r["problems"])))
+        print(
+            f"{r['page']:40s} images {len(r['images'])}  tables {len(r['tables'])}  "
+            + ("OK" if not r["problems"] else "PROBLEMS: " + "; ".join(r["problems"]))
+        )
     bad = [r for r in reports if r["problems"]]
-    print(f"[browser] {len(reports)} pages, {len(bad)} with problems" + (f"; screenshots in {args.screenshots}" if args.screenshots else ""))
+    print(
+        f"[browser] {len(reports)} pages, {len(bad)} with problems"
+        + (f"; screenshots in {args.screenshots}" if args.screenshots else "")
+    )
     raise SystemExit(1 if bad else 0)
 
 

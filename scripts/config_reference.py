@@ -27,9 +27,13 @@ PAGE = REPO / "docs" / "reference" / "configuration.md"
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 #: the entry points' configs, in the order a user meets them
-ENTRY_POINTS = {"config.yaml": "python -m src.train", "evaluate.yaml": "python -m src.evaluate",
-                "generate.yaml": "python -m src.generate", "bench.yaml": "python -m src.bench",
-                "prepare.yaml": "python -m src.prepare"}
+ENTRY_POINTS = {
+    "config.yaml": "python -m src.train",
+    "evaluate.yaml": "python -m src.evaluate",
+    "generate.yaml": "python -m src.generate",
+    "bench.yaml": "python -m src.bench",
+    "prepare.yaml": "python -m src.prepare",
+}
 
 
 def leading_comment(text: str) -> str:
@@ -68,7 +72,7 @@ def _comments(source: str, first_line: int = 1) -> tuple[dict[int, str], dict[in
         if tok.type == tokenize.COMMENT:
             row = tok.start[0]
             text = tok.string.lstrip("#").strip()
-            target = whole if not lines[row - 1][:tok.start[1]].strip() else trailing
+            target = whole if not lines[row - 1][: tok.start[1]].strip() else trailing
             target[row + first_line - 1] = text
     return trailing, whole
 
@@ -160,15 +164,25 @@ def _rows(cls, instances: list, prefix: str = "") -> list[list[str]]:
         nested = _schema_of(tp)
         if nested is not None:
             if typing.get_origin(tp) is list or any(i is not None and v is None for i, v in zip(instances, values)):
-                rows.append([key, _type_name(tp), *[c if not dataclasses.is_dataclass(v) else "" for c, v in
-                                                    zip(shown, values)], ok, docs[name]])
+                rows.append(
+                    [
+                        key,
+                        _type_name(tp),
+                        *[c if not dataclasses.is_dataclass(v) else "" for c, v in zip(shown, values)],
+                        ok,
+                        docs[name],
+                    ]
+                )
             if typing.get_origin(tp) is list:
                 rows += _rows(nested, [nested()], f"{key}[].")
             else:
                 rows += _rows(nested, [v if dataclasses.is_dataclass(v) else None for v in values], f"{key}.")
             continue
-        if all(isinstance(v, dict) and v for v in values) and all(v == values[0] for v in values) \
-                and all(isinstance(x, (int, float, type(None))) for x in values[0].values()):
+        if (
+            all(isinstance(v, dict) and v for v in values)
+            and all(v == values[0] for v in values)
+            and all(isinstance(x, (int, float, type(None))) for x in values[0].values())
+        ):
             entries = _dict_docs(schema, values[0])
             rows.append([key, _type_name(tp), *["" for _ in values], ok, docs[name]])
             rows += [[f"{key}.{k}", "", *[_shown(v[k]) for v in values], "", entries.get(k, "")] for k in values[0]]
@@ -194,27 +208,41 @@ def schemas() -> str:
         doc = " ".join((cls.__doc__ or "").split())
         return "" if doc.startswith(cls.__name__ + "(") else doc
 
-    parts = ["## Schemas\n", "Every group and section starts from its schema (`src/config/schema.py`): its options, "
-             "their types, defaults and the values they accept, checked before a run starts (a bad value is one "
-             "line naming the key). The files under `conf/` hold only what differs from these defaults; an env "
-             "made with `gym.make` and no config gets them as they stand.\n"]
+    parts = [
+        "## Schemas\n",
+        "Every group and section starts from its schema (`src/config/schema.py`): its options, "
+        "their types, defaults and the values they accept, checked before a run starts (a bad value is one "
+        "line naming the key). The files under `conf/` hold only what differs from these defaults; an env "
+        "made with `gym.make` and no config gets them as they stand.\n",
+    ]
     names = list(TASKS)
-    parts.append(_table("### `task` {#schema-task}", [f"{n} default" for n in names], [TASKS[n]() for n in names],
-                        about(TASKS[names[0]].__mro__[1])))
+    parts.append(
+        _table(
+            "### `task` {#schema-task}",
+            [f"{n} default" for n in names],
+            [TASKS[n]() for n in names],
+            about(TASKS[names[0]].__mro__[1]),
+        )
+    )
     for name, cls in {**GROUPS, **SECTIONS}.items():
         parts.append(_table(f"### `{name}` {{#schema-{name}}}", ["default"], [cls()], about(cls)))
     return "\n".join(parts)
 
 
 def render() -> str:
-    parts = ["# Configuration reference\n",
-             "Generated from `conf/` by `python scripts/config_reference.py` (do not edit: a test checks that this "
-             "page equals a fresh generation). Every entry point composes its config from the files below; pick "
-             "a group's option with `group=option` and set any key with `key=value` "
-             "([configuration guide](../configuration.md)).\n",
-             "| group | options |", "|---|---|"]
+    parts = [
+        "# Configuration reference\n",
+        "Generated from `conf/` by `python scripts/config_reference.py` (do not edit: a test checks that this "
+        "page equals a fresh generation). Every entry point composes its config from the files below; pick "
+        "a group's option with `group=option` and set any key with `key=value` "
+        "([configuration guide](../configuration.md)).\n",
+        "| group | options |",
+        "|---|---|",
+    ]
     for group in groups():
-        options = ", ".join(f"[`{p.stem}`](#{group.name}-{p.stem.replace('_', '-')})" for p in sorted(group.glob("*.yaml")))
+        options = ", ".join(
+            f"[`{p.stem}`](#{group.name}-{p.stem.replace('_', '-')})" for p in sorted(group.glob("*.yaml"))
+        )
         parts.append(f"| `{group.name}` | {options} |")
     parts.append("\n" + schemas())
     parts.append("\n## Entry points\n")

@@ -27,8 +27,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-EXIT = {"cuda": 10, "driver": 10, "library": 11, "enable_gpu": 12, "build": 13, "reset": 13, "step": 13,
-        "contacts": 13}
+EXIT = {"cuda": 10, "driver": 10, "library": 11, "enable_gpu": 12, "build": 13, "reset": 13, "step": 13, "contacts": 13}
 
 
 def driver_library() -> str:
@@ -68,8 +67,15 @@ def main(argv=None) -> int:
         stage = "driver"
         name = driver_library()
         line["driver_library"] = name
-        passed("driver", name + ("" if name == "libcuda.so" else " only (SAPIEN opens libcuda.so: src.envs.physx_gpu "
-                                                                  "falls back, gpu_check.sh symlinks it)"))
+        passed(
+            "driver",
+            name
+            + (
+                ""
+                if name == "libcuda.so"
+                else " only (SAPIEN opens libcuda.so: src.envs.physx_gpu falls back, gpu_check.sh symlinks it)"
+            ),
+        )
         stage = "library"
         from src.envs import physx_gpu
 
@@ -86,8 +92,13 @@ def main(argv=None) -> int:
 
         import src.envs  # noqa: F401
 
-        env = gym.make("ArtiGrasp-Articulate-v1", num_envs=args.envs, sim_backend="physx_cuda", hands=("right",),
-                       objects=("box", "laptop")).unwrapped
+        env = gym.make(
+            "ArtiGrasp-Articulate-v1",
+            num_envs=args.envs,
+            sim_backend="physx_cuda",
+            hands=("right",),
+            objects=("box", "laptop"),
+        ).unwrapped
         passed("build", f"{env.num_envs} sub-scenes on {env.device}")
         stage = "reset"
         obs, _ = env.reset(seed=0)
@@ -104,8 +115,10 @@ def main(argv=None) -> int:
         impulses = env.contacts.read()
         expected = (env.num_envs, 16, 2, 3)
         if tuple(impulses.shape) != expected or not bool(torch.isfinite(impulses).all()):
-            raise RuntimeError(f"the contact query gave {tuple(impulses.shape)} (expected {expected}), finite: "
-                               f"{bool(torch.isfinite(impulses).all())}")
+            raise RuntimeError(
+                f"the contact query gave {tuple(impulses.shape)} (expected {expected}), finite: "
+                f"{bool(torch.isfinite(impulses).all())}"
+            )
         line["links_touching"] = int((impulses.norm(dim=-1) > 0).any(-1).sum())
         passed("contacts", f"{expected} impulses, {line['links_touching']} hand links touching")
         line["ok"] = True

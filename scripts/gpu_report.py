@@ -31,19 +31,52 @@ from src.fileio import atomic_write_text
 OVERFLOW = re.compile(r"overflow|increase its size|PxGpuDynamicsMemoryConfig|miss interactions", re.I)
 #: The GPU simulation broke: "PhysX Internal CUDA error. Simulation can not continue!", "fail to
 #: launch kernel", CUDA's own errors, running out of device memory, a crashed process.
-FATAL = re.compile(r"PhysX Internal CUDA error|fail(ed)? to launch kernel|CUDA error|cudaError|CUDA_ERROR|"
-                   r"illegal memory access|out of memory|Segmentation fault|core dumped", re.I)
-BENCH_COLUMNS = [("num_envs", "envs"), ("hands", "hands"), ("fix_base", "fixed"), ("object", "objects"),
-                 ("backend", "backend"), ("learner_device", "learners"), ("build_s", "build s"), ("first_reset_s", "reset s"),
-                 ("env_steps_per_s", "env/s"), ("raw_steps_per_s", "raw/s"), ("physx_steps_per_s", "physx/s"),
-                 ("inference_steps_per_s", "infer/s"), ("train_steps_per_s", "train/s"),
-                 ("train_update_share", "update"), ("gpu_mem_used_mib", "GPU MiB"), ("gpu_mem_torch_peak_mib", "torch MiB")]
-STEP_COLUMNS = [("mode", "mode"), ("num_envs", "envs"), ("hands", "hands"), ("step_math_us", "step math us"),
-                ("action_math_us", "action math us"), ("rows_per_s", "rows/s"), ("compile_s", "compile s"),
-                ("max_obs_diff", "max obs diff")]
+FATAL = re.compile(
+    r"PhysX Internal CUDA error|fail(ed)? to launch kernel|CUDA error|cudaError|CUDA_ERROR|"
+    r"illegal memory access|out of memory|Segmentation fault|core dumped",
+    re.I,
+)
+BENCH_COLUMNS = [
+    ("num_envs", "envs"),
+    ("hands", "hands"),
+    ("fix_base", "fixed"),
+    ("object", "objects"),
+    ("backend", "backend"),
+    ("learner_device", "learners"),
+    ("build_s", "build s"),
+    ("first_reset_s", "reset s"),
+    ("env_steps_per_s", "env/s"),
+    ("raw_steps_per_s", "raw/s"),
+    ("physx_steps_per_s", "physx/s"),
+    ("inference_steps_per_s", "infer/s"),
+    ("train_steps_per_s", "train/s"),
+    ("train_update_share", "update"),
+    ("gpu_mem_used_mib", "GPU MiB"),
+    ("gpu_mem_torch_peak_mib", "torch MiB"),
+]
+STEP_COLUMNS = [
+    ("mode", "mode"),
+    ("num_envs", "envs"),
+    ("hands", "hands"),
+    ("step_math_us", "step math us"),
+    ("action_math_us", "action math us"),
+    ("rows_per_s", "rows/s"),
+    ("compile_s", "compile s"),
+    ("max_obs_diff", "max obs diff"),
+]
 #: The keys that say which benchmark run a JSON line belongs to (src.bench.IDENTITY).
-RUN_KEYS = ("task", "object", "hands", "fix_base", "backend", "compile", "num_envs", "workers", "device",
-            "learner_device")
+RUN_KEYS = (
+    "task",
+    "object",
+    "hands",
+    "fix_base",
+    "backend",
+    "compile",
+    "num_envs",
+    "workers",
+    "device",
+    "learner_device",
+)
 
 
 def problem_lines(log: Path) -> list[str]:
@@ -152,8 +185,10 @@ def report(out: Path, log_dir: Path | None = None) -> tuple[str, list[str]]:
 
 def main(argv: list[str]) -> int:
     if len(argv) not in (1, 2) or not Path(argv[0]).is_dir():
-        print("usage: python scripts/gpu_report.py OUT_DIR [LOG_DIR] (the GPU check's output and log folders)",
-              file=sys.stderr)
+        print(
+            "usage: python scripts/gpu_report.py OUT_DIR [LOG_DIR] (the GPU check's output and log folders)",
+            file=sys.stderr,
+        )
         return 2
     out = Path(argv[0])
     text, found = report(out, Path(argv[1]) if len(argv) == 2 else None)

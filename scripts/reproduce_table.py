@@ -36,8 +36,21 @@ TABLES = {
 def sweep_commands(table: str, scale: str, sweep_dir: Path, extra: list[str]) -> list[list[str]]:
     commands = []
     for module, name in TABLES[table][1]:
-        commands.append([sys.executable, "-m", module, "-m", "--config-dir", "sweeps", "--config-name", name,
-                         f"scale={scale}", *extra, f"hydra.sweep.dir={sweep_dir / name}"])
+        commands.append(
+            [
+                sys.executable,
+                "-m",
+                module,
+                "-m",
+                "--config-dir",
+                "sweeps",
+                "--config-name",
+                name,
+                f"scale={scale}",
+                *extra,
+                f"hydra.sweep.dir={sweep_dir / name}",
+            ]
+        )
     return commands
 
 
@@ -76,9 +89,13 @@ def write_table(table: str, out: Path) -> str:
 
 def run_summary(info: dict) -> str:
     """The page's "how it was made" lines from run.json."""
-    lines = [f"Made at scale `{info['scale']}` on {info['date']} ({info['machine']}): "
-             f"{info['metrics_files']} metrics files in {info['seconds']:.0f} s of wall time.", "",
-             "| command | wall time |", "|---|---|"]
+    lines = [
+        f"Made at scale `{info['scale']}` on {info['date']} ({info['machine']}): "
+        f"{info['metrics_files']} metrics files in {info['seconds']:.0f} s of wall time.",
+        "",
+        "| command | wall time |",
+        "|---|---|",
+    ]
     lines += [f"| `{r['command']}` | {r['seconds']:.0f} s |" for r in info["runs"]]
     return "\n".join(lines) + "\n"
 
@@ -87,7 +104,9 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(prog="python scripts/reproduce_table.py", description=__doc__.split("\n\n")[0])
     parser.add_argument("table", choices=sorted(TABLES))
     parser.add_argument("--scale", default="smoke", choices=("smoke", "cpu", "paper"))
-    parser.add_argument("--sweep-dir", default=None, help="where the sweep runs (default multirun/<table>/<scale>/docs)")
+    parser.add_argument(
+        "--sweep-dir", default=None, help="where the sweep runs (default multirun/<table>/<scale>/docs)"
+    )
     parser.add_argument("--out", default=None, help="default docs/data/<table>")
     parser.add_argument("extra", nargs="*", help="more overrides for every sweep command (e.g. seed=0)")
     args = parser.parse_args(argv)
@@ -104,10 +123,17 @@ def main(argv=None) -> None:
     n = keep_results(args.table, sweep_dir, out)
     if n == 0:
         raise SystemExit(f"[reproduce] no metrics.json under {sweep_dir}: the sweep's jobs failed (see their logs)")
-    info = {"table": args.table, "scale": args.scale, "runs": runs, "metrics_files": n,
-            "seconds": round(sum(r["seconds"] for r in runs), 1), "date": time.strftime("%Y-%m-%d"),
-            "machine": f"{platform.machine()}, {os.cpu_count()} CPU cores ({platform.system()}), no GPU"
-            if args.scale != "paper" else f"{platform.machine()}, {os.cpu_count()} CPU cores"}
+    info = {
+        "table": args.table,
+        "scale": args.scale,
+        "runs": runs,
+        "metrics_files": n,
+        "seconds": round(sum(r["seconds"] for r in runs), 1),
+        "date": time.strftime("%Y-%m-%d"),
+        "machine": f"{platform.machine()}, {os.cpu_count()} CPU cores ({platform.system()}), no GPU"
+        if args.scale != "paper"
+        else f"{platform.machine()}, {os.cpu_count()} CPU cores",
+    }
     atomic_write_text(out / "run.json", json.dumps(info, indent=1) + "\n")
     atomic_write_text(out / "run.md", run_summary(info))
     print(write_table(args.table, out))

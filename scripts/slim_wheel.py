@@ -23,13 +23,27 @@ from pathlib import Path
 
 # Defaults for mani-skill 3.0.1 (paths inside the wheel).
 DROP_PREFIXES = (
-    "mani_skill/assets/robots/",               # ManiSkill's robots: URDF/MJCF + meshes (~160 MB)
-    "mani_skill/assets/environment_maps/",     # default.hdr (33 MB), only for rendering
+    "mani_skill/assets/robots/",  # ManiSkill's robots: URDF/MJCF + meshes (~160 MB)
+    "mani_skill/assets/environment_maps/",  # default.hdr (33 MB), only for rendering
     "mani_skill/assets/deformable_manipulation/",
 )
 # Meshes, textures and environment maps anywhere in the package (scene builders, task assets).
-DROP_EXTS = (".glb", ".gltf", ".stl", ".obj", ".mtl", ".dae", ".ply", ".hdr", ".exr", ".ktx", ".ktx2",
-             ".png", ".jpg", ".jpeg")
+DROP_EXTS = (
+    ".glb",
+    ".gltf",
+    ".stl",
+    ".obj",
+    ".mtl",
+    ".dae",
+    ".ply",
+    ".hdr",
+    ".exr",
+    ".ktx",
+    ".ktx2",
+    ".png",
+    ".jpg",
+    ".jpeg",
+)
 
 
 def record_hash(data: bytes) -> str:
@@ -66,15 +80,17 @@ def slim(src: Path, out_dir: Path, prefixes: tuple[str, ...], exts: tuple[str, .
             raise SystemExit(f"slim_wheel: {src.name}: nothing matched the drop rules; wrong wheel?")
 
         dropped_bytes = sum(i.file_size for i in drop)
-        note = "\n".join([
-            f"Slimmed by artigrasp-ms scripts/slim_wheel.py from {src.name}",
-            f"({src.stat().st_size} bytes). Removed {len(drop)} files, {dropped_bytes} bytes uncompressed:",
-            "  prefixes: " + " ".join(prefixes),
-            "  extensions: " + " ".join(exts),
-            "",
-            *(i.filename for i in drop),
-            "",
-        ]).encode()
+        note = "\n".join(
+            [
+                f"Slimmed by artigrasp-ms scripts/slim_wheel.py from {src.name}",
+                f"({src.stat().st_size} bytes). Removed {len(drop)} files, {dropped_bytes} bytes uncompressed:",
+                "  prefixes: " + " ".join(prefixes),
+                "  extensions: " + " ".join(exts),
+                "",
+                *(i.filename for i in drop),
+                "",
+            ]
+        ).encode()
 
         # The kept files are copied byte for byte, so their RECORD lines stay valid; only the dropped
         # files' lines go, and SLIM.txt gets one.
@@ -99,8 +115,10 @@ def slim(src: Path, out_dir: Path, prefixes: tuple[str, ...], exts: tuple[str, .
         tmp.replace(dst)
 
     check(dst)
-    print(f"slim_wheel: {src.name}: {src.stat().st_size / 2**20:.1f} MiB -> {dst.stat().st_size / 2**20:.1f} MiB "
-          f"({len(drop)} files dropped, {len(keep)} kept)")
+    print(
+        f"slim_wheel: {src.name}: {src.stat().st_size / 2**20:.1f} MiB -> {dst.stat().st_size / 2**20:.1f} MiB "
+        f"({len(drop)} files dropped, {len(keep)} kept)"
+    )
     return dst
 
 
@@ -118,18 +136,21 @@ def check(path: Path) -> None:
         unlisted = sorted(names - set(rows))
         bad = [n for n in names if n != record_name and rows.get(n) != record_hash(z.read(n))]
         if missing or unlisted or bad:
-            raise SystemExit(f"slim_wheel: {path.name}: bad RECORD: missing {missing[:5]} unlisted {unlisted[:5]} "
-                             f"bad hash {bad[:5]}")
+            raise SystemExit(
+                f"slim_wheel: {path.name}: bad RECORD: missing {missing[:5]} unlisted {unlisted[:5]} bad hash {bad[:5]}"
+            )
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("wheel", type=Path)
     ap.add_argument("out_dir", type=Path)
-    ap.add_argument("--drop-prefix", action="append", help="path prefix inside the wheel (repeatable; "
-                    "replaces the defaults)")
-    ap.add_argument("--drop-ext", action="append", help="file extension such as .glb (repeatable; "
-                    "replaces the defaults)")
+    ap.add_argument(
+        "--drop-prefix", action="append", help="path prefix inside the wheel (repeatable; replaces the defaults)"
+    )
+    ap.add_argument(
+        "--drop-ext", action="append", help="file extension such as .glb (repeatable; replaces the defaults)"
+    )
     args = ap.parse_args(argv)
     prefixes = tuple(args.drop_prefix) if args.drop_prefix else DROP_PREFIXES
     exts = tuple(e.lower() for e in args.drop_ext) if args.drop_ext else DROP_EXTS

@@ -73,11 +73,16 @@ def synthetic_state(r: SimReadout, episode: dict, n: int, device, seed: int = 0)
     """(readout, episode) of a one-env readout and episode as ``n`` jittered rows on ``device``."""
     gen = torch.Generator().manual_seed(seed)
     readout = SimReadout(
-        base_pos_w=rows(r.base_pos_w, n, gen, 0.01), base_quat_w=rows(r.base_quat_w, n, gen),
-        base_linvel_w=rows(r.base_linvel_w, n, gen, 0.01), base_angvel_w=rows(r.base_angvel_w, n, gen, 0.01),
-        angle=rows(r.angle, n, gen, 0.05), angle_vel=rows(r.angle_vel, n, gen, 0.01),
-        q={s: rows(q, n, gen, 0.02) for s, q in r.q.items()}, qd={s: rows(q, n, gen, 0.05) for s, q in r.qd.items()},
-        impulses=rows(r.impulses, n, gen))
+        base_pos_w=rows(r.base_pos_w, n, gen, 0.01),
+        base_quat_w=rows(r.base_quat_w, n, gen),
+        base_linvel_w=rows(r.base_linvel_w, n, gen, 0.01),
+        base_angvel_w=rows(r.base_angvel_w, n, gen, 0.01),
+        angle=rows(r.angle, n, gen, 0.05),
+        angle_vel=rows(r.angle_vel, n, gen, 0.01),
+        q={s: rows(q, n, gen, 0.02) for s, q in r.q.items()},
+        qd={s: rows(q, n, gen, 0.05) for s, q in r.qd.items()},
+        impulses=rows(r.impulses, n, gen),
+    )
     readout = SimReadout(**moved(vars(readout), device))
     return readout, moved(rows(episode, n, gen), device)
 
@@ -122,8 +127,9 @@ def main(argv=None) -> int:
         print(f"step_math_bench: --device {args.device} but torch finds no CUDA device", file=sys.stderr)
         return 2
     torch.manual_seed(0)
-    env = gym.make(TASK_IDS[args.task], num_envs=1, sim_backend="physx_cpu", hands=tuple(args.hands),
-                   fix_base=not args.free_base).unwrapped
+    env = gym.make(
+        TASK_IDS[args.task], num_envs=1, sim_backend="physx_cpu", hands=tuple(args.hands), fix_base=not args.free_base
+    ).unwrapped
     env.reset(seed=0)
     gen = torch.Generator().manual_seed(0)
     for _ in range(10):  # contacts, velocities and a moved object: not the reset pose
@@ -146,12 +152,23 @@ def main(argv=None) -> int:
                 compile_s = round(time.perf_counter() - t0, 2)
             out = fn(readout, episode)
             actions = {s: torch.randn(n, 51, generator=gen).to(args.device) for s in sides}
-            line = {"measure": "step_math", "mode": mode, "num_envs": n, **identity,
-                    # timed() calls the lambdas at once, in this iteration: the loop variables they read are this one's
-                    "step_math_us": round(timed(lambda: fn(readout, episode), args.calls, args.device), 1),  # noqa: B023
-                    "action_math_us": round(timed(lambda: action_math(actions, readout.q, out, episode), args.calls,  # noqa: B023
-                                                  args.device), 1),
-                    "compile_s": compile_s}
+            line = {
+                "measure": "step_math",
+                "mode": mode,
+                "num_envs": n,
+                **identity,
+                # timed() calls the lambdas at once, in this iteration: the loop variables they read are this one's
+                "step_math_us": round(timed(lambda: fn(readout, episode), args.calls, args.device), 1),  # noqa: B023
+                "action_math_us": round(
+                    timed(
+                        lambda: action_math(actions, readout.q, out, episode),  # noqa: B023
+                        args.calls,
+                        args.device,
+                    ),
+                    1,
+                ),
+                "compile_s": compile_s,
+            }
             line["rows_per_s"] = round(n / (line["step_math_us"] * 1e-6))
             obs = torch.cat([out["obs"][s] for s in sides], -1)
             if mode == "eager":

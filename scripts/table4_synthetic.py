@@ -82,14 +82,29 @@ def write_inputs(root: Path) -> dict[str, Path]:
         write_sequence(arctic, models, subject)
         write_left_articulation(arctic, models, subject)
     seq = load_sequence("s05", "box_use_01", "box", *write_sequence(arctic, models, "s05"))
-    misc = {s: {"ioi_offset": IOI_OFFSET, "world2cam": [world2cam(v).tolist() for v in range(1, 9)]}
-            for s in ("s01", "s02", "s05")}
+    misc = {
+        s: {"ioi_offset": IOI_OFFSET, "world2cam": [world2cam(v).tolist() for v in range(1, 9)]}
+        for s in ("s01", "s02", "s05")
+    }
     (arctic / "meta" / "misc.json").write_text(json.dumps(misc))
     rng = np.random.default_rng(0)
-    hands = {s: {**h, "pose": h["pose"] + rng.normal(0, NOISE["pose"], h["pose"].shape),
-                 "trans": h["trans"] + rng.normal(0, NOISE["trans"], h["trans"].shape)} for s, h in seq.hands.items()}
-    estimate = ArcticSequence(seq.subject, seq.name, seq.object, seq.angle + rng.normal(0, NOISE["angle"], seq.num_frames),
-                              seq.base_rotvec, seq.base_pos, hands)
+    hands = {
+        s: {
+            **h,
+            "pose": h["pose"] + rng.normal(0, NOISE["pose"], h["pose"].shape),
+            "trans": h["trans"] + rng.normal(0, NOISE["trans"], h["trans"].shape),
+        }
+        for s, h in seq.hands.items()
+    }
+    estimate = ArcticSequence(
+        seq.subject,
+        seq.name,
+        seq.object,
+        seq.angle + rng.normal(0, NOISE["angle"], seq.num_frames),
+        seq.base_rotvec,
+        seq.base_pos,
+        hands,
+    )
     predictions = root / "logs" / "3558f1342" / "eval"
     write_predictions(predictions, estimate, models, world2cam(1), 1, IOI_OFFSET, frames=np.arange(3, seq.num_frames))
     return {"arctic": arctic, "mano": mano.parent, "predictions": predictions.parent}
@@ -101,14 +116,44 @@ def commands(work: Path, inputs: dict[str, Path], scale: str) -> list[list[str]]
     refs = f"{data}/arctic/predictions/image,{data}/arctic/predictions/mocap"
     smoke_eval = ["eval.max_references=1", "eval.target_angles=[1.0]", "eval.grasp_poses=1", "eval.synthesis_steps=10"]
     return [
-        ["-m", "src.prepare", f"out={data}", "objects.names=[box]", f"arctic.root={inputs['arctic']}",
-         f"mano.root={inputs['mano']}", f"arctic.predictions={inputs['predictions']}"],
-        ["-m", "src.train", "--config-dir", "sweeps", "--config-name", "table1", "model=artigrasp", f"scale={scale}",
-         "seed=0", "hand=mano", "objects=arctic", "objects.names=[box]", "task.hands=[right,left]",
-         "hydra.mode=RUN", f"hydra.run.dir={job}"],
-        ["-m", "src.evaluate", "-m", f"checkpoint={job}", "protocol=grasp,articulate", f"objects.reference_dir={refs}",
-         "objects.reference_split=test", *(smoke_eval if scale == "smoke" else []),
-         f"hydra.sweep.dir={work / 'table4'}", "hydra.sweep.subdir=${hydra.job.num}"],
+        [
+            "-m",
+            "src.prepare",
+            f"out={data}",
+            "objects.names=[box]",
+            f"arctic.root={inputs['arctic']}",
+            f"mano.root={inputs['mano']}",
+            f"arctic.predictions={inputs['predictions']}",
+        ],
+        [
+            "-m",
+            "src.train",
+            "--config-dir",
+            "sweeps",
+            "--config-name",
+            "table1",
+            "model=artigrasp",
+            f"scale={scale}",
+            "seed=0",
+            "hand=mano",
+            "objects=arctic",
+            "objects.names=[box]",
+            "task.hands=[right,left]",
+            "hydra.mode=RUN",
+            f"hydra.run.dir={job}",
+        ],
+        [
+            "-m",
+            "src.evaluate",
+            "-m",
+            f"checkpoint={job}",
+            "protocol=grasp,articulate",
+            f"objects.reference_dir={refs}",
+            "objects.reference_split=test",
+            *(smoke_eval if scale == "smoke" else []),
+            f"hydra.sweep.dir={work / 'table4'}",
+            "hydra.sweep.subdir=${hydra.job.num}",
+        ],
         ["-m", "src.tables", str(work / "table4"), "--out", str(work / "tables")],
     ]
 
@@ -139,9 +184,14 @@ def keep_for_docs(work: Path, runs: list[dict], out: Path) -> str:
     text = to_markdown({TITLE: build_tables(collect([metrics]))[TITLE]})
     atomic_write_text(out / "table.md", text.replace(f"### {TITLE}\n\n", ""))
     seconds = sum(r["seconds"] for r in runs)
-    lines = [f"Made by `python scripts/table4_synthetic.py --docs` on {time.strftime('%Y-%m-%d')} "
-             f"({platform.machine()}, {os.cpu_count()} CPU cores, no GPU): {len(files)} metrics files in "
-             f"{seconds:.0f} s of wall time.", "", "| command | wall time |", "|---|---|"]
+    lines = [
+        f"Made by `python scripts/table4_synthetic.py --docs` on {time.strftime('%Y-%m-%d')} "
+        f"({platform.machine()}, {os.cpu_count()} CPU cores, no GPU): {len(files)} metrics files in "
+        f"{seconds:.0f} s of wall time.",
+        "",
+        "| command | wall time |",
+        "|---|---|",
+    ]
     lines += [f"| `{r['command']}` | {r['seconds']:.0f} s |" for r in runs]
     atomic_write_text(out / "run.md", "\n".join(lines) + "\n")
     return text
@@ -150,8 +200,11 @@ def keep_for_docs(work: Path, runs: list[dict], out: Path) -> str:
 def parse_args(argv=None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="python scripts/table4_synthetic.py", description=__doc__.split("\n\n")[0])
     # Outside the repository: prepare refuses to write MANO/ARCTIC-format data into it, even synthetic.
-    parser.add_argument("--work", default=str(Path(tempfile.gettempdir()) / "artigrasp_table4_synthetic"),
-                        help="where the synthetic inputs, the data and the runs go (emptied first)")
+    parser.add_argument(
+        "--work",
+        default=str(Path(tempfile.gettempdir()) / "artigrasp_table4_synthetic"),
+        help="where the synthetic inputs, the data and the runs go (emptied first)",
+    )
     parser.add_argument("--scale", default="smoke", choices=("smoke", "cpu"))
     parser.add_argument("--docs", action="store_true", help="keep the results in docs/data/table4/")
     return parser.parse_args(argv)

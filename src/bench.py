@@ -52,14 +52,26 @@ from src.rl.multi_agent import MultiHandRunner, agent_train_cfg
 from src.rl.vecenv import HandGroupEnv
 
 #: The keys of a row that say which run a per-measure JSON line belongs to.
-IDENTITY = ("task", "object", "hands", "fix_base", "backend", "compile", "num_envs", "workers", "device",
-            "learner_device")
+IDENTITY = (
+    "task",
+    "object",
+    "hands",
+    "fix_base",
+    "backend",
+    "compile",
+    "num_envs",
+    "workers",
+    "device",
+    "learner_device",
+)
 
 
 def time_env_steps(env, steps: int, seed: int) -> tuple[float, dict[str, float]]:
     """(wall time of ``steps`` env steps with random residuals, seconds per stage of those steps)."""
     gen = torch.Generator().manual_seed(seed)
-    actions = [{s: torch.randn(env.num_envs, 51, generator=gen).to(env.device) for s in env.sides} for _ in range(steps)]
+    actions = [
+        {s: torch.randn(env.num_envs, 51, generator=gen).to(env.device) for s in env.sides} for _ in range(steps)
+    ]
     env.step(actions[0])  # warm-up: first step builds caches
     before = dict(env.stage_seconds)
     t0 = time.perf_counter()
@@ -90,8 +102,12 @@ def measure_env(env, steps: int, repeats: int, seed: int) -> dict:
     workers = int(getattr(env, "num_workers", 1))
     raw_time = stages["physics"] / workers
     total = steps * repeats * env.num_envs
-    row = {"control_steps": total, "env_steps_per_s": total / env_time, "raw_steps_per_s": total / raw_time,
-           "overhead_ratio": env_time / raw_time}
+    row = {
+        "control_steps": total,
+        "env_steps_per_s": total / env_time,
+        "raw_steps_per_s": total / raw_time,
+        "overhead_ratio": env_time / raw_time,
+    }
     # Microseconds per control step of one env (one worker); "other" is ManiSkill's step and
     # whatever of ours is not a timed stage (with K workers: also the pipes and waiting).
     per_step = {k: v / (steps * repeats) * 1e6 / workers for k, v in stages.items()}
@@ -126,8 +142,11 @@ def measure_physx(env, steps: int, seed: int) -> dict:
 def gpu_memory() -> dict:
     """Device memory now (all of it in use, PhysX's buffers included) and torch's peak, in MiB."""
     free, total = torch.cuda.mem_get_info()
-    return {"gpu_mem_used_mib": round((total - free) / 2**20), "gpu_mem_total_mib": round(total / 2**20),
-            "gpu_mem_torch_peak_mib": round(torch.cuda.max_memory_allocated() / 2**20)}
+    return {
+        "gpu_mem_used_mib": round((total - free) / 2**20),
+        "gpu_mem_total_mib": round(total / 2**20),
+        "gpu_mem_torch_peak_mib": round(torch.cuda.max_memory_allocated() / 2**20),
+    }
 
 
 def measure_inference(runner: MultiHandRunner, steps: int) -> dict:
@@ -153,8 +172,12 @@ def measure_train(runner: MultiHandRunner, iterations: int) -> dict:
     wall = time.perf_counter() - t0
     steps = iterations * runner.num_steps_per_env * sum(g.num_envs for g in runner.groups)
     learn = sum(s["time/learn_s"] for s in stats)
-    return {"train_steps_per_s": steps / wall, "train_update_share": learn / wall, "train_iterations": iterations,
-            "rollout_steps": runner.num_steps_per_env}
+    return {
+        "train_steps_per_s": steps / wall,
+        "train_update_share": learn / wall,
+        "train_iterations": iterations,
+        "rollout_steps": runner.num_steps_per_env,
+    }
 
 
 def run_benchmark(cfg: DictConfig, num_envs: int | None = None, emit=None) -> dict:
@@ -222,12 +245,14 @@ def run_benchmark(cfg: DictConfig, num_envs: int | None = None, emit=None) -> di
             result.update(gpu_memory())
     finally:
         env.close()
-    result.update({
-        "torch_threads": torch.get_num_threads(),
-        "cpu_count": os.cpu_count(),
-        "machine": platform.machine(),
-        "processor": platform.processor() or platform.machine(),
-    })
+    result.update(
+        {
+            "torch_threads": torch.get_num_threads(),
+            "cpu_count": os.cpu_count(),
+            "machine": platform.machine(),
+            "processor": platform.processor() or platform.machine(),
+        }
+    )
     return result
 
 

@@ -78,8 +78,10 @@ def parse_overrides(overrides: list[str]) -> list:
             parsed += parser.parse_overrides([text])
         except OverrideParseException as e:
             reason = str(e).splitlines()[0]
-            raise UsageError(f"cannot parse the override {text!r} ({reason}); write key=value, e.g. train.iterations=100, "
-                             "and quote values with spaces or brackets") from None
+            raise UsageError(
+                f"cannot parse the override {text!r} ({reason}); write key=value, e.g. train.iterations=100, "
+                "and quote values with spaces or brackets"
+            ) from None
     return parsed
 
 
@@ -93,8 +95,10 @@ def check_group_options(parsed: list) -> None:
         options = group_options(group)
         for value in values:
             if value != "null" and value not in options:
-                raise UsageError(f"{group}={value} is unknown{_suggest(value, options)}; choose one of "
-                                 f"{', '.join(options)} (the files in conf/{group}/)")
+                raise UsageError(
+                    f"{group}={value} is unknown{_suggest(value, options)}; choose one of "
+                    f"{', '.join(options)} (the files in conf/{group}/)"
+                )
 
 
 def composition_error(exc: Exception, overrides: list[str]) -> UsageError:
@@ -110,17 +114,23 @@ def composition_error(exc: Exception, overrides: list[str]) -> UsageError:
     m = re.search(r"Could not override '([^']+)'", text)
     if m:
         key = m.group(1)
-        return UsageError(f"{key} is not a config key{_suggest_key(key)}; check the spelling "
-                          f"(`--cfg job` prints the config), or write +{key}=... to add a new key")
+        return UsageError(
+            f"{key} is not a config key{_suggest_key(key)}; check the spelling "
+            f"(`--cfg job` prints the config), or write +{key}=... to add a new key"
+        )
     m = re.search(r"Could not append to config. An item is already at '([^']+)'", text)
     if m:
         return UsageError(f"+{m.group(1)}: the key exists already; drop the + to change it")
-    m = re.search(r"Could not (?:load|find) '([^']+)'", text) or re.search(r"In '[^']+': Could not find '([^']+)'", text)
+    m = re.search(r"Could not (?:load|find) '([^']+)'", text) or re.search(
+        r"In '[^']+': Could not find '([^']+)'", text
+    )
     if m:
         group, _, value = m.group(1).rpartition("/")
         if group:
             options = group_options(group)
-            return UsageError(f"{group}={value} is unknown{_suggest(value, options)}; choose one of {', '.join(options)}")
+            return UsageError(
+                f"{group}={value} is unknown{_suggest(value, options)}; choose one of {', '.join(options)}"
+            )
     return UsageError(" ".join(text.split()) + f" (overrides: {' '.join(overrides)})")
 
 
@@ -129,7 +139,7 @@ def _suggest_key(key: str) -> str:
     head = key.split(".")[0]
     known = [p.name for p in CONF_DIR.iterdir() if p.is_dir()] + ["seed", "train", "eval", "bench", "checkpoint"]
     close = difflib.get_close_matches(head, known, n=1)
-    return f" (did you mean {close[0]}{key[len(head):]}?)" if close and close[0] != head else ""
+    return f" (did you mean {close[0]}{key[len(head) :]}?)" if close and close[0] != head else ""
 
 
 def compose(config_name: str, overrides: list[str], config_dir: str | None = None):
@@ -234,7 +244,12 @@ def hydra_app(config_name: str, app: str) -> Callable[[Callable], Callable[..., 
             return _run_job(task, cfg, app)
 
         # Hydra names the job (hydra.job.name, the log file) after the task function's module.
-        job.__module__, job.__name__, job.__qualname__, job.__doc__ = f"src.{app}", task.__name__, task.__qualname__, task.__doc__
+        job.__module__, job.__name__, job.__qualname__, job.__doc__ = (
+            f"src.{app}",
+            task.__name__,
+            task.__qualname__,
+            task.__doc__,
+        )
         hydra_main = hydra.main(config_path=str(CONF_DIR), config_name=config_name, version_base="1.3")(job)
 
         def main(argv: list[str] | None = None) -> None:
@@ -246,13 +261,24 @@ def hydra_app(config_name: str, app: str) -> Callable[[Callable], Callable[..., 
             _Command.failed, _Command.checked_up_front = [], False
             try:
                 args = get_args_parser().parse_args(sys.argv[1:])
-                runs = not (args.help or args.hydra_help or args.cfg or args.info or args.shell_completion
-                            or args.experimental_rerun)
+                runs = not (
+                    args.help
+                    or args.hydra_help
+                    or args.cfg
+                    or args.info
+                    or args.shell_completion
+                    or args.experimental_rerun
+                )
                 if runs or args.cfg or args.info:
                     try:
                         if runs:
-                            preflight(args.config_name or config_name, app, list(args.overrides), bool(args.multirun),
-                                      args.config_dir)
+                            preflight(
+                                args.config_name or config_name,
+                                app,
+                                list(args.overrides),
+                                bool(args.multirun),
+                                args.config_dir,
+                            )
                             _Command.checked_up_front = not args.multirun
                         else:  # --cfg / --info: Hydra composes; the names are checked first
                             check_group_options(parse_overrides(list(args.overrides)))

@@ -41,8 +41,10 @@ def check_sim(cfg: DictConfig) -> None:
 
         if not torch.cuda.is_available():
             key = f"sim.backend={backend}" if base in CUDA_BACKENDS else f"sim.device={device}"
-            raise ConfigError(f"{key} needs a CUDA GPU, and torch finds none on this machine; use sim=cpu "
-                              "(experiment=learn_box is the CPU-scale run)")
+            raise ConfigError(
+                f"{key} needs a CUDA GPU, and torch finds none on this machine; use sim=cpu "
+                "(experiment=learn_box is the CPU-scale run)"
+            )
 
 
 def check_hands(cfg: DictConfig, key: str = "task.hands") -> list[str]:
@@ -67,9 +69,11 @@ def check_urdf(path: Path, key: str, side: str, fix: str) -> None:
     expected = set(joint_names(side))
     if moving != expected:
         missing, extra = sorted(expected - moving), sorted(moving - expected)
-        raise ConfigError(f"{key}: {path} does not have the {len(expected)} joints of the {side} hand "
-                          f"(missing {missing[:3]}{'...' if len(missing) > 3 else ''}, unexpected "
-                          f"{extra[:3]}{'...' if len(extra) > 3 else ''}); {fix}")
+        raise ConfigError(
+            f"{key}: {path} does not have the {len(expected)} joints of the {side} hand "
+            f"(missing {missing[:3]}{'...' if len(missing) > 3 else ''}, unexpected "
+            f"{extra[:3]}{'...' if len(extra) > 3 else ''}); {fix}"
+        )
 
 
 def check_hand(cfg: DictConfig, hands: list[str]) -> None:
@@ -78,13 +82,18 @@ def check_hand(cfg: DictConfig, hands: list[str]) -> None:
 
     urdf, geometry = _value(cfg, "hand.urdf"), _value(cfg, "hand.geometry")
     mano = str(_value(cfg, "hand.name")) == "mano"
-    fix = ("build the MANO hand with `python -m src.prepare hand=mano mano.root=<dir with MANO_*.pkl>`" if mano
-           else "point hand.urdf at a hand URDF (hand=open ships one)")
+    fix = (
+        "build the MANO hand with `python -m src.prepare hand=mano mano.root=<dir with MANO_*.pkl>`"
+        if mano
+        else "point hand.urdf at a hand URDF (hand=open ships one)"
+    )
     for side in hands:
         if urdf:
             check_urdf(Path(str(urdf).format(side=side)), "hand.urdf", side, fix)
         else:
-            check_urdf(Path(OPEN_HAND_URDF[side]), "hand (open)", side, "regenerate it with `python -m src.assets.hand`")
+            check_urdf(
+                Path(OPEN_HAND_URDF[side]), "hand (open)", side, "regenerate it with `python -m src.assets.hand`"
+            )
         if geometry:
             path = Path(str(geometry).format(side=side))
             if not path.is_file():
@@ -101,7 +110,9 @@ def check_objects(cfg: DictConfig, names: list[str] | None = None, hands: list[s
     names = [str(n) for n in (names if names is not None else _value(cfg, "objects.names"))]
     bad = [n for n in names if n not in SOURCES[source]]
     if bad:
-        raise ConfigError(f"objects.names has unknown objects {bad}; known {source} objects: {', '.join(SOURCES[source])}")
+        raise ConfigError(
+            f"objects.names has unknown objects {bad}; known {source} objects: {', '.join(SOURCES[source])}"
+        )
     given_dir = _value(cfg, "objects.reference_dir")
     ref_dir = Path(str(given_dir or default_reference_dir(source)))
     ref_key = f"objects.reference_dir={given_dir}" if given_dir else f"references of {source} objects"
@@ -111,9 +122,14 @@ def check_objects(cfg: DictConfig, names: list[str] | None = None, hands: list[s
             asset = object_asset(name, source)
             ET.parse(asset.urdf_path)
         except ET.ParseError as e:
-            raise ConfigError(f"objects.names ({source} {name}): {asset.urdf_path} is not valid URDF XML ({e}); "
-                              + ("regenerate it with `python -m src.assets.objects`" if source == "procedural"
-                                 else "re-import it with `python -m src.prepare arctic.root=<dir>`")) from None
+            raise ConfigError(
+                f"objects.names ({source} {name}): {asset.urdf_path} is not valid URDF XML ({e}); "
+                + (
+                    "regenerate it with `python -m src.assets.objects`"
+                    if source == "procedural"
+                    else "re-import it with `python -m src.prepare arctic.root=<dir>`"
+                )
+            ) from None
         except (OSError, ValueError) as e:
             raise ConfigError(f"objects.names ({source} {name}): {e}") from None
         try:
@@ -147,8 +163,10 @@ def check_training_sizes(cfg: DictConfig) -> None:
     steps, batches = _value(cfg, "agent.num_steps_per_env"), _value(cfg, "agent.algorithm.num_mini_batches")
     num_envs = _value(cfg, "sim.num_envs") or 1
     if steps and batches and batches > steps * num_envs:
-        raise ConfigError(f"agent.algorithm.num_mini_batches={batches} is more than the {steps * num_envs} transitions "
-                          f"per update (agent.num_steps_per_env x sim.num_envs); lower it or raise those")
+        raise ConfigError(
+            f"agent.algorithm.num_mini_batches={batches} is more than the {steps * num_envs} transitions "
+            f"per update (agent.num_steps_per_env x sim.num_envs); lower it or raise those"
+        )
 
 
 # --- per entry point -----------------------------------------------------------------------------
@@ -174,8 +192,10 @@ def check_protocol(cfg: DictConfig) -> None:
     """``protocol=`` (src.evaluate) names a registered protocol."""
     protocol = _value(cfg, "protocol")
     if protocol is not None and str(protocol) not in _protocols():
-        raise ConfigError(f"protocol={protocol} is unknown; choose one of {', '.join(_protocols())} "
-                          "(src/eval/protocols.py registers them)")
+        raise ConfigError(
+            f"protocol={protocol} is unknown; choose one of {', '.join(_protocols())} "
+            "(src/eval/protocols.py registers them)"
+        )
 
 
 def check_after_train_protocols(cfg: DictConfig) -> None:
@@ -186,8 +206,10 @@ def check_after_train_protocols(cfg: DictConfig) -> None:
     key = "eval.protocols" if listed else f"task={task} (eval.after_train runs its protocol)"
     for protocol in [str(p) for p in (listed or [task])]:
         if protocol not in _protocols():
-            raise ConfigError(f"{key}: protocol {protocol!r} is not registered; choose from {', '.join(_protocols())}, "
-                              "register it in src/eval/protocols.py (register_protocol), or set eval.after_train=false")
+            raise ConfigError(
+                f"{key}: protocol {protocol!r} is not registered; choose from {', '.join(_protocols())}, "
+                "register it in src/eval/protocols.py (register_protocol), or set eval.after_train=false"
+            )
         path = CONF_DIR / "task" / f"{protocol}.yaml"
         if protocol != task and not path.is_file():
             raise ConfigError(f"{key}: protocol {protocol!r} runs on the task config {path}, which does not exist")
@@ -205,8 +227,10 @@ def check_evaluate(cfg: DictConfig) -> None:
         check_protocol(cfg)
         return
     if not _value(cfg, "checkpoint"):
-        raise ConfigError("checkpoint is not set: pass checkpoint=<training run dir, phase dir or checkpoint dir>, "
-                          "or method=pd_ik / method=scripted (no learned policy), or score=<motion file or folder>")
+        raise ConfigError(
+            "checkpoint is not set: pass checkpoint=<training run dir, phase dir or checkpoint dir>, "
+            "or method=pd_ik / method=scripted (no learned policy), or score=<motion file or folder>"
+        )
     try:
         check_checkpoint(Path(str(cfg.checkpoint)).expanduser())
     except (OSError, ValueError) as e:
@@ -242,8 +266,13 @@ def check_generate(cfg: DictConfig) -> None:
     check_objects(cfg, names=[str(n) for n in cfg.generate.objects], hands=hands)
 
 
-CHECKS = {"train": check_train, "evaluate": check_evaluate, "bench": check_bench, "prepare": check_prepare,
-          "generate": check_generate}
+CHECKS = {
+    "train": check_train,
+    "evaluate": check_evaluate,
+    "bench": check_bench,
+    "prepare": check_prepare,
+    "generate": check_generate,
+}
 
 
 def check_config(cfg: DictConfig, app: str) -> None:

@@ -39,8 +39,10 @@ def main(cfg: DictConfig) -> dict:
         if cfg.eval.use_run_config:
             cfg = with_run_config(cfg, source.checkpoint, overrides)
     elif method not in POLICY_FREE_METHODS:
-        raise ValueError("pass checkpoint=<training run dir, phase dir or checkpoint dir>, "
-                         f"or method=pd_ik / method=scripted to evaluate a method without a policy (method is {method})")
+        raise ValueError(
+            "pass checkpoint=<training run dir, phase dir or checkpoint dir>, "
+            f"or method=pd_ik / method=scripted to evaluate a method without a policy (method is {method})"
+        )
     protocol = str(cfg.get("protocol") or cfg.task.name)
     cfg = protocol_config(cfg, protocol, overrides)
     configure_torch(cfg)

@@ -111,8 +111,10 @@ def build_shipped(root: Path, objects: list[str]) -> None:
 def _check_out(out: Path) -> Path:
     out = out.expanduser().resolve()
     if out == REPO_ROOT or REPO_ROOT in out.parents:
-        raise ValueError(f"out={out} is inside the repository; ARCTIC/MANO-derived files must not be committed. "
-                         "Use the default ($ARTIGRASP_DATA or ~/.artigrasp) or another folder outside it")
+        raise ValueError(
+            f"out={out} is inside the repository; ARCTIC/MANO-derived files must not be committed. "
+            "Use the default ($ARTIGRASP_DATA or ~/.artigrasp) or another folder outside it"
+        )
     return out
 
 
@@ -122,8 +124,10 @@ def _check_objects(objects: list[str]) -> list[str]:
         raise ValueError(f"objects has unknown names {unknown}; ARCTIC objects: {list(ARCTIC_OBJECTS)}")
     extra = [n for n in objects if n not in PAPER_OBJECTS]
     if extra:
-        warnings.warn(f"importing {extra}, which the paper excludes (SPEC §3); their parts may be too thin "
-                      "or have no clear base", stacklevel=2)
+        warnings.warn(
+            f"importing {extra}, which the paper excludes (SPEC §3); their parts may be too thin or have no clear base",
+            stacklevel=2,
+        )
     return list(dict.fromkeys(objects))
 
 
@@ -147,15 +151,19 @@ def prepare_data(cfg: DictConfig) -> None:
         for n in objects:
             check_template(arctic_root, n)
         if want_refs and not models:
-            _log("[references] skipped: extraction needs the MANO model (hands_mean, joints, skinning); "
-                 "pass mano.root=<dir with MANO_*.pkl>")
+            _log(
+                "[references] skipped: extraction needs the MANO model (hands_mean, joints, skinning); "
+                "pass mano.root=<dir with MANO_*.pkl>"
+            )
             want_refs = False
         seqs_dir = Path(cfg.arctic.seqs_dir or Path(arctic_root) / "raw_seqs").expanduser()
         if want_refs:
             sequences = [load_sequence(*f) for f in find_sequences(seqs_dir, objects)]
             _log(f"[references] {len(sequences)} sequences in {seqs_dir}")
     predictions = _load_predictions(predictions_dir, arctic_root, models, objects) if predictions_dir else []
-    settings = ExtractionSettings(**OmegaConf.to_container(cfg.arctic.extraction), image_based=bool(cfg.arctic.image_based))
+    settings = ExtractionSettings(
+        **OmegaConf.to_container(cfg.arctic.extraction), image_based=bool(cfg.arctic.image_based)
+    )
     cache = Path(cfg.arctic.cache_dir).expanduser() if cfg.arctic.cache_dir else out / "cache" / "coacd"
 
     def build(stage: _Staging) -> None:
@@ -166,17 +174,24 @@ def prepare_data(cfg: DictConfig) -> None:
         progress = Progress(len(objects), label="[arctic]")
         for i, n in enumerate(objects, 1):
             t = time.time()
-            urdf = import_object(n, arctic_root, stage.path("arctic/objects", unit=False), cache_dir=cache,
-                                 masses=OmegaConf.to_container(cfg.arctic.masses),
-                                 limits=OmegaConf.to_container(cfg.arctic.limits),
-                                 coacd=OmegaConf.to_container(cfg.arctic.coacd),
-                                 rest_quats=OmegaConf.to_container(cfg.arctic.rest_quats),
-                                 seqs_dir=seqs_dir if seqs_dir is not None and seqs_dir.is_dir() else None)
+            urdf = import_object(
+                n,
+                arctic_root,
+                stage.path("arctic/objects", unit=False),
+                cache_dir=cache,
+                masses=OmegaConf.to_container(cfg.arctic.masses),
+                limits=OmegaConf.to_container(cfg.arctic.limits),
+                coacd=OmegaConf.to_container(cfg.arctic.coacd),
+                rest_quats=OmegaConf.to_container(cfg.arctic.rest_quats),
+                seqs_dir=seqs_dir if seqs_dir is not None and seqs_dir.is_dir() else None,
+            )
             stage.units.append(f"arctic/objects/{n}")
             rest = json.loads((urdf.parent / "meta.json").read_text())["rest_pose"]["method"]
             progress.update(i)
-            progress.write(f"[arctic] ({i}/{len(objects)}) {n}: {time.time() - t:.1f} s -> "
-                           f"{out / 'arctic/objects' / n / urdf.name} (rest pose: {rest}) | {progress.summary()}")
+            progress.write(
+                f"[arctic] ({i}/{len(objects)}) {n}: {time.time() - t:.1f} s -> "
+                f"{out / 'arctic/objects' / n / urdf.name} (rest pose: {rest}) | {progress.summary()}"
+            )
         progress.close()
         # The predictions' subjects are held out (the paper: its validation subject): none of their
         # frames trains a policy that is then scored on the image-based references or their twins.
@@ -193,8 +208,10 @@ def prepare_data(cfg: DictConfig) -> None:
     from src.assets.registry import arctic_root as default_arctic_root
 
     if default_arctic_root().parent.parent.resolve() != out:
-        _log(f"[prepare] training looks in $ARTIGRASP_DATA (now {default_arctic_root().parent.parent}); "
-             f"run it with ARTIGRASP_DATA={out}")
+        _log(
+            f"[prepare] training looks in $ARTIGRASP_DATA (now {default_arctic_root().parent.parent}); "
+            f"run it with ARTIGRASP_DATA={out}"
+        )
 
 
 def _extract(stage, objects, sequences, models, settings, arctic_root, cfg, ref_set, held_out=()) -> None:
@@ -218,8 +235,10 @@ def _extract(stage, objects, sequences, models, settings, arctic_root, cfg, ref_
             found = extract_sequence(seq, surfaces, models, settings)
             refs += found
             progress.update(progress.done + 1)
-            progress.write(f"[references] {n} ({k}/{len(seqs)}) {seq.subject}/{seq.name}: {len(found)} "
-                           f"({time.time() - t:.1f} s) | {progress.summary()}")
+            progress.write(
+                f"[references] {n} ({k}/{len(seqs)}) {seq.subject}/{seq.name}: {len(found)} "
+                f"({time.time() - t:.1f} s) | {progress.summary()}"
+            )
         kept = [r for r in refs if r.provenance["subject"] not in held_out]
         train, test = split_references(kept, float(cfg.arctic.split.train_fraction), int(cfg.arctic.split.seed))
         test += [r for r in refs if r.provenance["subject"] in held_out]
@@ -233,8 +252,10 @@ def _extract(stage, objects, sequences, models, settings, arctic_root, cfg, ref_
         _log(f"[references] {n}: {len(train)} train / {len(test)} test")
         written += refs
     progress.close()
-    _log(f"[references] total {total['train']} train / {total['test']} test"
-         + (f" (subjects {list(held_out)} held out of train: they have image predictions)" if held_out else ""))
+    _log(
+        f"[references] total {total['train']} train / {total['test']} test"
+        + (f" (subjects {list(held_out)} held out of train: they have image predictions)" if held_out else "")
+    )
     return written
 
 
@@ -243,8 +264,10 @@ def _load_predictions(predictions_dir, arctic_root, models, objects) -> list:
     from src.references.predictions import find_prediction_folders, load_predictions
 
     if arctic_root is None or not models:
-        raise ValueError("arctic.predictions needs arctic.root (the cameras in meta/misc.json, the object templates and "
-                         "raw_seqs/ for the motion-capture twins) and mano.root (the MANO hands that pose them)")
+        raise ValueError(
+            "arctic.predictions needs arctic.root (the cameras in meta/misc.json, the object templates and "
+            "raw_seqs/ for the motion-capture twins) and mano.root (the MANO hands that pose them)"
+        )
     preds = [load_predictions(f) for f in find_prediction_folders(predictions_dir)]
     skipped = sorted({p.object for p in preds if p.object not in objects})
     if skipped:
@@ -278,19 +301,24 @@ def _extract_predictions(stage, predictions, models, settings, arctic_root, seqs
             paths = (Path(f"{base}.mano.npy"), Path(f"{base}.object.npy"))
             missing = [str(p) for p in paths if not p.is_file()]
             if missing:
-                raise SequenceFormatError(f"{pred.folder}: its motion-capture sequence {missing} is not there; the twins "
-                                          f"of its image-based references are made from it (arctic.seqs_dir)")
+                raise SequenceFormatError(
+                    f"{pred.folder}: its motion-capture sequence {missing} is not there; the twins "
+                    f"of its image-based references are made from it (arctic.seqs_dir)"
+                )
             seq = load_sequence(pred.subject, pred.sequence, pred.object, *paths)
             mocap[key] = seq, analyse_sequence(seq, surfaces[pred.object], models, settings)
         seq, analysis = mocap[key]
-        found = references_from_predictions(pred, seq, misc, seqs_dir, surfaces[pred.object], models, settings,
-                                            mocap_analysis=analysis)
+        found = references_from_predictions(
+            pred, seq, misc, seqs_dir, surfaces[pred.object], models, settings, mocap_analysis=analysis
+        )
         image, twins = by_object.setdefault(pred.object, ([], []))
         image += found.image
         twins += found.mocap
         progress.update(k)
-        progress.write(f"[predictions] ({k}/{len(predictions)}) {pred.folder.name}: {len(found.image)} image-based "
-                       f"references and their mocap twins ({time.time() - t:.1f} s) | {progress.summary()}")
+        progress.write(
+            f"[predictions] ({k}/{len(predictions)}) {pred.folder.name}: {len(found.image)} image-based "
+            f"references and their mocap twins ({time.time() - t:.1f} s) | {progress.summary()}"
+        )
     progress.close()
     pairs = []
     for name, (image, twins) in sorted(by_object.items()):
@@ -303,12 +331,17 @@ def _extract_predictions(stage, predictions, models, settings, arctic_root, seqs
         pairs += list(zip(image, twins))
         _log(f"[predictions] {name}: {len(image)} image-based references, {len(twins)} mocap twins")
     if pairs:
-        errors = {**pose_errors(pairs), "source": "image-based references against their mocap twins",
-                  "predictions": sorted({str(p.folder.parent) for p in predictions})}
+        errors = {
+            **pose_errors(pairs),
+            "source": "image-based references against their mocap twins",
+            "predictions": sorted({str(p.folder.parent) for p in predictions}),
+        }
         atomic_write_text(stage.path("arctic/predictions/errors.json"), json.dumps(errors, indent=1) + "\n")
-        _log(f"[predictions] errors against the twins over {errors['hands']} hands: wrist {errors['wrist_pos_std']:.3f} m, "
-             f"{errors['wrist_rot_std']:.3f} rad, finger joints {min(errors['finger_joint_std']):.3f}-"
-             f"{max(errors['finger_joint_std']):.3f} rad (per axis) -> references.noise=<out>/arctic/predictions/errors.json")
+        _log(
+            f"[predictions] errors against the twins over {errors['hands']} hands: wrist {errors['wrist_pos_std']:.3f} m, "
+            f"{errors['wrist_rot_std']:.3f} rad, finger joints {min(errors['finger_joint_std']):.3f}-"
+            f"{max(errors['finger_joint_std']):.3f} rad (per axis) -> references.noise=<out>/arctic/predictions/errors.json"
+        )
 
 
 def _log_finger_clipping(sequences, models) -> None:
@@ -331,8 +364,10 @@ def _log_reference_clipping(refs) -> None:
     hands = [(side, r.provenance.get("clipped_dof", {}).get(side, 0)) for r in refs for side in r.hands]
     clipped = [n for _, n in hands if n]
     mean = sum(clipped) / len(clipped) if clipped else 0.0
-    _log(f"[limits] after clipping, references: {len(clipped)} of {len(hands)} reference hands had finger DoF "
-         f"outside the limits (mean {mean:.1f} DoF each), clipped into them")
+    _log(
+        f"[limits] after clipping, references: {len(clipped)} of {len(hands)} reference hands had finger DoF "
+        f"outside the limits (mean {mean:.1f} DoF each), clipped into them"
+    )
 
 
 # --- the PhysX GPU library -------------------------------------------------------------------------

@@ -42,8 +42,15 @@ class Progress:
     (allocations, caches, compilation) that would otherwise inflate the ETA of the whole run.
     """
 
-    def __init__(self, total: int, start: int = 0, label: str = "", stream: TextIO | None = None,
-                 clock: Callable[[], float] = time.monotonic, bar: bool | None = None):
+    def __init__(
+        self,
+        total: int,
+        start: int = 0,
+        label: str = "",
+        stream: TextIO | None = None,
+        clock: Callable[[], float] = time.monotonic,
+        bar: bool | None = None,
+    ):
         self.total = int(total)
         self.start = int(start)
         self.label = label
@@ -108,8 +115,9 @@ class Progress:
         frac = min(1.0, self.done / self.total) if self.total > 0 else 1.0
         filled = int(round(frac * width))
         label = f"{self.label} " if self.label else ""
-        self.stream.write(f"\r\033[K{label}[{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} "
-                          f"{self.summary()}")
+        self.stream.write(
+            f"\r\033[K{label}[{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} {self.summary()}"
+        )
         self.stream.flush()
         self._bar_shown = True
 
@@ -140,17 +148,19 @@ def cpu_scale_hint(cfg) -> str | None:
     transitions = int(cfg.sim.num_envs) * int(cfg.agent.num_steps_per_env)
     if str(cfg.agent.algorithm.schedule) != "adaptive" or transitions >= SMALL_BATCH_TRANSITIONS:
         return None
-    return (f"the paper's PPO settings barely learn at {transitions} transitions per update "
-            f"(the paper: 420k on a GPU); for a CPU-scale run use experiment=learn_box (~10 min)")
+    return (
+        f"the paper's PPO settings barely learn at {transitions} transitions per update "
+        f"(the paper: 420k on a GPU); for a CPU-scale run use experiment=learn_box (~10 min)"
+    )
 
 
-def start_notice(label: str, remaining: int, seconds_per_unit: float, unit: str = "iterations",
-                 hint: str | None = None) -> str:
+def start_notice(
+    label: str, remaining: int, seconds_per_unit: float, unit: str = "iterations", hint: str | None = None
+) -> str:
     """The line printed once the first unit is measured: expected duration, and ``hint`` if the
     run is long (at least :data:`LONG_RUN_S`)."""
     expected = remaining * seconds_per_unit
-    line = (f"[{label}] {remaining} {unit} at {seconds_per_unit:.2f} s each: {format_estimate(expected)} "
-            "on this machine")
+    line = f"[{label}] {remaining} {unit} at {seconds_per_unit:.2f} s each: {format_estimate(expected)} on this machine"
     if hint and expected >= LONG_RUN_S:
         line += f"; {hint}"
     return line

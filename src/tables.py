@@ -31,8 +31,11 @@ from pathlib import Path
 from src.fileio import atomic_write_text
 
 #: A protocol's metrics (metrics.json keys), in the paper's column order.
-PROTOCOL_COLUMNS = {"grasp": ("suc_g", "pe", "ae"), "articulate": ("suc_a", "aae", "sd"),
-                    "dynamic": ("suc_t", "pe", "ae", "aae")}
+PROTOCOL_COLUMNS = {
+    "grasp": ("suc_g", "pe", "ae"),
+    "articulate": ("suc_a", "aae", "sd"),
+    "dynamic": ("suc_t", "pe", "ae", "aae"),
+}
 HEADERS = {"suc_g": "Suc.G", "pe": "PE", "ae": "AE", "suc_a": "Suc.A", "aae": "AAE", "sd": "SD", "suc_t": "Suc.T"}
 METHOD_NAMES = {"pd_ik": "PD+IK", "dgrasp": "D-Grasp", "artigrasp": "ArtiGrasp"}
 #: The curriculum phases trained to their end, in order (metrics.json's ``curriculum_completed``).
@@ -87,51 +90,167 @@ class PaperTable:
 
 
 # The published numbers (m, rad), each with the setting it was made in.
-TABLE_I = PaperTable("Table I: grasping and articulation", (
-    PaperRow("PD+IK", dict(suc_g=0.13, pe=1.20, ae=1.50, suc_a=0.28, aae=0.80, sd=0.39),
-             Setting(method="pd_ik", ablation=None, curriculum=(), split="test", base="free", actions="none",
-                     protocols=GRASP_AND_ARTICULATE)),
-    PaperRow("D-Grasp", dict(suc_g=0.72, pe=0.12, ae=0.62, suc_a=0.22, aae=0.93, sd=0.49),
-             Setting(method="dgrasp", ablation=None, curriculum=("phase2",), split="test", base="free",
-                     actions="deterministic", protocols=GRASP_AND_ARTICULATE)),
-    PaperRow("ArtiGrasp", dict(suc_g=0.71, pe=0.13, ae=0.69, suc_a=0.55, aae=0.57, sd=0.01),
-             Setting(method="artigrasp", ablation=None, curriculum=FULL_CURRICULUM, split="test", base="free",
-                     actions="deterministic", protocols=GRASP_AND_ARTICULATE)),
-))
-TABLE_II = PaperTable("Table II: dynamic grasping and articulation", (
-    PaperRow("D-Grasp", dict(suc_t=0.11, pe=0.05, ae=0.15, aae=0.66),
-             Setting(method="dgrasp", ablation=None, curriculum=("phase2",), split="test", base="free",
-                     actions="deterministic", protocols=("dynamic",))),
-    PaperRow("ArtiGrasp", dict(suc_t=0.50, pe=0.03, ae=0.10, aae=0.41),
-             Setting(method="artigrasp", ablation=None, curriculum=FULL_CURRICULUM, split="test", base="free",
-                     actions="deterministic", protocols=("dynamic",))),
-))
-TABLE_V = PaperTable("Table V: ablations", (
-    PaperRow("ArtiGrasp (full)", dict(suc_g=0.71, pe=0.13, ae=0.69, suc_a=0.55, aae=0.57, sd=0.01),
-             Setting(method="artigrasp", ablation="none", curriculum=FULL_CURRICULUM, split="test", base="free",
-                     actions="deterministic", protocols=GRASP_AND_ARTICULATE)),
-    PaperRow("w/o curriculum", dict(suc_g=0.74, pe=0.13, ae=0.65, suc_a=0.36, aae=0.77, sd=0.02),
-             Setting(method="artigrasp", ablation="no_curriculum", curriculum=("phase2",), split="test", base="free",
-                     actions="deterministic", protocols=GRASP_AND_ARTICULATE)),
-    PaperRow("w/o cooperation", dict(suc_g=0.21, pe=0.32, ae=1.43, suc_a=0.48, aae=0.65, sd=0.02),
-             Setting(method="artigrasp", ablation="no_cooperation", curriculum=("phase1",), split="test", base="free",
-                     actions="deterministic", protocols=GRASP_AND_ARTICULATE)),
-    PaperRow("w/o art. features", dict(suc_g=0.67, pe=0.15, ae=0.73, suc_a=0.48, aae=0.67, sd=0.01),
-             Setting(method="artigrasp", ablation="no_art_features", curriculum=FULL_CURRICULUM, split="test",
-                     base="free", actions="deterministic", protocols=GRASP_AND_ARTICULATE)),
-))
+TABLE_I = PaperTable(
+    "Table I: grasping and articulation",
+    (
+        PaperRow(
+            "PD+IK",
+            dict(suc_g=0.13, pe=1.20, ae=1.50, suc_a=0.28, aae=0.80, sd=0.39),
+            Setting(
+                method="pd_ik",
+                ablation=None,
+                curriculum=(),
+                split="test",
+                base="free",
+                actions="none",
+                protocols=GRASP_AND_ARTICULATE,
+            ),
+        ),
+        PaperRow(
+            "D-Grasp",
+            dict(suc_g=0.72, pe=0.12, ae=0.62, suc_a=0.22, aae=0.93, sd=0.49),
+            Setting(
+                method="dgrasp",
+                ablation=None,
+                curriculum=("phase2",),
+                split="test",
+                base="free",
+                actions="deterministic",
+                protocols=GRASP_AND_ARTICULATE,
+            ),
+        ),
+        PaperRow(
+            "ArtiGrasp",
+            dict(suc_g=0.71, pe=0.13, ae=0.69, suc_a=0.55, aae=0.57, sd=0.01),
+            Setting(
+                method="artigrasp",
+                ablation=None,
+                curriculum=FULL_CURRICULUM,
+                split="test",
+                base="free",
+                actions="deterministic",
+                protocols=GRASP_AND_ARTICULATE,
+            ),
+        ),
+    ),
+)
+TABLE_II = PaperTable(
+    "Table II: dynamic grasping and articulation",
+    (
+        PaperRow(
+            "D-Grasp",
+            dict(suc_t=0.11, pe=0.05, ae=0.15, aae=0.66),
+            Setting(
+                method="dgrasp",
+                ablation=None,
+                curriculum=("phase2",),
+                split="test",
+                base="free",
+                actions="deterministic",
+                protocols=("dynamic",),
+            ),
+        ),
+        PaperRow(
+            "ArtiGrasp",
+            dict(suc_t=0.50, pe=0.03, ae=0.10, aae=0.41),
+            Setting(
+                method="artigrasp",
+                ablation=None,
+                curriculum=FULL_CURRICULUM,
+                split="test",
+                base="free",
+                actions="deterministic",
+                protocols=("dynamic",),
+            ),
+        ),
+    ),
+)
+TABLE_V = PaperTable(
+    "Table V: ablations",
+    (
+        PaperRow(
+            "ArtiGrasp (full)",
+            dict(suc_g=0.71, pe=0.13, ae=0.69, suc_a=0.55, aae=0.57, sd=0.01),
+            Setting(
+                method="artigrasp",
+                ablation="none",
+                curriculum=FULL_CURRICULUM,
+                split="test",
+                base="free",
+                actions="deterministic",
+                protocols=GRASP_AND_ARTICULATE,
+            ),
+        ),
+        PaperRow(
+            "w/o curriculum",
+            dict(suc_g=0.74, pe=0.13, ae=0.65, suc_a=0.36, aae=0.77, sd=0.02),
+            Setting(
+                method="artigrasp",
+                ablation="no_curriculum",
+                curriculum=("phase2",),
+                split="test",
+                base="free",
+                actions="deterministic",
+                protocols=GRASP_AND_ARTICULATE,
+            ),
+        ),
+        PaperRow(
+            "w/o cooperation",
+            dict(suc_g=0.21, pe=0.32, ae=1.43, suc_a=0.48, aae=0.65, sd=0.02),
+            Setting(
+                method="artigrasp",
+                ablation="no_cooperation",
+                curriculum=("phase1",),
+                split="test",
+                base="free",
+                actions="deterministic",
+                protocols=GRASP_AND_ARTICULATE,
+            ),
+        ),
+        PaperRow(
+            "w/o art. features",
+            dict(suc_g=0.67, pe=0.15, ae=0.73, suc_a=0.48, aae=0.67, sd=0.01),
+            Setting(
+                method="artigrasp",
+                ablation="no_art_features",
+                curriculum=FULL_CURRICULUM,
+                split="test",
+                base="free",
+                actions="deterministic",
+                protocols=GRASP_AND_ARTICULATE,
+            ),
+        ),
+    ),
+)
 # Table IV: the same frames of the validation subject (s05), references from both sources; the
 # asterisk marks motion capture. Its numbers are not in SPEC.md and could not be read here: None
 # prints as "–" until they are filled in from the paper.
-TABLE_IV_SETTING = dict(method="artigrasp", ablation=None, curriculum=FULL_CURRICULUM, split="test", base="free",
-                        actions="deterministic", protocols=GRASP_AND_ARTICULATE)
-TABLE_IV = PaperTable("Table IV: references from motion capture and from images", (
-    PaperRow("ArtiGrasp, mocap*", dict.fromkeys(PROTOCOL_COLUMNS["grasp"] + PROTOCOL_COLUMNS["articulate"]),
-             Setting(**TABLE_IV_SETTING, references="mocap*")),
-    PaperRow("ArtiGrasp, image-based", dict.fromkeys(PROTOCOL_COLUMNS["grasp"] + PROTOCOL_COLUMNS["articulate"]),
-             Setting(**TABLE_IV_SETTING, references="image")),
-), source="the paper's Table IV (ARCTIC's validation subject, RaiSim, both hands); its numbers are not in "
-          "SPEC.md and show as – until filled in (src/tables.py TABLE_IV)")
+TABLE_IV_SETTING = dict(
+    method="artigrasp",
+    ablation=None,
+    curriculum=FULL_CURRICULUM,
+    split="test",
+    base="free",
+    actions="deterministic",
+    protocols=GRASP_AND_ARTICULATE,
+)
+TABLE_IV = PaperTable(
+    "Table IV: references from motion capture and from images",
+    (
+        PaperRow(
+            "ArtiGrasp, mocap*",
+            dict.fromkeys(PROTOCOL_COLUMNS["grasp"] + PROTOCOL_COLUMNS["articulate"]),
+            Setting(**TABLE_IV_SETTING, references="mocap*"),
+        ),
+        PaperRow(
+            "ArtiGrasp, image-based",
+            dict.fromkeys(PROTOCOL_COLUMNS["grasp"] + PROTOCOL_COLUMNS["articulate"]),
+            Setting(**TABLE_IV_SETTING, references="image"),
+        ),
+    ),
+    source="the paper's Table IV (ARCTIC's validation subject, RaiSim, both hands); its numbers are not in "
+    "SPEC.md and show as – until filled in (src/tables.py TABLE_IV)",
+)
 PAPER_TABLES = (TABLE_I, TABLE_II, TABLE_IV, TABLE_V)
 
 
@@ -180,6 +299,7 @@ def estimated(source: str) -> bool:
     """Poses from an estimator, real (image) or simulated (noise:<preset>)."""
     return source not in ("mocap", "mocap*")
 
+
 #: How each :class:`Setting` field is read from a metrics.json and named; in the order the
 #: "other settings" rows name them.
 FIELDS: dict[str, Field] = {
@@ -216,8 +336,11 @@ UNSAID = {"ablation": None, "references": "mocap"}
 
 def describe_setting(setting: dict, skip=("method",)) -> str:
     """A setting in words (``phase 1 → phase 2, test split, free base, mean actions``)."""
-    return ", ".join(FIELDS[name].describe(value) for name, value in setting.items()
-                     if name not in skip and not (name in UNSAID and value == UNSAID[name]))
+    return ", ".join(
+        FIELDS[name].describe(value)
+        for name, value in setting.items()
+        if name not in skip and not (name in UNSAID and value == UNSAID[name])
+    )
 
 
 def normalise(doc: dict) -> dict:
@@ -243,8 +366,14 @@ def collect(dirs: Sequence[str | Path]) -> list[dict]:
             doc = normalise(json.loads(path.read_text()))
             if doc.get("protocol") not in PROTOCOL_COLUMNS:  # the paper's tables have columns for these
                 continue
-            key = (doc["protocol"], tuple(setting_of(doc).items()), doc.get("seed"), doc.get("checkpoint"),
-                   tuple(doc.get("objects") or ()), tuple(doc.get("reference_dir") or ()))
+            key = (
+                doc["protocol"],
+                tuple(setting_of(doc).items()),
+                doc.get("seed"),
+                doc.get("checkpoint"),
+                tuple(doc.get("objects") or ()),
+                tuple(doc.get("reference_dir") or ()),
+            )
             found[key] = {**doc, "_path": str(path)}
     return list(found.values())
 
@@ -259,10 +388,13 @@ def nearest_row(doc: dict, tables: Sequence[PaperTable]) -> tuple[PaperTable, Pa
         theirs = row_setting(pair[1])
         # An ablation the paper lacks sits with the paper's ablations, not with its methods; references
         # from an estimator (simulated noise too) sit with the image-based row.
-        return (own["method"] != theirs["method"], own["ablation"] != theirs["ablation"],
-                (own["ablation"] is None) != (theirs["ablation"] is None),
-                estimated(own["references"]) != estimated(theirs["references"]),
-                sum(own[f] != theirs[f] for f in FIELDS if f not in ("method", "ablation")))
+        return (
+            own["method"] != theirs["method"],
+            own["ablation"] != theirs["ablation"],
+            (own["ablation"] is None) != (theirs["ablation"] is None),
+            estimated(own["references"]) != estimated(theirs["references"]),
+            sum(own[f] != theirs[f] for f in FIELDS if f not in ("method", "ablation")),
+        )
 
     candidates = [(t, r) for t in tables for r in t.rows if doc["protocol"] in r.setting.protocols]
     return min(candidates, key=distance) if candidates else None
@@ -273,11 +405,15 @@ def other_label(setting: dict, table: PaperTable, row: PaperRow) -> tuple[str, l
     same method, else against what every row of the table shares."""
     theirs = row_setting(row)
     if setting["method"] == theirs["method"]:
-        name = row.name if setting["ablation"] == theirs["ablation"] else METHOD_NAMES.get(setting["method"],
-                                                                                          str(setting["method"]))
+        name = (
+            row.name
+            if setting["ablation"] == theirs["ablation"]
+            else METHOD_NAMES.get(setting["method"], str(setting["method"]))
+        )
         return name, [FIELDS[f].describe(v) for f, v in setting.items() if f != "method" and v != theirs[f]]
-    shared = {f: row_setting(table.rows[0])[f] for f in FIELDS
-              if len({repr(row_setting(r)[f]) for r in table.rows}) == 1}
+    shared = {
+        f: row_setting(table.rows[0])[f] for f in FIELDS if len({repr(row_setting(r)[f]) for r in table.rows}) == 1
+    }
     differing = [FIELDS[f].describe(v) for f, v in setting.items() if f in shared and f != "method" and v != shared[f]]
     return METHOD_NAMES.get(setting["method"], str(setting["method"])), ["not in the paper's table", *differing]
 
@@ -344,17 +480,37 @@ def build_tables(entries: Sequence[dict], tables: Sequence[PaperTable] = PAPER_T
             described = describe_setting(row_setting(paper))
             mine = in_row.get((table.title, paper.name), [])
             if mine:
-                rows.append({"model": paper.name, "source": "ours", "setting": described,
-                             **combine(mine, table.protocols), "paths": sorted(d["_path"] for d in mine)})
-            rows.append({"model": paper.name, "source": "paper", "setting": described, **paper.numbers,
-                         "trials": "", "seeds": ""})
+                rows.append(
+                    {
+                        "model": paper.name,
+                        "source": "ours",
+                        "setting": described,
+                        **combine(mine, table.protocols),
+                        "paths": sorted(d["_path"] for d in mine),
+                    }
+                )
+            rows.append(
+                {
+                    "model": paper.name,
+                    "source": "paper",
+                    "setting": described,
+                    **paper.numbers,
+                    "trials": "",
+                    "seeds": "",
+                }
+            )
         order = {r.name: i for i, r in enumerate(table.rows)}
         other_rows = []
         for group in others[table.title].values():
             name, differing = other_label(group["setting"], table, group["near"])
-            row = {"run": f"{name} — {', '.join(differing)}" if differing else name, "model": name,
-                   "source": "ours", "setting": describe_setting(group["setting"]),
-                   **combine(group["docs"], table.protocols), "paths": sorted(d["_path"] for d in group["docs"])}
+            row = {
+                "run": f"{name} — {', '.join(differing)}" if differing else name,
+                "model": name,
+                "source": "ours",
+                "setting": describe_setting(group["setting"]),
+                **combine(group["docs"], table.protocols),
+                "paths": sorted(d["_path"] for d in group["docs"]),
+            }
             other_rows.append((order[group["near"].name], row))
         # Under the paper row each is nearest to, in the paper's order.
         other_rows = [row for _, row in sorted(other_rows, key=lambda pair: (pair[0], pair[1]["run"]))]
@@ -375,21 +531,35 @@ def header(col: str) -> str:
 
 
 def markdown_table(cols: Sequence[str], rows: Sequence[dict]) -> list[str]:
-    return ["| " + " | ".join(header(c) for c in cols) + " |", "|" + "---|" * len(cols),
-            *("| " + " | ".join(cell(r.get(c)) for c in cols) + " |" for r in rows)]
+    return [
+        "| " + " | ".join(header(c) for c in cols) + " |",
+        "|" + "---|" * len(cols),
+        *("| " + " | ".join(cell(r.get(c)) for c in cols) + " |" for r in rows),
+    ]
 
 
 def to_markdown(tables: dict[str, TableLayout]) -> str:
     parts = []
     for title, layout in tables.items():
         short = title.split(":")[0]
-        parts += [f"### {title}", "", *markdown_table(layout.columns, layout.rows), "",
-                  f"Our row stands beside a paper row only when its runs were made in that row's setting: "
-                  f"{layout.setting_note()}. Paper rows: {layout.table.source}.", ""]
+        parts += [
+            f"### {title}",
+            "",
+            *markdown_table(layout.columns, layout.rows),
+            "",
+            f"Our row stands beside a paper row only when its runs were made in that row's setting: "
+            f"{layout.setting_note()}. Paper rows: {layout.table.source}.",
+            "",
+        ]
         if layout.other_rows:
-            parts += [f"#### {short}: other settings", "",
-                      "Our runs in any other setting, one row per setting, named by how it differs from the "
-                      "paper's row:", "", *markdown_table(layout.other_columns, layout.other_rows), ""]
+            parts += [
+                f"#### {short}: other settings",
+                "",
+                "Our runs in any other setting, one row per setting, named by how it differs from the paper's row:",
+                "",
+                *markdown_table(layout.other_columns, layout.other_rows),
+                "",
+            ]
     return "\n".join(parts)
 
 
@@ -404,8 +574,13 @@ def to_csv(tables: dict[str, TableLayout]) -> str:
         for r in layout.rows:
             writer.writerow({"table": short, **{k: ("" if v is None else v) for k, v in r.items()}})
         for r in layout.other_rows:
-            writer.writerow({"table": f"{short} (other settings)",
-                             **{k: ("" if v is None else v) for k, v in r.items()}, "model": r["run"]})
+            writer.writerow(
+                {
+                    "table": f"{short} (other settings)",
+                    **{k: ("" if v is None else v) for k, v in r.items()},
+                    "model": r["run"],
+                }
+            )
     return buf.getvalue()
 
 
@@ -414,9 +589,17 @@ def _tex(text: str) -> str:
 
 
 def latex_table(caption: str, cols: Sequence[str], rows: Sequence[dict], text_cols: int) -> list[str]:
-    return [f"% {caption}", r"\begin{tabular}{" + "l" * text_cols + "r" * (len(cols) - text_cols) + "}", r"\toprule",
-            " & ".join(_tex(header(c)) for c in cols) + r" \\", r"\midrule",
-            *(" & ".join(_tex(cell(r.get(c))) for c in cols) + r" \\" for r in rows), r"\bottomrule", r"\end{tabular}", ""]
+    return [
+        f"% {caption}",
+        r"\begin{tabular}{" + "l" * text_cols + "r" * (len(cols) - text_cols) + "}",
+        r"\toprule",
+        " & ".join(_tex(header(c)) for c in cols) + r" \\",
+        r"\midrule",
+        *(" & ".join(_tex(cell(r.get(c))) for c in cols) + r" \\" for r in rows),
+        r"\bottomrule",
+        r"\end{tabular}",
+        "",
+    ]
 
 
 def to_latex(tables: dict[str, TableLayout]) -> str:
@@ -431,8 +614,10 @@ def to_latex(tables: dict[str, TableLayout]) -> str:
 def write_tables(dirs: Sequence[str | Path], out: str | Path) -> dict[str, TableLayout]:
     entries = collect(dirs)
     if not entries:
-        raise FileNotFoundError(f"no metrics.json with a protocol under {[str(d) for d in dirs]}; "
-                                "evaluate first: python -m src.evaluate checkpoint=<run dir>")
+        raise FileNotFoundError(
+            f"no metrics.json with a protocol under {[str(d) for d in dirs]}; "
+            "evaluate first: python -m src.evaluate checkpoint=<run dir>"
+        )
     tables = build_tables(entries)
     out = Path(out)
     atomic_write_text(out / "tables.md", to_markdown(tables))
@@ -450,8 +635,10 @@ def main(argv: Sequence[str] | None = None) -> None:
     print(to_markdown(tables))
     ours = sum(r["source"] == "ours" for t in tables.values() for r in t.rows)
     other = sum(len(t.other_rows) for t in tables.values())
-    print(f"[tables] {ours} of our rows in the paper's settings, {other} in other settings "
-          f"-> {args.out}/tables.{{md,csv,tex}}")
+    print(
+        f"[tables] {ours} of our rows in the paper's settings, {other} in other settings "
+        f"-> {args.out}/tables.{{md,csv,tex}}"
+    )
 
 
 if __name__ == "__main__":

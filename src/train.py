@@ -62,10 +62,14 @@ def build_runner(cfg: DictConfig, phase: Phase, dist: DistInfo = SINGLE) -> Mult
                 group.close()
             raise
     torch.manual_seed(dist.seed(cfg.seed))  # action noise differs per rank; the weights are rank 0's (learn)
-    return MultiHandRunner(groups, agent_train_cfg(cfg), device=str(cfg.sim.device),
-                           actor_output_gain=cfg.train.actor_output_gain, multi_gpu_cfg=dist.multi_gpu_cfg(),
-                           action_std={g: v for g, v in OmegaConf.to_container(cfg.train.action_std).items()
-                                       if v is not None} or None)
+    return MultiHandRunner(
+        groups,
+        agent_train_cfg(cfg),
+        device=str(cfg.sim.device),
+        actor_output_gain=cfg.train.actor_output_gain,
+        multi_gpu_cfg=dist.multi_gpu_cfg(),
+        action_std={g: v for g, v in OmegaConf.to_container(cfg.train.action_std).items() if v is not None} or None,
+    )
 
 
 def phase_start(cfg: DictConfig, phases: list[Phase], index: int, run_dir: Path) -> dict[str, Path | None]:
@@ -118,10 +122,16 @@ def run_phase(cfg: DictConfig, phases: list[Phase], index: int, run_dir: Path, d
         say(f"[train] {phase.name}: initialised from {source}")
     logger = None
     if dist.is_main:  # logs, checkpoints and exports: rank 0 only
-        logger = RunLogger(run_dir, str(cfg.logger.name), prefix=phase.name, total=target,
-                           log_interval=int(cfg.train.log_interval),
-                           start_iteration=runner.iteration, hint=cpu_scale_hint(cfg),  # CSV trimmed to the resume point
-                           wandb_cfg=OmegaConf.to_container(cfg.logger) if cfg.logger.name == "wandb" else None)
+        logger = RunLogger(
+            run_dir,
+            str(cfg.logger.name),
+            prefix=phase.name,
+            total=target,
+            log_interval=int(cfg.train.log_interval),
+            start_iteration=runner.iteration,
+            hint=cpu_scale_hint(cfg),  # CSV trimmed to the resume point
+            wandb_cfg=OmegaConf.to_container(cfg.logger) if cfg.logger.name == "wandb" else None,
+        )
     save_every = max(1, int(cfg.train.save_interval))
     meta = {"phase": phase.name, "task": str(cfg.task.name)}
     # Each checkpoint records the phases that trained to their end into it (metrics.json's
@@ -139,10 +149,13 @@ def run_phase(cfg: DictConfig, phases: list[Phase], index: int, run_dir: Path, d
             save_checkpoint(phase_dir, it, runner.state_dicts(record), record)
 
     remaining = target - runner.iteration
-    say(f"[train] {phase.name}: {remaining} iterations x {runner.num_steps_per_env} steps, hands "
+    say(
+        f"[train] {phase.name}: {remaining} iterations x {runner.num_steps_per_env} steps, hands "
         f"{runner.sides}, base {'fixed' if phase.fix_base else 'free'}, "
         f"{sum(g.num_envs for g in runner.groups)} envs on {cfg.sim.backend}"
-        + (f" in each of {dist.world_size} processes" if dist.enabled else ""), flush=True)
+        + (f" in each of {dist.world_size} processes" if dist.enabled else ""),
+        flush=True,
+    )
     t0 = time.time()
     runner.learn(remaining, on_iteration)
     if logger is not None:
@@ -153,8 +166,10 @@ def run_phase(cfg: DictConfig, phases: list[Phase], index: int, run_dir: Path, d
             saved = alg.save()  # what a checkpoint holds
             checksum = distributed.state_checksum({k: saved[k] for k in ("actor_state_dict", "critic_state_dict")})
             # One write per line: print() writes the text and its newline apart, and the ranks share stdout.
-            sys.stdout.write(f"[dist] rank {dist.rank}/{dist.world_size} {phase.name} seed {dist.seed(cfg.seed)} "
-                             f"{side} params {checksum}\n")
+            sys.stdout.write(
+                f"[dist] rank {dist.rank}/{dist.world_size} {phase.name} seed {dist.seed(cfg.seed)} "
+                f"{side} params {checksum}\n"
+            )
             sys.stdout.flush()
     final = distributed.on_main(dist, latest_checkpoint, phase_dir)  # after rank 0 wrote the last one
     if cfg.train.export and final is not None and dist.is_main:
@@ -195,8 +210,9 @@ def train(cfg: DictConfig, dist: DistInfo = SINGLE) -> dict:
         final = run_phase(cfg, phases, i, run_dir, dist)
     result = {"run_dir": str(run_dir), "checkpoint": str(final)}
     if cfg.eval.after_train and dist.is_main:
-        result["metrics"] = evaluate_after_training(cfg, run_dir, final, trained_fix_base=phases[-1].fix_base,
-                                                    export=export_trials)
+        result["metrics"] = evaluate_after_training(
+            cfg, run_dir, final, trained_fix_base=phases[-1].fix_base, export=export_trials
+        )
     return result
 
 

@@ -10,14 +10,23 @@ from pathlib import Path
 from src.envs.agents import OPEN_HAND_URDF, make_hand_agent, shipped_gains
 
 REPO = Path(__file__).resolve().parents[1]
-PRINT_UID = ("from src.envs.agents import OPEN_HAND_URDF, make_hand_agent; "
-             "print(make_hand_agent('right', str(OPEN_HAND_URDF['right'])).uid)")
+PRINT_UID = (
+    "from src.envs.agents import OPEN_HAND_URDF, make_hand_agent; "
+    "print(make_hand_agent('right', str(OPEN_HAND_URDF['right'])).uid)"
+)
 
 
 def uid_in_fresh_process(seed: str) -> str:
     # PYTHONHASHSEED differs on purpose: a uid built on hash() would differ between the two.
-    out = subprocess.run([sys.executable, "-c", PRINT_UID], cwd=REPO, capture_output=True, text=True, check=True,
-                         env={"PYTHONHASHSEED": seed, "PATH": "/usr/bin:/bin"}, timeout=120)
+    out = subprocess.run(
+        [sys.executable, "-c", PRINT_UID],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        check=True,
+        env={"PYTHONHASHSEED": seed, "PATH": "/usr/bin:/bin"},
+        timeout=120,
+    )
     return out.stdout.strip().splitlines()[-1]
 
 

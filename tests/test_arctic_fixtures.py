@@ -23,10 +23,20 @@ from src.assets.mano_convention import FINGERS, MIRROR_SIGNS
 from src.assets.mano_hand import MANO_PARENTS, TIP_VERTICES
 
 J0 = np.array([0.0957, 0.0064, 0.0062])
-_BASES = {"index": (-0.088, -0.003, 0.025), "middle": (-0.095, 0.0, 0.004), "pinky": (-0.075, -0.006, -0.035),
-          "ring": (-0.088, -0.003, -0.016), "thumb": (-0.027, -0.015, 0.026)}
-_BONES = {"index": (0.040, 0.022, 0.019), "middle": (0.045, 0.026, 0.021), "pinky": (0.033, 0.018, 0.020),
-          "ring": (0.041, 0.026, 0.021), "thumb": (0.030, 0.032, 0.027)}
+_BASES = {
+    "index": (-0.088, -0.003, 0.025),
+    "middle": (-0.095, 0.0, 0.004),
+    "pinky": (-0.075, -0.006, -0.035),
+    "ring": (-0.088, -0.003, -0.016),
+    "thumb": (-0.027, -0.015, 0.026),
+}
+_BONES = {
+    "index": (0.040, 0.022, 0.019),
+    "middle": (0.045, 0.026, 0.021),
+    "pinky": (0.033, 0.018, 0.020),
+    "ring": (0.041, 0.026, 0.021),
+    "thumb": (0.030, 0.032, 0.027),
+}
 _THUMB = np.array([-0.78, -0.27, 0.57]) / np.linalg.norm([-0.78, -0.27, 0.57])
 ART_FRAMES, GRASP_FRAMES, TOUCH_STATIC = (25, 55), (70, 100), (60, 70)
 FINGER_ROLL = 0.05  # rad about each finger joint's x axis: the planted finger pose
@@ -66,7 +76,9 @@ def stick_hand(seed: int = 0):
     for i, f in enumerate(FINGERS):
         owner[TIP_VERTICES[f]] = 3 + 3 * i
         v[TIP_VERTICES[f]] = tips[i]
-    ends = {j: (J[j + 1] if j % 3 else tips[(j - 1) // 3]) if j > 0 else J0 + np.array([-0.09, 0, 0]) for j in range(16)}
+    ends = {
+        j: (J[j + 1] if j % 3 else tips[(j - 1) // 3]) if j > 0 else J0 + np.array([-0.09, 0, 0]) for j in range(16)
+    }
     per = len(free) // 16
     for j in range(16):
         ids, free = free[:per] if j < 15 else free, free[per:] if j < 15 else []
@@ -80,8 +92,9 @@ def stick_hand(seed: int = 0):
     return v, reg, weights
 
 
-def write_mano_pkl(path: Path, side: str = "right", sparse: bool = False, drop: tuple = (), seed: int = 0,
-                   hands_mean_seed: int = 1) -> Path:
+def write_mano_pkl(
+    path: Path, side: str = "right", sparse: bool = False, drop: tuple = (), seed: int = 0, hands_mean_seed: int = 1
+) -> Path:
     v, reg, weights = stick_hand(seed)
     mean = np.random.default_rng(hands_mean_seed).normal(0, 0.1, 45)
     if side == "left":
@@ -92,9 +105,17 @@ def write_mano_pkl(path: Path, side: str = "right", sparse: bool = False, drop: 
 
         reg = scipy.sparse.csc_matrix(reg)
     faces = np.random.default_rng(2).integers(0, 778, (1538, 3))
-    data = {"v_template": v, "f": faces, "J_regressor": reg, "weights": weights, "hands_mean": mean,
-            "kintree_table": np.array([[2**32 - 1, *MANO_PARENTS[1:]], list(range(16))], dtype=np.int64),
-            "shapedirs": np.zeros((778, 3, 10)), "posedirs": np.zeros((778, 3, 135)), "bs_style": "lbs"}
+    data = {
+        "v_template": v,
+        "f": faces,
+        "J_regressor": reg,
+        "weights": weights,
+        "hands_mean": mean,
+        "kintree_table": np.array([[2**32 - 1, *MANO_PARENTS[1:]], list(range(16))], dtype=np.int64),
+        "shapedirs": np.zeros((778, 3, 10)),
+        "posedirs": np.zeros((778, 3, 135)),
+        "bs_style": "lbs",
+    }
     for k in drop:
         data.pop(k)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -177,8 +198,9 @@ def planted_poses(models) -> dict:
     return out
 
 
-def write_sequence(root: Path, models, subject: str = "s01", seq: str = "box_use_01",
-                   object_shape: tuple | None = None) -> tuple[Path, Path]:
+def write_sequence(
+    root: Path, models, subject: str = "s01", seq: str = "box_use_01", object_shape: tuple | None = None
+) -> tuple[Path, Path]:
     n, fps = 100, 30.0
     t = np.arange(n)
     angle = np.clip((t - ART_FRAMES[0]) / (ART_FRAMES[1] - 1 - ART_FRAMES[0]), 0, 1) * 0.6
@@ -202,9 +224,13 @@ def write_sequence(root: Path, models, subject: str = "s01", seq: str = "box_use
                 continue
             rot[i] = Rotation.from_matrix(r_part @ wr).as_rotvec()
             trans[i] = pb[i] + r_part @ wp - j0
-        hands[side] = {"rot": rot.astype(np.float32), "pose": np.tile(pose_abs - model.hands_mean, (n, 1)).astype(np.float32),
-                       "trans": trans.astype(np.float32), "shape": np.zeros(10, np.float32),
-                       "fitting_err": np.zeros(n)}
+        hands[side] = {
+            "rot": rot.astype(np.float32),
+            "pose": np.tile(pose_abs - model.hands_mean, (n, 1)).astype(np.float32),
+            "trans": trans.astype(np.float32),
+            "shape": np.zeros(10, np.float32),
+            "fitting_err": np.zeros(n),
+        }
     obj = np.concatenate([angle[:, None], np.tile(Rotation.from_matrix(rb).as_rotvec(), (n, 1)), pb * 1000], 1)
     if object_shape is not None:
         obj = np.zeros(object_shape)

@@ -77,8 +77,14 @@ def test_object_loads_and_stands_in_sapien(imported):
 
 def test_mass_and_limit_overrides(tmp_path):
     write_arctic_object(tmp_path / "in", "box")
-    arctic.import_object("box", tmp_path / "in", tmp_path / "out", masses={"box": {"top": 0.2}}, limits={"box": [0.0, 2.0]},
-                         rest_quats={"box": [1.0, 0.0, 0.0, 0.0]})
+    arctic.import_object(
+        "box",
+        tmp_path / "in",
+        tmp_path / "out",
+        masses={"box": {"top": 0.2}},
+        limits={"box": [0.0, 2.0]},
+        rest_quats={"box": [1.0, 0.0, 0.0, 0.0]},
+    )
     a = object_asset("box", "arctic", root=tmp_path / "out")
     assert (a.mass_top, a.mass_bottom, a.limits) == (0.2, 0.964, (0.0, 2.0))
     # A configured orientation (identity: canonical z up) keeps the computed height: the lowest z is -0.17.
@@ -156,8 +162,13 @@ def test_rest_pose_comes_from_how_the_sequences_stand_the_object(tmp_path):
     arctic.import_object("box", tmp_path / "in", tmp_path / "flat")
     flat = object_asset("box", "arctic", root=tmp_path / "flat")
     np.testing.assert_allclose(flat.meta["up_canonical"], [0, 1, 0], atol=1e-9)
-    arctic.import_object("box", tmp_path / "in", tmp_path / "conf", seqs_dir=tmp_path / "in" / "raw_seqs",
-                         rest_quats={"box": [0.5, 0.5, 0.5, 0.5]})
+    arctic.import_object(
+        "box",
+        tmp_path / "in",
+        tmp_path / "conf",
+        seqs_dir=tmp_path / "in" / "raw_seqs",
+        rest_quats={"box": [0.5, 0.5, 0.5, 0.5]},
+    )
     assert object_asset("box", "arctic", root=tmp_path / "conf").meta["rest_pose"]["method"] == "configured"
 
 

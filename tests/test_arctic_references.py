@@ -96,10 +96,21 @@ def test_runs_bridge_short_gaps_and_drop_short_runs():
 
 def _fake_refs(n_art: int, n_grasp: int, obj: str = "box") -> list[Reference]:
     hand = HandReference(True, [0.0] * 45, [0.0] * 3, [1.0, 0, 0, 0], [0.0] * 16)
-    return [Reference(obj, kind, "top" if kind == "articulate" else "bottom", [0, 0, 0], [1, 0, 0, 0], 0.0,
-                      {"right": hand}, name=f"{obj}_{kind}{i}",
-                      provenance={"subject": f"s{i % 3}", "sequence": f"{obj}_use_{i:02d}", "frame": i})
-            for kind, n in (("articulate", n_art), ("grasp", n_grasp)) for i in range(n)]
+    return [
+        Reference(
+            obj,
+            kind,
+            "top" if kind == "articulate" else "bottom",
+            [0, 0, 0],
+            [1, 0, 0, 0],
+            0.0,
+            {"right": hand},
+            name=f"{obj}_{kind}{i}",
+            provenance={"subject": f"s{i % 3}", "sequence": f"{obj}_use_{i:02d}", "frame": i},
+        )
+        for kind, n in (("articulate", n_art), ("grasp", n_grasp))
+        for i in range(n)
+    ]
 
 
 def test_split_is_65_35_deterministic_and_stratified():

@@ -23,8 +23,15 @@ def run(*args, cwd=REPO):
 @pytest.mark.slow
 def test_train_then_evaluate_cli_writes_metrics(tmp_path):
     run_dir = tmp_path / "run"
-    out = run("src.train", "experiment=smoke", "task.episode_length=30", "eval.after_train=true",
-              "eval.target_angles=[0.5,1.0]", "eval.max_references=1", f"hydra.run.dir={run_dir}")
+    out = run(
+        "src.train",
+        "experiment=smoke",
+        "task.episode_length=30",
+        "eval.after_train=true",
+        "eval.target_angles=[0.5,1.0]",
+        "eval.max_references=1",
+        f"hydra.run.dir={run_dir}",
+    )
     assert "[eval]" in out
     metrics = json.loads((run_dir / "metrics.json").read_text())
     assert set(PROTOCOLS["articulate"].metric_keys) <= set(metrics) and metrics["n_trials"] == 2
@@ -33,8 +40,16 @@ def test_train_then_evaluate_cli_writes_metrics(tmp_path):
     assert (run_dir / ".hydra" / "config.yaml").is_file() and (run_dir / "git.json").is_file()
 
     eval_dir = tmp_path / "eval"
-    run("src.evaluate", f"checkpoint={run_dir}/phase1", "experiment=smoke", "task.episode_length=30",
-        "eval.target_angles=[0.75]", "eval.max_references=1", "eval.stochastic=true", f"hydra.run.dir={eval_dir}")
+    run(
+        "src.evaluate",
+        f"checkpoint={run_dir}/phase1",
+        "experiment=smoke",
+        "task.episode_length=30",
+        "eval.target_angles=[0.75]",
+        "eval.max_references=1",
+        "eval.stochastic=true",
+        f"hydra.run.dir={eval_dir}",
+    )
     again = json.loads((eval_dir / "metrics.json").read_text())
     assert again["n_trials"] == 1 and len((eval_dir / "trials.csv").read_text().splitlines()) == 2
     assert metrics["actions"] == "deterministic" and again["actions"] == "stochastic"
@@ -42,8 +57,14 @@ def test_train_then_evaluate_cli_writes_metrics(tmp_path):
 
 @pytest.mark.slow
 def test_bench_prints_json(tmp_path):
-    out = run("src.bench", "bench.steps=30", "bench.repeats=1", "bench.rollout_steps=10", "bench.train_iterations=1",
-              f"hydra.run.dir={tmp_path}")
+    out = run(
+        "src.bench",
+        "bench.steps=30",
+        "bench.repeats=1",
+        "bench.rollout_steps=10",
+        "bench.train_iterations=1",
+        f"hydra.run.dir={tmp_path}",
+    )
     result = json.loads((tmp_path / "bench.json").read_text())
     assert {"env_steps_per_s", "raw_steps_per_s", "overhead_ratio", "num_envs", "backend"} <= set(result)
     assert result["raw_steps_per_s"] >= result["env_steps_per_s"] > 0
@@ -57,14 +78,24 @@ def test_bench_prints_json(tmp_path):
 
 
 def test_bench_rejects_an_unknown_measure(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "src.bench", "bench.measure=[env,physics]", f"hydra.run.dir={tmp_path}"],
-                          cwd=REPO, capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, "-m", "src.bench", "bench.measure=[env,physics]", f"hydra.run.dir={tmp_path}"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode != 0 and "bench.measure" in proc.stderr and "physics" in proc.stderr
 
 
 @pytest.mark.slow
 def test_phase2_without_init_from_fails_with_the_fix(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "src.train", "curriculum=phase2", f"hydra.run.dir={tmp_path}"],
-                          cwd=REPO, capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, "-m", "src.train", "curriculum=phase2", f"hydra.run.dir={tmp_path}"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode != 0
     assert "train.init_from" in proc.stderr + proc.stdout

@@ -17,8 +17,9 @@ from src.envs.agents import SELF_COLLISION_BIT, TABLE_IGNORE_BITS
 
 @pytest.fixture(scope="module")
 def two_hands():
-    env = gym.make("ArtiGrasp-Articulate-v1", hands=("right", "left"), objects=("box",), num_envs=1,
-                   sim_backend="physx_cpu").unwrapped
+    env = gym.make(
+        "ArtiGrasp-Articulate-v1", hands=("right", "left"), objects=("box",), num_envs=1, sim_backend="physx_cpu"
+    ).unwrapped
     env.reset(seed=0)
     yield env
     env.close()

@@ -12,7 +12,19 @@ from src.envs.factory import gym_kwargs
 from src.rl.curriculum import phases_from_config
 from tests.conftest import CONF_DIR, compose_cfg
 
-GROUPS = ["task", "curriculum", "method", "ablation", "hand", "objects", "sim", "agent", "reward", "logger", "experiment"]
+GROUPS = [
+    "task",
+    "curriculum",
+    "method",
+    "ablation",
+    "hand",
+    "objects",
+    "sim",
+    "agent",
+    "reward",
+    "logger",
+    "experiment",
+]
 
 
 def options(group: str) -> list[str]:
@@ -43,7 +55,9 @@ def test_ablations_change_what_they_claim():
     assert [p.fix_base for p in phases_from_config(compose_cfg(["ablation=no_cooperation"]))] == [True]
     full = phases_from_config(compose_cfg(["curriculum=full"]))
     assert [(p.name, p.fix_base, p.shared_env, p.init_from_previous) for p in full] == [
-        ("phase1", True, False, False), ("phase2", False, True, True)]
+        ("phase1", True, False, False),
+        ("phase2", False, True, True),
+    ]
 
 
 def test_phase2_without_phase1_checkpoint_names_the_fix():
@@ -69,12 +83,27 @@ def test_unknown_reward_term_names_it():
 def test_paper_hyperparameters():
     cfg = compose_cfg([])
     alg = cfg.agent.algorithm
-    assert (alg.gamma, alg.lam, alg.learning_rate, alg.clip_param, alg.value_loss_coef, alg.entropy_coef,
-            alg.max_grad_norm) == (0.996, 0.95, 5e-4, 0.2, 0.5, 0.0, 0.5)
+    assert (
+        alg.gamma,
+        alg.lam,
+        alg.learning_rate,
+        alg.clip_param,
+        alg.value_loss_coef,
+        alg.entropy_coef,
+        alg.max_grad_norm,
+    ) == (0.996, 0.95, 5e-4, 0.2, 0.5, 0.0, 0.5)
     assert list(cfg.agent.actor.hidden_dims) == [128, 128]
     assert cfg.agent.num_steps_per_env == 300
-    paper = {"keypoint_position": 3.0, "pose_error": 0.2, "contact_fraction": 1.5, "contact_impulse": 1.5,
-             "wrist_velocity": 0.5, "object_velocity": 0.2, "angle_error": 1.5, "base_displacement": 0.2}
+    paper = {
+        "keypoint_position": 3.0,
+        "pose_error": 0.2,
+        "contact_fraction": 1.5,
+        "contact_impulse": 1.5,
+        "wrist_velocity": 0.5,
+        "object_velocity": 0.2,
+        "angle_error": 1.5,
+        "base_displacement": 0.2,
+    }
     for task in options("task"):  # every task's reward is the paper's; terms outside it are off
         weights = dict(compose_cfg([f"task={task}"]).task.reward_weights)
         assert {t: w for t, w in weights.items() if w} == paper, task
@@ -108,7 +137,9 @@ def test_a_weight_for_an_unknown_term_is_an_error_naming_it():
 
     with pytest.raises(ConfigError, match=r"task.reward_weights has unknown terms \['grip_strength'\]"):
         check_config(compose_cfg(["task=grasp", "+task.reward_weights.grip_strength=1.0"]), "train")
-    check_config(compose_cfg(["task=grasp", "+task.reward_weights.grip_strength=null"]), "train")  # off: nothing to find
+    check_config(
+        compose_cfg(["task=grasp", "+task.reward_weights.grip_strength=null"]), "train"
+    )  # off: nothing to find
 
 
 def test_a_run_saved_with_a_term_list_is_read_in_todays_keys(tmp_path):
@@ -174,16 +205,25 @@ def test_keywords_set_single_options_a_mapping_merges_and_bad_values_name_the_ke
     from src.config.checks import ConfigError
     from src.config.schema import InitPose
 
-    cfg = env_config("articulate", keywords={"init": {"pregrasp_offset": 0.5}, "residual_base": "reference",
-                                             "objects": ("laptop",), "gains": {"finger_p": 80.0}})
+    cfg = env_config(
+        "articulate",
+        keywords={
+            "init": {"pregrasp_offset": 0.5},
+            "residual_base": "reference",
+            "objects": ("laptop",),
+            "gains": {"finger_p": 80.0},
+        },
+    )
     assert cfg.task.init.pregrasp_offset == 0.5 and cfg.task.init.finger_scale == InitPose().finger_scale
     assert cfg.hand.residual_base == "reference" and cfg.objects.names == ["laptop"]
     assert cfg.hand.gains.finger_p == 80.0 and cfg.hand.gains.wrist_translation_p == 400.0
     keywords = {"grasp_steps": 5, "render_mode": "rgb_array"}
     assert env_config("grasp", keywords=keywords).task.grasp_steps == 5 and keywords == {"render_mode": "rgb_array"}
-    for keywords, message in (({"episode_length": "ten"}, "task.episode_length=ten must be an integer >= 1"),
-                              ({"init": {"noise_xy": -1.0}}, "task.init.noise_xy=-1 must be a number >= 0"),
-                              ({"residual_base": "target"}, "hand.residual_base=target is unknown; choose one of current"),
-                              ({"init": {"noise": 1.0}}, "task.init.noise is not an option of task.init")):
+    for keywords, message in (
+        ({"episode_length": "ten"}, "task.episode_length=ten must be an integer >= 1"),
+        ({"init": {"noise_xy": -1.0}}, "task.init.noise_xy=-1 must be a number >= 0"),
+        ({"residual_base": "target"}, "hand.residual_base=target is unknown; choose one of current"),
+        ({"init": {"noise": 1.0}}, "task.init.noise is not an option of task.init"),
+    ):
         with pytest.raises(ConfigError, match=message):
             env_config("grasp", keywords=keywords)

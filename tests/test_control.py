@@ -71,8 +71,14 @@ def test_zero_action_holds_fingers_and_wrist_rotation_and_tracks_the_reference_w
 def test_custom_scales_are_used():
     lower, upper = wide_limits()
     scales = ActionScales(wrist_translation=1.0, wrist_rotation=2.0, fingers=3.0)
-    out = residual_to_targets(torch.ones(1, 51, dtype=torch.float64), torch.zeros(1, 51, dtype=torch.float64),
-                              torch.zeros(1, 3, dtype=torch.float64), lower, upper, scales)
+    out = residual_to_targets(
+        torch.ones(1, 51, dtype=torch.float64),
+        torch.zeros(1, 51, dtype=torch.float64),
+        torch.zeros(1, 3, dtype=torch.float64),
+        lower,
+        upper,
+        scales,
+    )
     torch.testing.assert_close(out[0, :3], t(1.0, 1.0, 1.0))
     torch.testing.assert_close(out[0, 3:6], t(2.0, 2.0, 2.0))
     torch.testing.assert_close(out[0, 6:], torch.full((45,), 3.0, dtype=torch.float64))
@@ -82,8 +88,14 @@ def test_raw_actions_are_not_clipped_before_scaling():
     lower, upper = wide_limits()
     action = torch.zeros(1, 51, dtype=torch.float64)
     action[0, 0], action[0, 4], action[0, 10] = 50.0, -30.0, 40.0
-    out = residual_to_targets(action, torch.zeros(1, 51, dtype=torch.float64), torch.zeros(1, 3, dtype=torch.float64),
-                              lower, upper, PAPER_SCALES)
+    out = residual_to_targets(
+        action,
+        torch.zeros(1, 51, dtype=torch.float64),
+        torch.zeros(1, 3, dtype=torch.float64),
+        lower,
+        upper,
+        PAPER_SCALES,
+    )
     assert out[0, 0].item() == pytest.approx(0.05)  # not 0.001
     assert out[0, 4].item() == pytest.approx(-0.3)  # not -0.01
     assert out[0, 10].item() == pytest.approx(0.6)  # not 0.015
@@ -109,8 +121,14 @@ def test_targets_are_clipped_to_the_hand_limits():
 def test_clipping_applies_to_the_wrist_translation_target_too():
     lower, upper = wide_limits()
     lower[0:3], upper[0:3] = -1.0, 1.0
-    out = residual_to_targets(torch.zeros(1, 51, dtype=torch.float64), torch.zeros(1, 51, dtype=torch.float64),
-                              t([3.0, -3.0, 0.5]), lower, upper, PAPER_SCALES)
+    out = residual_to_targets(
+        torch.zeros(1, 51, dtype=torch.float64),
+        torch.zeros(1, 51, dtype=torch.float64),
+        t([3.0, -3.0, 0.5]),
+        lower,
+        upper,
+        PAPER_SCALES,
+    )
     torch.testing.assert_close(out[0, :3], t(1.0, -1.0, 0.5))
 
 
@@ -118,14 +136,21 @@ def test_per_env_limits_broadcast():
     lower = torch.full((2, 51), -1.0)
     upper = torch.full((2, 51), 1.0)
     upper[1] = 0.5
-    out = residual_to_targets(torch.full((2, 51), 1e3), torch.zeros(2, 51), torch.zeros(2, 3), lower, upper, PAPER_SCALES)
+    out = residual_to_targets(
+        torch.full((2, 51), 1e3), torch.zeros(2, 51), torch.zeros(2, 3), lower, upper, PAPER_SCALES
+    )
     torch.testing.assert_close(out, upper)
 
 
 # --- wrist guidance -------------------------------------------------------------------------
 def test_wrist_target_root_identity_frames():
-    out = wrist_target_root(t([0.1, 0.2, 0.3]), torch.zeros(1, 3, dtype=torch.float64), rz(0.0),
-                            torch.zeros(1, 3, dtype=torch.float64), rz(0.0))
+    out = wrist_target_root(
+        t([0.1, 0.2, 0.3]),
+        torch.zeros(1, 3, dtype=torch.float64),
+        rz(0.0),
+        torch.zeros(1, 3, dtype=torch.float64),
+        rz(0.0),
+    )
     torch.testing.assert_close(out, t([0.1, 0.2, 0.3]))
 
 
@@ -140,10 +165,14 @@ def test_wrist_target_root_rotated_part_shifted_root():
 
 def test_wrist_target_root_rotated_root():
     # Same world point (1, 0.1, 0); root at (1, 0, 0) turned 90° about z: world +y is root +x.
-    out = wrist_target_root(t([0.1, 0.0, 0.0]), t([1.0, 0.0, 0.0]), rz(math.pi / 2), t([1.0, 0.0, 0.0]), rz(math.pi / 2))
+    out = wrist_target_root(
+        t([0.1, 0.0, 0.0]), t([1.0, 0.0, 0.0]), rz(math.pi / 2), t([1.0, 0.0, 0.0]), rz(math.pi / 2)
+    )
     torch.testing.assert_close(out, t([0.1, 0.0, 0.0]))
     # Root turned −90° instead: world +y is root −x.
-    out = wrist_target_root(t([0.1, 0.0, 0.0]), t([1.0, 0.0, 0.0]), rz(math.pi / 2), t([1.0, 0.0, 0.0]), rz(-math.pi / 2))
+    out = wrist_target_root(
+        t([0.1, 0.0, 0.0]), t([1.0, 0.0, 0.0]), rz(math.pi / 2), t([1.0, 0.0, 0.0]), rz(-math.pi / 2)
+    )
     torch.testing.assert_close(out, t([-0.1, 0.0, 0.0]))
 
 
@@ -161,7 +190,10 @@ def test_wrist_target_root_matches_homogeneous_transforms():
     g = torch.Generator().manual_seed(1)
     n = 16
     wrist_p = torch.randn(n, 3, generator=g, dtype=torch.float64)
-    part_pos, root_pos = torch.randn(n, 3, generator=g, dtype=torch.float64), torch.randn(n, 3, generator=g, dtype=torch.float64)
+    part_pos, root_pos = (
+        torch.randn(n, 3, generator=g, dtype=torch.float64),
+        torch.randn(n, 3, generator=g, dtype=torch.float64),
+    )
     part_rot = quat_to_matrix(torch.randn(n, 4, generator=g, dtype=torch.float64))
     root_rot = quat_to_matrix(torch.randn(n, 4, generator=g, dtype=torch.float64))
 

@@ -63,10 +63,14 @@ class MetaDevice(TorchFunctionMode):
                 return torch.stack([g.flatten() for g in grid], -1).to(META)
         out = func(*args, **kwargs)
         generator = kwargs.get("generator")
-        if isinstance(generator, torch.Generator) and isinstance(out, torch.Tensor) \
-                and out.device.type != generator.device.type:
-            raise RuntimeError(f"Expected a '{out.device.type}' device type for generator but found "
-                               f"'{generator.device.type}'")
+        if (
+            isinstance(generator, torch.Generator)
+            and isinstance(out, torch.Tensor)
+            and out.device.type != generator.device.type
+        ):
+            raise RuntimeError(
+                f"Expected a '{out.device.type}' device type for generator but found '{generator.device.type}'"
+            )
         return out
 
 
@@ -136,8 +140,9 @@ class Boundary:
 
     def _write(self, what: str, value) -> None:
         tensor = value.raw_pose if isinstance(value, Pose) else value
-        assert isinstance(tensor, torch.Tensor) and tensor.device == META, \
+        assert isinstance(tensor, torch.Tensor) and tensor.device == META, (
             f"{self.name}.{what} got a tensor on {getattr(tensor, 'device', type(tensor))}, not the env's device"
+        )
         self.writes.append(f"{self.name}.{what}")
 
     def set_root_pose(self, pose):
@@ -170,18 +175,31 @@ def meta_twin(env, monkeypatch, writes: list):
     """``env`` (a CPU env) turned into a TWIN_ENVS-env GPU-backend env on the meta device."""
     n = TWIN_ENVS
     uploads = []
-    scene = SimpleNamespace(gpu_sim_enabled=True, device=META, num_envs=n, actors={}, articulations={},
-                            step=lambda: None, _gpu_fetch_all=lambda: None, _gpu_apply_all=lambda: None,
-                            px=SimpleNamespace(gpu_apply_articulation_target_position=lambda: uploads.append(1)))
+    scene = SimpleNamespace(
+        gpu_sim_enabled=True,
+        device=META,
+        num_envs=n,
+        actors={},
+        articulations={},
+        step=lambda: None,
+        _gpu_fetch_all=lambda: None,
+        _gpu_apply_all=lambda: None,
+        px=SimpleNamespace(gpu_apply_articulation_target_position=lambda: uploads.append(1)),
+    )
     agents = []
     for side in env.sides:
         robot = Boundary(f"{side}_hand", n, 51, writes)
         controller = SimpleNamespace(set_drive_targets=lambda t, r=robot: r._write("set_drive_targets", t))
         agents.append(SimpleNamespace(robot=robot, controller=controller))
     monkeypatch.setattr(hand_object, "GpuContactReader", Contacts)
-    for key, value in dict(scene=scene, obj=Boundary("object", n, 1, writes), device=META, num_envs=n,
-                           env_object_names=[TWIN_OBJECTS[i % 2] for i in range(n)],
-                           agent=SimpleNamespace(agents=agents) if len(agents) > 1 else agents[0]).items():
+    for key, value in dict(
+        scene=scene,
+        obj=Boundary("object", n, 1, writes),
+        device=META,
+        num_envs=n,
+        env_object_names=[TWIN_OBJECTS[i % 2] for i in range(n)],
+        agent=SimpleNamespace(agents=agents) if len(agents) > 1 else agents[0],
+    ).items():
         monkeypatch.setattr(env, key, value)
     with MetaDevice():
         env._after_reconfigure({})
@@ -207,7 +225,6 @@ TASKS = {  # id: env id, kwargs, the dynamic task's composed sequence (its stage
 def test_reset_and_step_run_on_a_non_cpu_device(task, kwargs, compose, monkeypatch):
     extra = {}
     if compose:
-
         extra["sequence"] = {"compose": True}  # merged into the dynamic task's sequence
     env = gym.make(task, num_envs=1, sim_backend="physx_cpu", objects=TWIN_OBJECTS, **kwargs, **extra).unwrapped
     env.reset(seed=0)
@@ -230,7 +247,9 @@ def test_reset_and_step_run_on_a_non_cpu_device(task, kwargs, compose, monkeypat
         assert not on_meta(info) and not on_meta(obs, "obs") and reward.device == META
         assert info["success"].shape == (n,) and obs[twin.sides[0]].shape[0] == n
         for side in twin.sides:
-            assert {f"{side}_hand.set_root_pose", f"{side}_hand.set_qpos", f"{side}_hand.set_drive_targets"} <= set(writes)
+            assert {f"{side}_hand.set_root_pose", f"{side}_hand.set_qpos", f"{side}_hand.set_drive_targets"} <= set(
+                writes
+            )
         assert {"object.set_root_pose", "object.set_qpos"} <= set(writes)
         assert uploads, "the step uploaded no drive targets"
     finally:

@@ -59,8 +59,12 @@ def test_each_rank_gets_its_own_device_and_sim_gpu():
 
 
 def test_rank_seeds_do_not_collide_with_group_or_worker_offsets():
-    seeds = {DistInfo(rank=r, local_rank=r, world_size=4).seed(5) + 1000 * group + worker
-             for r in range(4) for group in range(2) for worker in range(64)}
+    seeds = {
+        DistInfo(rank=r, local_rank=r, world_size=4).seed(5) + 1000 * group + worker
+        for r in range(4)
+        for group in range(2)
+        for worker in range(64)
+    }
     assert len(seeds) == 4 * 2 * 64
     assert DistInfo(rank=0, local_rank=0, world_size=4).seed(5) == 5  # rank 0 = the single-process run
     assert DistInfo(rank=2, local_rank=0, world_size=4).seed(5) == 5 + 2 * RANK_SEED_STRIDE
@@ -140,8 +144,19 @@ _DIST_LINE = re.compile(r"\[dist\] rank (\d+)/(\d+) (\w+) seed (\d+) (\w+) param
 
 
 def _torchrun(*overrides: str) -> str:
-    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2",
-           "-m", "src.train", "experiment=smoke", "logger=none", "task.episode_length=10", *overrides]
+    cmd = [
+        sys.executable,
+        "-m",
+        "torch.distributed.run",
+        "--standalone",
+        "--nproc_per_node=2",
+        "-m",
+        "src.train",
+        "experiment=smoke",
+        "logger=none",
+        "task.episode_length=10",
+        *overrides,
+    ]
     proc = subprocess.run(cmd, check=False, cwd=REPO, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     return proc.stdout
@@ -154,8 +169,10 @@ def _rank_checksums(out: str) -> dict[int, tuple[int, str]]:
 
 
 def test_each_ranks_line_is_read_whatever_precedes_it():
-    out = ("[phase1] it 2/2 | 0:03 elapsed, ETA 0:00[dist] rank 1/2 phase1 seed 1000001 right params 0abc\n\n"
-           "[dist] rank 0/2 phase1 seed 0 right params 0abc\n[train] phase1: done in 3s -> run/phase1\n")
+    out = (
+        "[phase1] it 2/2 | 0:03 elapsed, ETA 0:00[dist] rank 1/2 phase1 seed 1000001 right params 0abc\n\n"
+        "[dist] rank 0/2 phase1 seed 0 right params 0abc\n[train] phase1: done in 3s -> run/phase1\n"
+    )
     assert _rank_checksums(out) == {0: (0, "0abc"), 1: (1000001, "0abc")}
 
 

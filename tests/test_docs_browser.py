@@ -26,8 +26,13 @@ def build_site(out: Path) -> Path:
         pytest.skip("mkdocs-material is not installed (pip install -e '.[docs]')")
     if shutil.which("npm") is None:  # the 3D viewer's script is bundled at build time (web/viewer/mkdocs_hook.py)
         pytest.skip("npm is not installed: the docs bundle the 3D viewer from the npm registry (apt-get install npm)")
-    done = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-d", str(out)], cwd=REPO,
-                          capture_output=True, text=True, timeout=300)
+    done = subprocess.run(
+        [sys.executable, "-m", "mkdocs", "build", "--strict", "-d", str(out)],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert done.returncode == 0, f"mkdocs build --strict failed:\n{done.stdout}\n{done.stderr}"
     return out
 
@@ -44,8 +49,16 @@ def test_the_site_builds_strict_and_every_page_renders_in_chromium(tmp_path):
     reports = checker.check_site(site, shots)
     print(f"\n[browser] screenshots of {len(reports)} pages in {shots}")
     pages = {r["page"] for r in reports}
-    for page in ("(home)", "reproduce/table1/", "reproduce/table2/", "reproduce/table5/", "concepts/hand/",
-                 "reference/configuration/", "differences/", "sweeps/"):
+    for page in (
+        "(home)",
+        "reproduce/table1/",
+        "reproduce/table2/",
+        "reproduce/table5/",
+        "concepts/hand/",
+        "reference/configuration/",
+        "differences/",
+        "sweeps/",
+    ):
         assert page in pages, f"{page} is not in the built site"
     problems = {r["page"]: r["problems"] for r in reports if r["problems"]}
     assert not problems, problems
@@ -61,8 +74,12 @@ def test_the_site_builds_strict_and_every_page_renders_in_chromium(tmp_path):
 
 def test_a_broken_image_and_a_console_error_are_reported():
     checker = load_checker()
-    report = {"errors": ["console: boom"], "text": 10, "tables": [{"rows": 1, "drawn": [0, 0]}],
-              "images": [{"src": "img/x.png", "complete": True, "natural": [0, 0], "drawn": [10, 10]}]}
+    report = {
+        "errors": ["console: boom"],
+        "text": 10,
+        "tables": [{"rows": 1, "drawn": [0, 0]}],
+        "images": [{"src": "img/x.png", "complete": True, "natural": [0, 0], "drawn": [10, 10]}],
+    }
     problems = checker.problems_of(report)
     assert "console: boom" in problems
     assert any("img/x.png did not render" in p for p in problems)

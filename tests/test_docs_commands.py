@@ -51,7 +51,9 @@ def compose_command(module: str, args: list[str]):
     overrides = first_job([a for a in args if a not in skip])
     launcher = next((o.split("=", 1)[1] for o in overrides if o.startswith("hydra/launcher=")), None)
     if launcher:
-        plugin = {"local": "hydra_plugins.hydra_joblib_launcher", "slurm": "hydra_plugins.hydra_submitit_launcher"}[launcher]
+        plugin = {"local": "hydra_plugins.hydra_joblib_launcher", "slurm": "hydra_plugins.hydra_submitit_launcher"}[
+            launcher
+        ]
         if importlib.util.find_spec(plugin.split(".")[0]) is None or importlib.util.find_spec(plugin) is None:
             pytest.skip(f"{plugin} is not installed (pip install -e '.[sweeps]')")
     check_group_options(parse_overrides(overrides))
@@ -143,7 +145,13 @@ def test_a_documented_command_works_as_written(page, command, tmp_path, monkeypa
 
 def test_every_new_page_is_covered():
     pages = {p for p, _ in page_commands()}
-    for page in ("docs/reproduce/table1.md", "docs/reproduce/table2.md", "docs/reproduce/table4.md",
-                 "docs/reproduce/table5.md",
-                 "docs/pictures.md", "sweeps/README.md", "docs/concepts/tasks.md"):
+    for page in (
+        "docs/reproduce/table1.md",
+        "docs/reproduce/table2.md",
+        "docs/reproduce/table4.md",
+        "docs/reproduce/table5.md",
+        "docs/pictures.md",
+        "sweeps/README.md",
+        "docs/concepts/tasks.md",
+    ):
         assert page in pages, f"{page} shows no command"

@@ -26,7 +26,9 @@ def test_the_reference_shows_every_option_file_with_its_comments():
 
 def test_leading_comment_drops_the_package_line():
     script = load_script("config_reference")
-    assert script.leading_comment("# @package _global_\n# Says what.\n# More.\nkey: 1\n# not this\n") == "Says what. More."
+    assert (
+        script.leading_comment("# @package _global_\n# Says what.\n# More.\nkey: 1\n# not this\n") == "Says what. More."
+    )
 
 
 def test_the_reproduce_pages_tables_are_laid_out_from_their_committed_metrics(tmp_path):
@@ -39,7 +41,9 @@ def test_the_reproduce_pages_tables_are_laid_out_from_their_committed_metrics(tm
         (fresh / "metrics").parent.mkdir(parents=True)
         (fresh / "metrics").symlink_to(data / "metrics")
         script.write_table(table, fresh)
-        assert (fresh / "table.md").read_text() == (data / "table.md").read_text(), f"rerun scripts/reproduce_table.py {table}"
+        assert (fresh / "table.md").read_text() == (data / "table.md").read_text(), (
+            f"rerun scripts/reproduce_table.py {table}"
+        )
         assert "| paper |" in (data / "table.md").read_text()
         # Every committed result is on the page: beside a paper row (its setting) or under "other settings".
         from src.tables import build_tables, collect

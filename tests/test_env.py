@@ -36,7 +36,11 @@ def test_shapes_and_registered_id():
     assert obs["extra"]["right"].shape == (1, feature_dim(True)) == (1, 276)
     obs, reward, terminated, truncated, info = env.step({"right": torch.zeros(1, 51)})
     assert reward.shape == (1,) and info["hand_reward"]["right"].shape == (1,)
-    assert set(info["reward_terms"]["right"]) >= {"reward/keypoint_position", "reward/angle_error", "reward/contact_fraction"}
+    assert set(info["reward_terms"]["right"]) >= {
+        "reward/keypoint_position",
+        "reward/angle_error",
+        "reward/contact_fraction",
+    }
     env.close()
     env = make(articulation_features=False)
     assert env.reset(seed=0)[0]["extra"]["right"].shape == (1, 267)
@@ -58,7 +62,7 @@ def test_two_hands_flat_action_and_both_observed():
     env = make(hands=("right", "left"))
     obs, _ = env.reset(seed=0)
     assert set(obs["extra"]) == {"right", "left", "targets"}
-    obs, r, *_ , info = env.step(torch.zeros(1, 102))
+    obs, r, *_, info = env.step(torch.zeros(1, 102))
     assert set(info["hand_reward"]) == {"right", "left"}
     env.close()
 
@@ -96,8 +100,9 @@ def test_missing_reference_file_error(tmp_path):
 
 
 def test_malformed_reference_file_error(tmp_path):
-    (tmp_path / "box.json").write_text(json.dumps({"schema": "artigrasp.references", "version": 1,
-                                                   "references": [{"object": "box"}]}))
+    (tmp_path / "box.json").write_text(
+        json.dumps({"schema": "artigrasp.references", "version": 1, "references": [{"object": "box"}]})
+    )
     with pytest.raises(ReferenceFormatError, match=r"box.json.*references\[0\].*missing the field"):
         make(reference_dir=str(tmp_path))
 
@@ -154,8 +159,10 @@ def test_a_new_reward_term_is_its_function_and_one_weight():
 
     steps = {}
     try:
-        for name, overrides in {"added": ["+task.reward_weights.steady_bonus=2.0"],
-                                "angle off": ["task.reward_weights.angle_error=null"]}.items():
+        for name, overrides in {
+            "added": ["+task.reward_weights.steady_bonus=2.0"],
+            "angle off": ["task.reward_weights.angle_error=null"],
+        }.items():
             env = make(cfg=compose_cfg(overrides))  # the env reads the run config as it is
             env.reset(seed=0, options={"noise": False, "target_angle": 1.0})
             _, reward, _, _, info = env.step({"right": torch.zeros(1, 51)})

@@ -53,8 +53,15 @@ def test_state_obs_is_flat_and_state_dict_obs_has_named_parts():
     assert set(obs["agent"]["right"]) == {"qpos", "qvel"} and obs["agent"]["right"]["qpos"].shape == (1, 51)
     assert obs["extra"]["right"].shape == (1, 276)
     assert set(obs["extra"]["targets"]) == {"target_angle", "target_base_pos", "target_base_quat", "stage"}
-    parts = sum(v.shape[-1] for v in (obs["agent"]["right"]["qpos"], obs["agent"]["right"]["qvel"], obs["extra"]["right"],
-                                      *obs["extra"]["targets"].values()))
+    parts = sum(
+        v.shape[-1]
+        for v in (
+            obs["agent"]["right"]["qpos"],
+            obs["agent"]["right"]["qvel"],
+            obs["extra"]["right"],
+            *obs["extra"]["targets"].values(),
+        )
+    )
     assert flat.shape[1] == parts
     env.close()
 
@@ -136,8 +143,12 @@ class FakeBatchedEnv:
         return self._obs(), {}
 
     def step(self, actions):
-        info = {"hand_reward": {"right": torch.zeros(3)}, "reward_terms": {"right": {}},
-                "fail": torch.tensor([False, True, False]), "success": torch.zeros(3, dtype=torch.bool)}
+        info = {
+            "hand_reward": {"right": torch.zeros(3)},
+            "reward_terms": {"right": {}},
+            "fail": torch.tensor([False, True, False]),
+            "success": torch.zeros(3, dtype=torch.bool),
+        }
         return self._obs(), torch.zeros(3), torch.zeros(3, dtype=torch.bool), torch.zeros(3, dtype=torch.bool), info
 
     def close(self):
@@ -157,8 +168,15 @@ def test_training_goes_on_past_faults_and_logs_their_count(tmp_path):
     from src.train import build_runner
     from tests.conftest import compose_cfg
 
-    cfg = compose_cfg(["experiment=smoke", "task.episode_length=10", "agent.num_steps_per_env=10",
-                       "curriculum=none", "faults.workspace_radius=0.0"])  # every step counts as exploded
+    cfg = compose_cfg(
+        [
+            "experiment=smoke",
+            "task.episode_length=10",
+            "agent.num_steps_per_env=10",
+            "curriculum=none",
+            "faults.workspace_radius=0.0",
+        ]
+    )  # every step counts as exploded
     runner = build_runner(cfg, phases_from_config(cfg)[0])
     seen = []
     runner.learn(1, lambda it, stats: seen.append(stats))

@@ -97,9 +97,21 @@ def test_the_reference_dir_override_is_the_one_scored(tmp_path):
     (refs / "box.json").write_text(json.dumps(shipped))
 
     out = tmp_path / "eval"
-    proc = subprocess.run([sys.executable, "-m", "src.evaluate", f"checkpoint={run}", f"objects.reference_dir={refs}",
-                           "eval.target_angles=[0.5]", f"hydra.run.dir={out}"],
-                          cwd=REPO, capture_output=True, text=True, timeout=600)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "src.evaluate",
+            f"checkpoint={run}",
+            f"objects.reference_dir={refs}",
+            "eval.target_angles=[0.5]",
+            f"hydra.run.dir={out}",
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     assert f"references {refs}" in proc.stdout  # the header says what is scored
     metrics = json.loads((out / "metrics.json").read_text())
@@ -110,8 +122,13 @@ def test_the_reference_dir_override_is_the_one_scored(tmp_path):
 
 
 def test_pd_ik_needs_no_checkpoint_and_a_learned_method_does(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "src.evaluate", f"hydra.run.dir={tmp_path}"], cwd=REPO,
-                          capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, "-m", "src.evaluate", f"hydra.run.dir={tmp_path}"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode != 0 and "checkpoint=" in proc.stderr and "method=pd_ik" in proc.stderr
 
 
@@ -124,8 +141,11 @@ def doc_commands(page: str, module: str, placeholders: dict) -> list[list[str]]:
     text = (REPO / "docs" / page).read_text()
     for key, value in placeholders.items():
         text = text.replace(key, value)
-    lines = [line.split("#")[0].strip() for block in re.findall(r"```bash\n(.*?)```", text, re.S)
-             for line in block.splitlines()]
+    lines = [
+        line.split("#")[0].strip()
+        for block in re.findall(r"```bash\n(.*?)```", text, re.S)
+        for line in block.splitlines()
+    ]
     return [shlex.split(line)[3:] for line in lines if line.startswith(f"python -m {module} ")]
 
 

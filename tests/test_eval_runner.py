@@ -34,16 +34,23 @@ class FakeContractEnv:
 
     def __init__(self, num_envs=3, kind="articulate", sides=("right",), obj="box"):
         self.num_envs, self.kind, self.sides, self.device = num_envs, kind, tuple(sides), torch.device("cpu")
-        self.bank = SimpleNamespace(references=[
-            SimpleNamespace(object=obj, kind=kind, name=f"{obj}_{kind}_{i}", active_sides=("right",)) for i in range(2)])
+        self.bank = SimpleNamespace(
+            references=[
+                SimpleNamespace(object=obj, kind=kind, name=f"{obj}_{kind}_{i}", active_sides=("right",))
+                for i in range(2)
+            ]
+        )
         self.reference_dir = "/fake/references"
         self.resets, self.closed = [], False
 
     def _per_env(self, options, key, default):
         value = options.get(key, default)
         value = torch.as_tensor(value, dtype=torch.float32)
-        return value.expand(self.num_envs, *value.shape[1:]) if value.ndim and value.shape[0] == self.num_envs \
+        return (
+            value.expand(self.num_envs, *value.shape[1:])
+            if value.ndim and value.shape[0] == self.num_envs
             else value.expand(self.num_envs, *value.shape)
+        )
 
     def reset(self, seed=None, options=None):
         options = dict(options or {})
@@ -63,7 +70,9 @@ class FakeContractEnv:
         self.t += 1
         failing = (self.ref == 1) & (self.t > 10)
         if self.kind == "articulate":
-            self.angle = torch.where(failing, torch.zeros_like(self.angle), self.angle + 0.2 * (self.target_angle - self.angle))
+            self.angle = torch.where(
+                failing, torch.zeros_like(self.angle), self.angle + 0.2 * (self.target_angle - self.angle)
+            )
         else:
             self.pos = torch.where(failing[:, None], self.pos0, self.pos + 0.2 * (self.target_pos - self.pos))
             if self.t >= 5:
@@ -75,12 +84,19 @@ class FakeContractEnv:
 
     def _info(self):
         k = self.num_envs
-        return {"success": torch.zeros(k, dtype=torch.bool), "fail": torch.zeros(k, dtype=torch.bool),
-                "angle": self.angle.clone(), "target_angle": self.target_angle.clone(),
-                "base_pos": self.pos.clone(), "base_quat": self.quat.clone(), "base_pos_init": self.pos0.clone(),
-                "base_quat_init": self.quat0.clone(), "target_base_pos": self.target_pos.clone(),
-                "target_base_quat": self.target_quat.clone(),
-                "hand_qpos": {s: torch.full((k, 51), float(self.t)) for s in self.sides}}
+        return {
+            "success": torch.zeros(k, dtype=torch.bool),
+            "fail": torch.zeros(k, dtype=torch.bool),
+            "angle": self.angle.clone(),
+            "target_angle": self.target_angle.clone(),
+            "base_pos": self.pos.clone(),
+            "base_quat": self.quat.clone(),
+            "base_pos_init": self.pos0.clone(),
+            "base_quat_init": self.quat0.clone(),
+            "target_base_pos": self.target_pos.clone(),
+            "target_base_quat": self.target_quat.clone(),
+            "hand_qpos": {s: torch.full((k, 51), float(self.t)) for s in self.sides},
+        }
 
     def close(self):
         self.closed = True
@@ -94,7 +110,9 @@ def score_all(results):
 
 def test_articulation_trials_batched_and_padded_on_the_fake_env():
     env = FakeContractEnv(num_envs=3)
-    trials = articulation_trials(env.bank.references, EvalSettings().target_angles)  # 2 references x 5 angles = 10 trials
+    trials = articulation_trials(
+        env.bank.references, EvalSettings().target_angles
+    )  # 2 references x 5 angles = 10 trials
     results = run_trials(env, trials, zero_policy(3), STEPS, "articulate", seed=7, progress=False)
     assert len(results) == 10
     batches = env.resets
@@ -118,7 +136,9 @@ def test_grasp_targets_reach_the_env_and_the_metrics_on_the_fake_env():
     torch.testing.assert_close(sent, torch.tensor([t["target_base_offset"] for t in trials]))
     for (motion, _), trial in zip(results, trials):
         target = torch.tensor(motion.metadata["target_base_pose"][:3])
-        torch.testing.assert_close(target, torch.tensor([0.0, 0.0, 0.1]) + torch.tensor(trial["target_base_offset"][:3]))
+        torch.testing.assert_close(
+            target, torch.tensor([0.0, 0.0, 0.1]) + torch.tensor(trial["target_base_offset"][:3])
+        )
     rows = score_all(results)
     assert [r["suc_g"] for r in rows] == [1.0] * 3 + [0.0] * 3  # reference 1 drops the object
     assert all(r["pe"] < 0.01 and r["ae"] < 1e-5 and r["track_g"] == 1.0 for r in rows[:3])
@@ -134,8 +154,16 @@ def test_evaluate_writes_metrics_trials_and_motions_that_score_the_same(tmp_path
         return FakeContractEnv(num_envs=int(cfg.sim.num_envs), obj=objects[0])
 
     monkeypatch.setattr(evaluate, "make_batched_env", fake_env)
-    cfg = compose_cfg(["method=pd_ik", "objects.names=[box,laptop]", "sim.num_envs=4", "eval.save_motions=true",
-                       f"task.episode_length={STEPS}"], config_name="evaluate")
+    cfg = compose_cfg(
+        [
+            "method=pd_ik",
+            "objects.names=[box,laptop]",
+            "sim.num_envs=4",
+            "eval.save_motions=true",
+            f"task.episode_length={STEPS}",
+        ],
+        config_name="evaluate",
+    )
     evaluate.evaluate(cfg, None, tmp_path / "eval", "articulate", fix_base=False)
     assert [b["objects"] for b in built] == [("box",), ("laptop",)]
     assert all(b["fix_base"] is False for b in built)  # free base
@@ -161,9 +189,18 @@ def test_articulation_protocol_on_the_real_env(tmp_path):
     from src.eval.evaluation import evaluate
     from src.eval.motion import load_motion
 
-    cfg = compose_cfg(["method=pd_ik", "task.hands=[right]", "objects.names=[box]", "task.episode_length=10",
-                       "eval.target_angles=[0.5,1.0]", "eval.save_motions=true", "eval.max_references=1"],
-                      config_name="evaluate")
+    cfg = compose_cfg(
+        [
+            "method=pd_ik",
+            "task.hands=[right]",
+            "objects.names=[box]",
+            "task.episode_length=10",
+            "eval.target_angles=[0.5,1.0]",
+            "eval.save_motions=true",
+            "eval.max_references=1",
+        ],
+        config_name="evaluate",
+    )
     doc = evaluate(cfg, None, tmp_path, "articulate", fix_base=True)
     assert doc["n_trials"] == 2 and doc["sd"] == 0.0  # fixed base
     assert 0.0 <= doc["suc_a"] <= 1.0 and doc["aae"] > 0.0
@@ -187,9 +224,20 @@ def test_grasp_protocol_on_the_real_env(tmp_path):
     shipped["references"] = [{**right, "kind": "grasp", "part": "bottom", "name": "box_grasp_right"}]
     (tmp_path / "refs").mkdir()
     (tmp_path / "refs" / "box.json").write_text(json.dumps(shipped))
-    cfg = compose_cfg(["method=pd_ik", "task=grasp", "task.hands=[right]", "objects.names=[box]",
-                       f"objects.reference_dir={tmp_path / 'refs'}", "task.grasp_steps=5", "eval.synthesis_steps=5",
-                       "eval.grasp_poses=2", "eval.save_motions=true"], config_name="evaluate")
+    cfg = compose_cfg(
+        [
+            "method=pd_ik",
+            "task=grasp",
+            "task.hands=[right]",
+            "objects.names=[box]",
+            f"objects.reference_dir={tmp_path / 'refs'}",
+            "task.grasp_steps=5",
+            "eval.synthesis_steps=5",
+            "eval.grasp_poses=2",
+            "eval.save_motions=true",
+        ],
+        config_name="evaluate",
+    )
     doc = evaluate(cfg, None, tmp_path / "out", "grasp", fix_base=False)
     assert doc["n_trials"] == 2 and doc["episode_steps"] == 10 and set(PROTOCOLS["grasp"].metric_keys) <= set(doc)
     for path in sorted((tmp_path / "out" / "motions").glob("*.npz")):
@@ -209,9 +257,18 @@ def test_worker_processes_score_the_same_trials_as_one_env(tmp_path):
 
     rows = {}
     for num_envs in (1, 2):
-        cfg = compose_cfg(["method=pd_ik", "task.hands=[right]", "objects.names=[box]", "task.episode_length=10",
-                           "eval.target_angles=[0.5,1.0,1.5]", "eval.max_references=1", f"sim.num_envs={num_envs}"],
-                          config_name="evaluate")
+        cfg = compose_cfg(
+            [
+                "method=pd_ik",
+                "task.hands=[right]",
+                "objects.names=[box]",
+                "task.episode_length=10",
+                "eval.target_angles=[0.5,1.0,1.5]",
+                "eval.max_references=1",
+                f"sim.num_envs={num_envs}",
+            ],
+            config_name="evaluate",
+        )
         evaluate(cfg, None, tmp_path / str(num_envs), "articulate", fix_base=False)
         rows[num_envs] = list(csv.DictReader((tmp_path / str(num_envs) / "trials.csv").open()))
     assert [r["target_angle"] for r in rows[2]] == ["0.5", "1.0", "1.5"]
@@ -236,8 +293,17 @@ def test_dynamic_protocol_on_the_real_env(tmp_path):
     (tmp_path / "refs").mkdir()
     (tmp_path / "refs" / "box.json").write_text(json.dumps(shipped))
     stages = [f"task.sequence.{s}_steps=2" for s in ("grasp", "lift", "relocate", "release", "transit", "articulate")]
-    cfg = compose_cfg(["method=pd_ik", "task=dynamic", "task.hands=[right]", "objects.names=[box]",
-                       f"objects.reference_dir={tmp_path / 'refs'}", *stages], config_name="evaluate")
+    cfg = compose_cfg(
+        [
+            "method=pd_ik",
+            "task=dynamic",
+            "task.hands=[right]",
+            "objects.names=[box]",
+            f"objects.reference_dir={tmp_path / 'refs'}",
+            *stages,
+        ],
+        config_name="evaluate",
+    )
     doc = evaluate(cfg, None, tmp_path / "out", "dynamic", fix_base=False)
     assert doc["n_trials"] == 1 and doc["episode_steps"] == 12 and set(PROTOCOLS["dynamic"].metric_keys) <= set(doc)
     import csv

@@ -20,8 +20,15 @@ def refs(*specs):
     return [SimpleNamespace(object=o, kind=k, name=f"{o}_{k}_{i}") for i, (o, k) in enumerate(specs)]
 
 
-BANK = refs(("box", "grasp"), ("box", "articulate"), ("box", "grasp"), ("box", "articulate"), ("box", "articulate"),
-            ("laptop", "grasp"), ("laptop", "articulate"))
+BANK = refs(
+    ("box", "grasp"),
+    ("box", "articulate"),
+    ("box", "grasp"),
+    ("box", "articulate"),
+    ("box", "articulate"),
+    ("laptop", "grasp"),
+    ("laptop", "articulate"),
+)
 
 
 def test_articulation_five_angles_per_articulation_reference():
@@ -76,7 +83,13 @@ def test_the_protocols_draw_from_the_configs_ranges():
     assert [t["target_angle"] for t in articulation_trials(BANK, [0.3], max_per_object=1)] == [0.3, 0.3]
 
 
-@pytest.mark.parametrize("make", [lambda r: articulation_trials(r, ANGLES), lambda r: grasp_trials(r, POSES, GRASP_TARGETS),
-                                  lambda r: dynamic_trials(r, SEQUENCE)])
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda r: articulation_trials(r, ANGLES),
+        lambda r: grasp_trials(r, POSES, GRASP_TARGETS),
+        lambda r: dynamic_trials(r, SEQUENCE),
+    ],
+)
 def test_no_trials_without_references_of_the_kind(make):
     assert make(refs(("box", "other"))) == []

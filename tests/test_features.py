@@ -36,7 +36,12 @@ O_POS, O_LIN, O_ANG = slice(112, 115), slice(115, 118), slice(118, 121)
 A_DIR, A_VEC, A_DIST, A_MPART, A_MBASE = slice(121, 124), slice(124, 127), 127, 128, 129
 ANGLE, ANGLE_VEL = 130, 131
 G_ROT, G_FING, G_KP, G_C, G_DC, G_ANGLE = (
-    slice(132, 135), slice(135, 180), slice(180, 243), slice(243, 259), slice(259, 275), 275,
+    slice(132, 135),
+    slice(135, 180),
+    slice(180, 243),
+    slice(243, 259),
+    slice(259, 275),
+    275,
 )
 
 
@@ -110,17 +115,33 @@ def random_state(seed: int = 0):
 
     axis = r(N, 3)
     hand = make_hand(
-        q=r(N, 51), qd=r(N, 51), wrist_pos_w=r(N, 3), wrist_rot_w=rot(), wrist_linvel_w=r(N, 3),
-        wrist_angvel_w=r(N, 3), keypoints_w=r(N, 21, 3), contact_impulse=(r(N, 16) > 0).float() * r(N, 16).abs(),
+        q=r(N, 51),
+        qd=r(N, 51),
+        wrist_pos_w=r(N, 3),
+        wrist_rot_w=rot(),
+        wrist_linvel_w=r(N, 3),
+        wrist_angvel_w=r(N, 3),
+        keypoints_w=r(N, 21, 3),
+        contact_impulse=(r(N, 16) > 0).float() * r(N, 16).abs(),
     )
     obj = make_obj(
-        part_pos_w=r(N, 3), part_rot_w=rot(), part_linvel_w=r(N, 3), part_angvel_w=r(N, 3), base_pos_w=r(N, 3),
-        base_linvel_w=r(N, 3), base_angvel_w=r(N, 3), angle=r(N), angle_vel=r(N),
-        axis_dir_w=axis / axis.norm(dim=-1, keepdim=True), axis_point_w=r(N, 3),
-        mass_part=r(N).abs(), mass_base=r(N).abs(),
+        part_pos_w=r(N, 3),
+        part_rot_w=rot(),
+        part_linvel_w=r(N, 3),
+        part_angvel_w=r(N, 3),
+        base_pos_w=r(N, 3),
+        base_linvel_w=r(N, 3),
+        base_angvel_w=r(N, 3),
+        angle=r(N),
+        angle_vel=r(N),
+        axis_dir_w=axis / axis.norm(dim=-1, keepdim=True),
+        axis_point_w=r(N, 3),
+        mass_part=r(N).abs(),
+        mass_base=r(N).abs(),
     )
-    goal = make_goal(finger_q=r(N, 45), wrist_rot_p=rot(), keypoints_p=r(N, 21, 3),
-                     contacts=(r(N, 16) > 0).float(), angle=r(N))
+    goal = make_goal(
+        finger_q=r(N, 45), wrist_rot_p=rot(), keypoints_p=r(N, 21, 3), contacts=(r(N, 16) > 0).float(), angle=r(N)
+    )
     return hand, obj, goal
 
 
@@ -178,8 +199,9 @@ def test_to_local_with_a_90_degree_rotation():
     torch.testing.assert_close(to_local(vec(0.0, 0.0, 2.0), rot), vec(0.0, 0.0, 2.0), atol=1e-6, rtol=0)
     # Different rotations per env are not mixed up.
     rots = torch.stack((rz(math.pi / 2, 1)[0], rx(math.pi / 2, 1)[0]))
-    torch.testing.assert_close(to_local(vec(0.0, 1.0, 0.0), rots), torch.tensor([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0]]),
-                               atol=1e-6, rtol=0)
+    torch.testing.assert_close(
+        to_local(vec(0.0, 1.0, 0.0), rots), torch.tensor([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0]]), atol=1e-6, rtol=0
+    )
 
 
 def test_to_local_keeps_extra_dims_and_is_rt_v():
@@ -253,8 +275,12 @@ def test_hand_features_wrist_twist_in_the_part_frame():
 
 
 def test_object_features_hand_computed():
-    hand = make_hand(wrist_pos_w=vec(1.0, 0.0, 0.0), wrist_rot_w=rz(math.pi / 2),
-                     wrist_linvel_w=vec(0.1, 0.0, 0.0), wrist_angvel_w=vec(0.0, 0.0, 1.0))
+    hand = make_hand(
+        wrist_pos_w=vec(1.0, 0.0, 0.0),
+        wrist_rot_w=rz(math.pi / 2),
+        wrist_linvel_w=vec(0.1, 0.0, 0.0),
+        wrist_angvel_w=vec(0.0, 0.0, 1.0),
+    )
     obj = make_obj(part_pos_w=vec(1.0, 2.0, 0.0), part_linvel_w=vec(0.1, 0.3, 0.0), part_angvel_w=vec(0.0, 0.0, 1.5))
     o = object_features(hand, obj)
     torch.testing.assert_close(o[:, 0:3], vec(2.0, 0.0, 0.0), atol=1e-6, rtol=0)  # (0, 2, 0) world -> wrist x
@@ -271,13 +297,20 @@ def _hand_at_goal(seed: int = 5):
     kp_p = torch.randn(N, 21, 3, generator=g) * 0.1
     q = torch.randn(N, 51, generator=g)
     hand = make_hand(
-        q=q, wrist_rot_w=part_rot @ wrist_rot_p, wrist_pos_w=part_pos + kp_p[:, 0] @ part_rot.transpose(-1, -2),
+        q=q,
+        wrist_rot_w=part_rot @ wrist_rot_p,
+        wrist_pos_w=part_pos + kp_p[:, 0] @ part_rot.transpose(-1, -2),
         keypoints_w=part_pos[:, None] + kp_p @ part_rot.transpose(-1, -2),
         contact_impulse=torch.tensor([1.0, 0.0] * 8).expand(N, 16).clone(),
     )
     obj = make_obj(part_pos_w=part_pos, part_rot_w=part_rot, angle=torch.full((N,), 0.4))
-    goal = make_goal(finger_q=q[:, 6:].clone(), wrist_rot_p=wrist_rot_p, keypoints_p=kp_p,
-                     contacts=torch.tensor([1.0, 0.0] * 8).expand(N, 16).clone(), angle=torch.full((N,), 0.4))
+    goal = make_goal(
+        finger_q=q[:, 6:].clone(),
+        wrist_rot_p=wrist_rot_p,
+        keypoints_p=kp_p,
+        contacts=torch.tensor([1.0, 0.0] * 8).expand(N, 16).clone(),
+        angle=torch.full((N,), 0.4),
+    )
     return hand, obj, goal
 
 
@@ -310,8 +343,9 @@ def test_keypoint_error_hand_computed_in_part_and_wrist_frames():
     torch.testing.assert_close(err_p, torch.tensor([0.0, -0.01, 0.0]).expand(N, 21, 3), atol=1e-7, rtol=0)
     g = goal_features(hand, obj, goal)
     # +0.01 world x is +0.01 wrist x (Rx leaves x alone).
-    torch.testing.assert_close(g[:, 48:111].reshape(N, 21, 3), torch.tensor([0.01, 0.0, 0.0]).expand(N, 21, 3),
-                               atol=1e-7, rtol=0)
+    torch.testing.assert_close(
+        g[:, 48:111].reshape(N, 21, 3), torch.tensor([0.01, 0.0, 0.0]).expand(N, 21, 3), atol=1e-7, rtol=0
+    )
     torch.testing.assert_close(g[:, 0:3], torch.zeros(N, 3), atol=1e-3, rtol=0)
 
 
@@ -372,16 +406,29 @@ def test_features_invariant_to_a_global_rigid_motion(articulation):
         return (rot @ v[..., None])[..., 0]
 
     hand2 = make_hand(
-        q=hand.q, qd=hand.qd, wrist_pos_w=move_p(hand.wrist_pos_w), wrist_rot_w=rot @ hand.wrist_rot_w,
-        wrist_linvel_w=turn(hand.wrist_linvel_w), wrist_angvel_w=turn(hand.wrist_angvel_w),
-        keypoints_w=move_p(hand.keypoints_w), contact_impulse=hand.contact_impulse,
+        q=hand.q,
+        qd=hand.qd,
+        wrist_pos_w=move_p(hand.wrist_pos_w),
+        wrist_rot_w=rot @ hand.wrist_rot_w,
+        wrist_linvel_w=turn(hand.wrist_linvel_w),
+        wrist_angvel_w=turn(hand.wrist_angvel_w),
+        keypoints_w=move_p(hand.keypoints_w),
+        contact_impulse=hand.contact_impulse,
     )
     obj2 = make_obj(
-        part_pos_w=move_p(obj.part_pos_w), part_rot_w=rot @ obj.part_rot_w, part_linvel_w=turn(obj.part_linvel_w),
-        part_angvel_w=turn(obj.part_angvel_w), base_pos_w=move_p(obj.base_pos_w),
-        base_linvel_w=turn(obj.base_linvel_w), base_angvel_w=turn(obj.base_angvel_w), angle=obj.angle,
-        angle_vel=obj.angle_vel, axis_dir_w=turn(obj.axis_dir_w), axis_point_w=move_p(obj.axis_point_w),
-        mass_part=obj.mass_part, mass_base=obj.mass_base,
+        part_pos_w=move_p(obj.part_pos_w),
+        part_rot_w=rot @ obj.part_rot_w,
+        part_linvel_w=turn(obj.part_linvel_w),
+        part_angvel_w=turn(obj.part_angvel_w),
+        base_pos_w=move_p(obj.base_pos_w),
+        base_linvel_w=turn(obj.base_linvel_w),
+        base_angvel_w=turn(obj.base_angvel_w),
+        angle=obj.angle,
+        angle_vel=obj.angle_vel,
+        axis_dir_w=turn(obj.axis_dir_w),
+        axis_point_w=move_p(obj.axis_point_w),
+        mass_part=obj.mass_part,
+        mass_base=obj.mass_base,
     )
     a = hand_object_features(hand, obj, goal, articulation)
     b = hand_object_features(hand2, obj2, goal, articulation)

@@ -70,7 +70,9 @@ def test_every_committed_reference_pose_is_inside_the_limits(side):
     assert poses
     # Reference files store 6 decimals: a pose on a limit may round 1e-7 past it.
     tol = 1e-6
-    count, worst = outside_counts(np.array(poses), np.asarray(geom.joint_lower[6:]) - tol, np.asarray(geom.joint_upper[6:]) + tol)
+    count, worst = outside_counts(
+        np.array(poses), np.asarray(geom.joint_lower[6:]) - tol, np.asarray(geom.joint_upper[6:]) + tol
+    )
     assert count.sum() == 0, {k: w for k, w in zip(joint_names(side)[6:], worst) if w > 0}
 
 
@@ -81,8 +83,9 @@ def test_mano_like_grasps_are_not_clipped(side):
         q = mirror_joint_angles_to_left(q)
     geom = open_hand_geometry(side)
     count, _ = outside_counts(q, geom.joint_lower[6:], geom.joint_upper[6:])
-    assert count.sum() / len(q) < 0.05, clipping_summary(side, q, geom.joint_lower[6:], geom.joint_upper[6:],
-                                                         joint_names(side)[6:])
+    assert count.sum() / len(q) < 0.05, clipping_summary(
+        side, q, geom.joint_lower[6:], geom.joint_upper[6:], joint_names(side)[6:]
+    )
 
 
 def test_limits_are_anatomical_not_just_wide():

@@ -105,8 +105,11 @@ def test_each_env_row_holds_its_own_object():
     for _ in range(50):
         env.step(None)  # no action: the hands hold their start pose
     z = env.obj.pose.p[:, 2].cpu()
-    bad = [(i, env.env_object_names[i], float(z[i]), float(rest_z[i])) for i in range(N)
-           if abs(z[i] - rest_z[i]) > SETTLE_Z_ATOL]
+    bad = [
+        (i, env.env_object_names[i], float(z[i]), float(rest_z[i]))
+        for i in range(N)
+        if abs(z[i] - rest_z[i]) > SETTLE_Z_ATOL
+    ]
     assert not bad, f"rows whose object is not at its rest height (row, object, z, rest z): {bad}"
     env.close()
 
@@ -127,9 +130,13 @@ def test_each_env_row_holds_its_own_contacts_and_hand():
     state = env.current_state.hands["right"]
     touching = (state.contact_impulse > 0).any(-1).cpu()
     wrist_z = state.wrist_pos_w[:, 2].cpu()
-    assert not touching[lifted].any(), f"lifted envs with contacts: {torch.nonzero(touching & lifted).flatten().tolist()}"
-    assert touching[~lifted].all(), f"holding envs without contacts: {torch.nonzero(~touching & ~lifted).flatten().tolist()}"
-    assert (wrist_z[lifted].min() > wrist_z[~lifted].max() + 0.2), wrist_z.tolist()
+    assert not touching[lifted].any(), (
+        f"lifted envs with contacts: {torch.nonzero(touching & lifted).flatten().tolist()}"
+    )
+    assert touching[~lifted].all(), (
+        f"holding envs without contacts: {torch.nonzero(~touching & ~lifted).flatten().tolist()}"
+    )
+    assert wrist_z[lifted].min() > wrist_z[~lifted].max() + 0.2, wrist_z.tolist()
     env.close()
 
 
@@ -173,14 +180,18 @@ def test_phase1_with_two_hands_trains_both_gpu_envs_in_one_process():
     from src.train import build_runner
     from tests.conftest import compose_cfg
 
-    cfg = compose_cfg(["experiment=smoke", "sim=gpu", "sim.num_envs=32", "task.hands=[right,left]",
-                       "curriculum=phase1"])
+    cfg = compose_cfg(
+        ["experiment=smoke", "sim=gpu", "sim.num_envs=32", "task.hands=[right,left]", "curriculum=phase1"]
+    )
     runner = build_runner(cfg, phases_from_config(cfg)[0])
     assert [g.sides for g in runner.groups] == [("right",), ("left",)]
     stats = []
     runner.learn(1, lambda it, s: stats.append(s))
-    assert stats and all(torch.isfinite(torch.as_tensor(v)).all() for v in stats[-1].values()
-                         if isinstance(v, (int, float, torch.Tensor)))
+    assert stats and all(
+        torch.isfinite(torch.as_tensor(v)).all()
+        for v in stats[-1].values()
+        if isinstance(v, (int, float, torch.Tensor))
+    )
     for group in runner.groups:
         group.close()
 
@@ -192,22 +203,28 @@ def _pinned_episode(backend: str, num_envs: int):
     zeros = torch.zeros(num_envs, 51, device=env.device)
     for _ in range(ROLLOUT_STEPS):
         _, reward, _, _, info = env.step({"right": zeros})
-    out = dict(first=first.tolist(), q=env.current_state.hands["right"].q[0].cpu().tolist(),
-               angle=float(info["angle"][0]), reward=float(reward[0]),
-               contact=float(info["reward_terms"]["right"]["reward/contact_fraction"][0]))
+    out = dict(
+        first=first.tolist(),
+        q=env.current_state.hands["right"].q[0].cpu().tolist(),
+        angle=float(info["angle"][0]),
+        reward=float(reward[0]),
+        contact=float(info["reward_terms"]["right"]["reward/contact_fraction"][0]),
+    )
     env.close()
     return out
 
 
 def cpu_episode_in_a_fresh_process() -> dict:
     """The CPU half of the parity test, in a process that never touches the GPU (no test order)."""
-    code = ("import json; from tests.test_gpu import _pinned_episode; "
-            "print('RESULT', json.dumps(_pinned_episode('physx_cpu', 1)))")
+    code = (
+        "import json; from tests.test_gpu import _pinned_episode; "
+        "print('RESULT', json.dumps(_pinned_episode('physx_cpu', 1)))"
+    )
     env = {**os.environ, "CUDA_VISIBLE_DEVICES": ""}
     proc = subprocess.run([sys.executable, "-c", code], cwd=REPO, env=env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
     line = [ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT ")][-1]
-    return json.loads(line[len("RESULT "):])
+    return json.loads(line[len("RESULT ") :])
 
 
 def test_cpu_and_gpu_run_the_same_seeded_episode():

@@ -27,8 +27,9 @@ MAX_FILES = 8
 def run_check(tmp_path, *args, **env):
     full_env = {k: v for k, v in os.environ.items() if not k.startswith("GPU_")}
     full_env.update({"OUT": str(tmp_path / "out"), "PYTHON": sys.executable, **env})
-    return subprocess.run(["bash", str(SCRIPT), *args], cwd=REPO, env=full_env, capture_output=True, text=True,
-                          timeout=900)
+    return subprocess.run(
+        ["bash", str(SCRIPT), *args], cwd=REPO, env=full_env, capture_output=True, text=True, timeout=900
+    )
 
 
 def plan(stdout: str) -> dict[str, int]:
@@ -55,9 +56,14 @@ def test_dry_run_starts_with_the_fail_fast_step_and_fits_the_call(tmp_path):
     # Each row its own process, all into one CSV and one JSON-lines file.
     for label, k in (("1h", 1024), ("1h", 4096), ("2h", 1024), ("2h", 4096)):
         line = next(ln for ln in proc.stdout.splitlines() if ln.startswith(f"step bench-{label}-{k} "))
-        assert f"sim.num_envs={k} " in line and "bench.csv=" in line and re.search(r"bench\.jsonl=\S+/out/measures", line)
-        which = ("bench.hands=[right,left] bench.fix_base=false bench.object=null" if label == "2h"
-                 else "bench.hands=[right] bench.fix_base=true bench.object=box")
+        assert (
+            f"sim.num_envs={k} " in line and "bench.csv=" in line and re.search(r"bench\.jsonl=\S+/out/measures", line)
+        )
+        which = (
+            "bench.hands=[right,left] bench.fix_base=false bench.object=null"
+            if label == "2h"
+            else "bench.hands=[right] bench.fix_base=true bench.object=box"
+        )
         assert which in line
     assert "sim=cpu sim.num_envs=8 sim.device=cuda" in proc.stdout  # the learners on CUDA, CPU envs
     assert re.search(r"step_math_bench\.py --device cuda --envs 1024 4096 --modes eager compiled", proc.stdout)
@@ -96,7 +102,10 @@ def tiny_wheel(folder: Path) -> Path:
     with zipfile.ZipFile(path, "w") as z:
         z.writestr("gpucheckdemo/__init__.py", "")
         z.writestr("gpucheckdemo-0.1.dist-info/METADATA", "Metadata-Version: 2.1\nName: gpucheckdemo\nVersion: 0.1\n")
-        z.writestr("gpucheckdemo-0.1.dist-info/WHEEL", "Wheel-Version: 1.0\nGenerator: test\nRoot-Is-Purelib: true\nTag: py3-none-any\n")
+        z.writestr(
+            "gpucheckdemo-0.1.dist-info/WHEEL",
+            "Wheel-Version: 1.0\nGenerator: test\nRoot-Is-Purelib: true\nTag: py3-none-any\n",
+        )
         z.writestr("gpucheckdemo-0.1.dist-info/RECORD", "")
     return path
 
@@ -104,8 +113,9 @@ def tiny_wheel(folder: Path) -> Path:
 @pytest.mark.skipif(torch.cuda.is_available(), reason="checks the no-CUDA exit; this machine has CUDA")
 def test_without_cuda_the_first_step_stops_the_check_with_exit_2(tmp_path):
     tiny_wheel(tmp_path / "whl")
-    proc = run_check(tmp_path, GPU_WHL_DIR=str(tmp_path / "whl"), GPU_SITE=str(tmp_path / "site"),
-                     GPU_TIMEOUT_VERSIONS="60")
+    proc = run_check(
+        tmp_path, GPU_WHL_DIR=str(tmp_path / "whl"), GPU_SITE=str(tmp_path / "site"), GPU_TIMEOUT_VERSIONS="60"
+    )
     assert proc.returncode == 2, (proc.stdout + proc.stderr)[-2000:]
     out = tmp_path / "out"
     assert (tmp_path / "site" / "gpucheckdemo" / "__init__.py").exists()
@@ -158,8 +168,16 @@ def test_benchmark_emits_each_measure_as_it_finishes(monkeypatch):
         raise RuntimeError("killed in train")
 
     monkeypatch.setattr(bench, "measure_train", broken)
-    cfg = compose_cfg(["bench.measure=[env,train]", "bench.steps=2", "bench.repeats=1", "bench.rollout_steps=2",
-                       "bench.train_iterations=1"], config_name="bench")
+    cfg = compose_cfg(
+        [
+            "bench.measure=[env,train]",
+            "bench.steps=2",
+            "bench.repeats=1",
+            "bench.rollout_steps=2",
+            "bench.train_iterations=1",
+        ],
+        config_name="bench",
+    )
     lines = []
     with pytest.raises(RuntimeError, match="killed in train"):
         bench.run_benchmark(cfg, emit=lines.append)
@@ -171,12 +189,37 @@ def test_benchmark_emits_each_measure_as_it_finishes(monkeypatch):
 def test_step_math_bench_emits_a_line_per_mode_and_size(tmp_path):
     step_math = load_script("step_math_bench")
     jsonl = tmp_path / "m.jsonl"
-    assert step_math.main(["--device", "cpu", "--envs", "3", "5", "--modes", "eager", "--calls", "1",
-                           "--hands", "right", "left", "--free-base", "--jsonl", str(jsonl)]) == 0
+    assert (
+        step_math.main(
+            [
+                "--device",
+                "cpu",
+                "--envs",
+                "3",
+                "5",
+                "--modes",
+                "eager",
+                "--calls",
+                "1",
+                "--hands",
+                "right",
+                "left",
+                "--free-base",
+                "--jsonl",
+                str(jsonl),
+            ]
+        )
+        == 0
+    )
     lines = [json.loads(t) for t in jsonl.read_text().splitlines()]
     assert [(ln["mode"], ln["num_envs"]) for ln in lines] == [("eager", 3), ("eager", 5)]
-    assert all(ln["step_math_us"] > 0 and ln["action_math_us"] > 0 and ln["hands"] == ["right", "left"]
-               and ln["fix_base"] is False for ln in lines)
+    assert all(
+        ln["step_math_us"] > 0
+        and ln["action_math_us"] > 0
+        and ln["hands"] == ["right", "left"]
+        and ln["fix_base"] is False
+        for ln in lines
+    )
 
 
 # ------------------------------------------------------------------ the report
@@ -193,25 +236,55 @@ def test_report_lists_overflow_and_fatal_lines_and_falls_back_to_the_json_lines(
     out, logs = tmp_path / "out", tmp_path / "logs"
     out.mkdir()
     logs.mkdir()
-    (out / "bench.csv").write_text('task,object,hands,fix_base,backend,compile,num_envs,workers,device,learner_device,'
-                                   'build_s,env_steps_per_s\narticulate,box,"[""right""]",True,physx_cuda,False,1024,1,'
-                                   'H100,cuda,3.5,51234.5\n')
-    run = {"task": "articulate", "object": "box+laptop", "hands": ["right", "left"], "fix_base": False,
-           "backend": "physx_cuda", "compile": False, "num_envs": 4096, "workers": 1, "device": "H100",
-           "learner_device": "cuda"}
-    measures = [{"measure": "first", "ok": True, "failed": None, "error": None, "build_s": 2.0},
-                {"measure": "build", **run, "build_s": 41.25}, {"measure": "first_reset", **run, "first_reset_s": 2.5},
-                {"measure": "build", **{**run, "num_envs": 1024, "hands": ["right"], "fix_base": True, "object": "box"},
-                 "build_s": 3.5},  # the finished run's lines: its CSV row stands for them
-                {"measure": "step_math", "mode": "compiled", "num_envs": 4096, "hands": ["right", "left"],
-                 "device": "H100", "step_math_us": 210.0, "action_math_us": 40.0, "rows_per_s": 19500000,
-                 "compile_s": 31.0, "max_obs_diff": 1e-6}]
+    (out / "bench.csv").write_text(
+        "task,object,hands,fix_base,backend,compile,num_envs,workers,device,learner_device,"
+        'build_s,env_steps_per_s\narticulate,box,"[""right""]",True,physx_cuda,False,1024,1,'
+        "H100,cuda,3.5,51234.5\n"
+    )
+    run = {
+        "task": "articulate",
+        "object": "box+laptop",
+        "hands": ["right", "left"],
+        "fix_base": False,
+        "backend": "physx_cuda",
+        "compile": False,
+        "num_envs": 4096,
+        "workers": 1,
+        "device": "H100",
+        "learner_device": "cuda",
+    }
+    measures = [
+        {"measure": "first", "ok": True, "failed": None, "error": None, "build_s": 2.0},
+        {"measure": "build", **run, "build_s": 41.25},
+        {"measure": "first_reset", **run, "first_reset_s": 2.5},
+        {
+            "measure": "build",
+            **{**run, "num_envs": 1024, "hands": ["right"], "fix_base": True, "object": "box"},
+            "build_s": 3.5,
+        },  # the finished run's lines: its CSV row stands for them
+        {
+            "measure": "step_math",
+            "mode": "compiled",
+            "num_envs": 4096,
+            "hands": ["right", "left"],
+            "device": "H100",
+            "step_math_us": 210.0,
+            "action_math_us": 40.0,
+            "rows_per_s": 19500000,
+            "compile_s": 31.0,
+            "max_obs_diff": 1e-6,
+        },
+    ]
     (out / "measures.jsonl").write_text("".join(json.dumps(m) + "\n" for m in measures) + '{"measure": "env", "tas')
     (logs / "bench-2h-4096.log").write_text("building\n" + "\n".join(PHYSX_LINES) + "\n")
     (logs / "pytest.log").write_text("6 passed in 80s\n")
     (logs / "gpu_check.log").write_text("\n".join(PHYSX_LINES) + "\n")  # repeats the steps' output: not counted
-    proc = subprocess.run([sys.executable, str(REPO / "scripts" / "gpu_report.py"), str(out), str(logs)],
-                          capture_output=True, text=True, timeout=60)
+    proc = subprocess.run(
+        [sys.executable, str(REPO / "scripts" / "gpu_report.py"), str(out), str(logs)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert proc.returncode == 0, proc.stderr
     report = (out / "report.txt").read_text()
     assert report.startswith("first step: ok")
@@ -234,12 +307,26 @@ def test_report_lists_overflow_and_fatal_lines_and_falls_back_to_the_json_lines(
 def test_forced_run_on_the_cpu_runs_both_paths_and_returns_at_most_8_files(tmp_path):
     """GPU_CHECK_FORCE=1, both paths, every step pointed at the CPU: the real run's files, end to end."""
     tiny_wheel(tmp_path / "whl")
-    proc = run_check(tmp_path, GPU_WHL_DIR=str(tmp_path / "whl"), GPU_SITE=str(tmp_path / "site"), GPU_CHECK_FORCE="1",
-                     GPU_CHECK_PATH="both", GPU_BENCH_ENVS="1", GPU_CHECK_DEVICE="cpu", GPU_LEARNER_WORKERS="1",
-                     GPU_STEP_MATH_ENVS="4", GPU_STEP_MATH_MODES="eager", GPU_CHECK_DEADLINE="1200",
-                     GPU_TIMEOUT_VERSIONS="120", GPU_TIMEOUT_PYTEST="300", GPU_TIMEOUT_BENCH_1H_1="200",
-                     GPU_TIMEOUT_BENCH_2H_1="300", GPU_TIMEOUT_LEARNERS="200", GPU_TIMEOUT_STEP_MATH="200",
-                     GPU_BENCH_EXTRA="sim.backend=physx_cpu sim.device=cpu bench.steps=3 bench.rollout_steps=3")
+    proc = run_check(
+        tmp_path,
+        GPU_WHL_DIR=str(tmp_path / "whl"),
+        GPU_SITE=str(tmp_path / "site"),
+        GPU_CHECK_FORCE="1",
+        GPU_CHECK_PATH="both",
+        GPU_BENCH_ENVS="1",
+        GPU_CHECK_DEVICE="cpu",
+        GPU_LEARNER_WORKERS="1",
+        GPU_STEP_MATH_ENVS="4",
+        GPU_STEP_MATH_MODES="eager",
+        GPU_CHECK_DEADLINE="1200",
+        GPU_TIMEOUT_VERSIONS="120",
+        GPU_TIMEOUT_PYTEST="300",
+        GPU_TIMEOUT_BENCH_1H_1="200",
+        GPU_TIMEOUT_BENCH_2H_1="300",
+        GPU_TIMEOUT_LEARNERS="200",
+        GPU_TIMEOUT_STEP_MATH="200",
+        GPU_BENCH_EXTRA="sim.backend=physx_cpu sim.device=cpu bench.steps=3 bench.rollout_steps=3",
+    )
     out = tmp_path / "out"
     summary = (out / "summary.txt").read_text()
     assert proc.returncode == 1, summary  # the first step failed (no CUDA), pytest skipped every test
@@ -250,8 +337,15 @@ def test_forced_run_on_the_cpu_runs_both_paths_and_returns_at_most_8_files(tmp_p
     assert len(files) <= MAX_FILES and "current.log" not in files
     assert files >= {"summary.txt", "measures.jsonl", "report.txt", "physx.txt", "bench.csv", "logs.tgz"}
     measures = [json.loads(t) for t in (out / "measures.jsonl").read_text().splitlines()]
-    assert {m["measure"] for m in measures} >= {"build", "first_reset", "env", "physx", "train", "inference",
-                                                "step_math"}
+    assert {m["measure"] for m in measures} >= {
+        "build",
+        "first_reset",
+        "env",
+        "physx",
+        "train",
+        "inference",
+        "step_math",
+    }
     report = (out / "report.txt").read_text()
     assert re.search(r"^1 \| right\+left \| False \| 8 objects \| physx_cpu \| cpu", report, re.M), report
     assert (out / "physx.txt").read_text() == "none\n"
@@ -259,8 +353,17 @@ def test_forced_run_on_the_cpu_runs_both_paths_and_returns_at_most_8_files(tmp_p
 
     with tarfile.open(out / "logs.tgz") as tar:
         logs = {Path(m.name).name for m in tar.getmembers()}
-    assert logs >= {"setup.log", "first.log", "versions.log", "pytest.log", "bench-1h-1.log", "bench-2h-1.log",
-                    "learners.log", "step-math.log", "gpu_check.log"}
+    assert logs >= {
+        "setup.log",
+        "first.log",
+        "versions.log",
+        "pytest.log",
+        "bench-1h-1.log",
+        "bench-2h-1.log",
+        "learners.log",
+        "step-math.log",
+        "gpu_check.log",
+    }
 
 
 @pytest.mark.slow
@@ -272,11 +375,20 @@ def test_the_dry_runs_benchmark_commands_run_here_on_the_cpu_backend(tmp_path):
     for name in ("bench-1h-256", "bench-2h-256"):
         line = next(ln for ln in proc.stdout.splitlines() if ln.startswith(f"step {name} "))
         overrides = line.split("-m src.bench", 1)[1].split()
-        cpu = ["sim=cpu" if o == "sim=gpu" else "sim.num_envs=1" if o.startswith("sim.num_envs=") else o
-               for o in overrides if not o.startswith(("hydra.", "bench.csv=", "bench.jsonl="))]
+        cpu = [
+            "sim=cpu" if o == "sim=gpu" else "sim.num_envs=1" if o.startswith("sim.num_envs=") else o
+            for o in overrides
+            if not o.startswith(("hydra.", "bench.csv=", "bench.jsonl="))
+        ]
         row = run_benchmark(compose_cfg(cpu + ["bench.steps=3"], config_name="bench"))
-        for key in ("build_s", "first_reset_s", "env_steps_per_s", "raw_steps_per_s", "physx_steps_per_s",
-                    "train_steps_per_s"):
+        for key in (
+            "build_s",
+            "first_reset_s",
+            "env_steps_per_s",
+            "raw_steps_per_s",
+            "physx_steps_per_s",
+            "train_steps_per_s",
+        ):
             assert row[key] > 0, (name, key)
 
 
@@ -299,6 +411,7 @@ def test_the_commands_in_docs_gpu_compose():
 def test_docs_show_the_dry_run_as_it_prints():
     """docs/gpu.md quotes `bash scripts/gpu_check.sh --dry-run` verbatim (default knobs, OUT unset)."""
     env = {k: v for k, v in os.environ.items() if not k.startswith("GPU_") and k != "OUT"}
-    proc = subprocess.run(["bash", str(SCRIPT), "--dry-run"], cwd=REPO, env=env, capture_output=True, text=True,
-                          timeout=60)
+    proc = subprocess.run(
+        ["bash", str(SCRIPT), "--dry-run"], cwd=REPO, env=env, capture_output=True, text=True, timeout=60
+    )
     assert proc.returncode == 0 and proc.stdout in (REPO / "docs" / "gpu.md").read_text()

@@ -57,9 +57,18 @@ def test_batched_articulations_keeps_uncovered_ones_and_each_view_once():
 
 def test_gpu_step_uploads_only_the_drive_targets():
     uploads = []
-    px = SimpleNamespace(**{name: (lambda n=name: uploads.append(n)) for name in (
-        "gpu_apply_articulation_target_position", "gpu_apply_articulation_qpos", "gpu_apply_articulation_qvel",
-        "gpu_apply_rigid_dynamic_data", "gpu_apply_articulation_root_pose")})
+    px = SimpleNamespace(
+        **{
+            name: (lambda n=name: uploads.append(n))
+            for name in (
+                "gpu_apply_articulation_target_position",
+                "gpu_apply_articulation_qpos",
+                "gpu_apply_articulation_qvel",
+                "gpu_apply_rigid_dynamic_data",
+                "gpu_apply_articulation_root_pose",
+            )
+        }
+    )
     apply_drive_targets(SimpleNamespace(gpu_sim_enabled=True, px=px))
     assert uploads == ["gpu_apply_articulation_target_position"]
     apply_drive_targets(SimpleNamespace(gpu_sim_enabled=False, px=px))

@@ -41,8 +41,12 @@ def grasps_by_hands(refs) -> dict[str, int]:
 def box_press():
     """The box and a two-hand press (palms squeezing the side faces) that the committed references kept."""
     asset = object_asset("box")
-    kept = [r.provenance["approach"] for files in committed("box").values() for r in files
-            if r.kind == "grasp" and len(r.active_sides) == 2 and r.provenance["approach"].startswith("press_")]
+    kept = [
+        r.provenance["approach"]
+        for files in committed("box").values()
+        for r in files
+        if r.kind == "grasp" and len(r.active_sides) == 2 and r.provenance["approach"].startswith("press_")
+    ]
     right, left = next((r, left) for r, left in two_hand_approaches(asset) if r.name == sorted(kept)[0])
     return asset, {"right": right, "left": left}
 
@@ -68,8 +72,10 @@ def test_a_grasp_with_open_fingers_and_no_press_is_rejected(box_press):
 
 def test_a_hand_placed_inside_the_object_is_rejected_for_penetration(box_press):
     asset, approaches = box_press
-    inside = {s: dataclasses.replace(a, wrist_pos_w=a.wrist_pos_w + np.array([0.0, 0.03 if s == "right" else -0.03, 0.0]))
-              for s, a in approaches.items()}
+    inside = {
+        s: dataclasses.replace(a, wrist_pos_w=a.wrist_pos_w + np.array([0.0, 0.03 if s == "right" else -0.03, 0.0]))
+        for s, a in approaches.items()
+    }
     result = run_trial(HandObjectSim(asset, ("right", "left")), inside)
     assert not result.kept and "penetration" in result.reason
 
@@ -96,7 +102,9 @@ def test_committed_grasps_act_on_the_base_and_cooperative_ones_hold_it(name):
     for r in refs:
         if r.kind == "grasp":
             assert r.part == "bottom" and all(sum(h.contacts) >= 2 for h in r.hands.values())
-    cooperative = [r for r in refs if any(r.hand_part(s) == "bottom" for s in r.active_sides) and r.kind == "articulate"]
+    cooperative = [
+        r for r in refs if any(r.hand_part(s) == "bottom" for s in r.active_sides) and r.kind == "articulate"
+    ]
     assert {next(s for s in r.active_sides if r.hand_part(s) == "top") for r in cooperative} == {"right", "left"}
     for r in cooperative:
         holder = next(s for s in r.active_sides if r.hand_part(s) == "bottom")
@@ -160,10 +168,14 @@ def test_regenerating_one_object_is_deterministic_and_matches_the_committed_file
     assert "[references] ketchup          grasp        right        kept" in out
     main(["--only", "ketchup", "--out", str(tmp_path / "b")])
     for split in SPLITS:
-        assert (tmp_path / "a" / split / "ketchup.json").read_bytes() == (tmp_path / "b" / split / "ketchup.json").read_bytes()
+        assert (tmp_path / "a" / split / "ketchup.json").read_bytes() == (
+            tmp_path / "b" / split / "ketchup.json"
+        ).read_bytes()
 
-    assert_same_reference_kinds(reference_kind_counts(*[tmp_path / "a" / split / "ketchup.json" for split in SPLITS]),
-                                reference_kind_counts(*[ROOT / split / "ketchup.json" for split in SPLITS]))
+    assert_same_reference_kinds(
+        reference_kind_counts(*[tmp_path / "a" / split / "ketchup.json" for split in SPLITS]),
+        reference_kind_counts(*[ROOT / split / "ketchup.json" for split in SPLITS]),
+    )
 
 
 def test_only_the_split_layout_is_committed():

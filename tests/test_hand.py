@@ -113,7 +113,7 @@ def test_limits_ordered_and_mirrored():
     assert right["right_pinky1_y"] == pytest.approx(np.radians((-40.0, 30.0)), abs=1e-8)
     assert right["right_thumb1_x"] == pytest.approx(np.radians((-30.0, 95.0)), abs=1e-8)
     for name_r, (lo, hi) in right.items():
-        name_l = "left" + name_r[len("right"):]
+        name_l = "left" + name_r[len("right") :]
         expected = (lo, hi) if name_r.endswith("x") or "_wrist_t" in name_r else (-hi, -lo)
         assert left[name_l] == pytest.approx(expected), name_l
 
@@ -223,9 +223,7 @@ def test_sapien_joint_order(articulations, side):
     # SAPIEN reports breadth-first, not the canonical depth-first order.
     assert reported == sapien_joint_names(side)
     assert sorted(reported) == sorted(joint_names(side))
-    np.testing.assert_array_equal(
-        np.array(joint_names(side))[canonical_to_sapien_index(side)], reported
-    )
+    np.testing.assert_array_equal(np.array(joint_names(side))[canonical_to_sapien_index(side)], reported)
     np.testing.assert_array_equal(np.array(reported)[sapien_to_canonical_index(side)], joint_names(side))
     assert len(art.links) == 57
     assert sum(link.mass for link in art.links) == pytest.approx(0.3536, abs=1e-3)

@@ -74,7 +74,9 @@ def test_zero_pose_keypoints_are_cumulative_offsets(side, kin):
     np.testing.assert_allclose(kp[0, 0].numpy(), 0.0)
     for f, i in enumerate(TIP_KEYPOINT_INDICES):
         np.testing.assert_allclose(
-            kp[0, i].numpy(), geometry.finger_joint_offsets[3 * f : 3 * f + 3].sum(0) + geometry.tip_offsets[f], atol=1e-7
+            kp[0, i].numpy(),
+            geometry.finger_joint_offsets[3 * f : 3 * f + 3].sum(0) + geometry.tip_offsets[f],
+            atol=1e-7,
         )
 
 
@@ -110,7 +112,9 @@ def test_flexing_one_joint_hand_computed(side, kin):
     torch.testing.assert_close(kp[5:], rest[5:], atol=1e-7, rtol=0)
     # Flexion brings the finger toward the palm side (-y).
     assert kp[4, 1] < rest[4, 1] - 0.01
-    np.testing.assert_allclose(np.linalg.norm(geometry.finger_joint_offsets[2]), (kp[3] - kp[2]).norm().item(), atol=1e-6)
+    np.testing.assert_allclose(
+        np.linalg.norm(geometry.finger_joint_offsets[2]), (kp[3] - kp[2]).norm().item(), atol=1e-6
+    )
 
 
 def test_bone_lengths_are_pose_invariant(side, kin):
@@ -128,7 +132,9 @@ def test_bone_lengths_are_pose_invariant(side, kin):
 
 def test_wrist_pose_root_hand_computed(side, kin):
     q = torch.zeros(3, NUM_DOF)
-    q[:, :6] = torch.tensor([[0.1, -0.2, 0.3, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.5], [0.0, 0.0, 0.0, 0.2, -0.4, 0.6]])
+    q[:, :6] = torch.tensor(
+        [[0.1, -0.2, 0.3, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.5], [0.0, 0.0, 0.0, 0.2, -0.4, 0.6]]
+    )
     pos, rot = kin.wrist_pose_root(q)
     assert pos.shape == (3, 3) and rot.shape == (3, 3, 3)
     torch.testing.assert_close(pos, q[:, :3])
@@ -177,9 +183,7 @@ def _pose_matrix(pose) -> np.ndarray:
 def _sapien_links(art, side, q_canonical):
     art.set_qpos(np.asarray(q_canonical, dtype=np.float32)[canonical_to_sapien_index(side)])
     # The joint order round-trips through SAPIEN's own (breadth-first) order.
-    np.testing.assert_allclose(
-        np.asarray(art.get_qpos())[sapien_to_canonical_index(side)], q_canonical, atol=1e-6
-    )
+    np.testing.assert_allclose(np.asarray(art.get_qpos())[sapien_to_canonical_index(side)], q_canonical, atol=1e-6)
     return {link.name: _pose_matrix(link.entity_pose) for link in art.links}
 
 

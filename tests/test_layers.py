@@ -17,8 +17,11 @@ SRC = Path(__file__).resolve().parents[1] / "src"
 #: Top to bottom. A module may import from its own layer's modules and from any layer below; in an
 #: ``independent`` layer its members may not import each other either.
 LAYERS: list[tuple[str, tuple[str, ...], bool]] = [
-    ("entry points", ("src.train", "src.evaluate", "src.bench", "src.generate", "src.prepare", "src.tables",
-                      "src.viz.figures"), True),
+    (
+        "entry points",
+        ("src.train", "src.evaluate", "src.bench", "src.generate", "src.prepare", "src.tables", "src.viz.figures"),
+        True,
+    ),
     ("pictures", ("src.viz",), False),
     ("command line", ("src.cli",), False),
     ("config checks", ("src.config_check",), False),
@@ -52,7 +55,9 @@ def imports(path: Path) -> list[tuple[int, str]]:
     for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
         if isinstance(node, ast.Import):
             found += [(node.lineno, a.name) for a in node.names if a.name.split(".")[0] == "src"]
-        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module and node.module.split(".")[0] == "src":
+        elif (
+            isinstance(node, ast.ImportFrom) and node.level == 0 and node.module and node.module.split(".")[0] == "src"
+        ):
             # ``from src.eval import metrics`` imports the module src.eval.metrics
             found += [(node.lineno, f"{node.module}.{a.name}") for a in node.names]
     return found
@@ -76,8 +81,7 @@ def back_edges(files, root: Path = SRC) -> list[str]:
                 continue
             name, _, independent = LAYERS[theirs[0]]
             if theirs[0] < mine[0]:
-                bad.append(f"{where}:{line} imports {target} ({name}), a layer above "
-                           f"{LAYERS[mine[0]][0]}")
+                bad.append(f"{where}:{line} imports {target} ({name}), a layer above {LAYERS[mine[0]][0]}")
             elif theirs[0] == mine[0] and independent:
                 bad.append(f"{where}:{line} imports {target}: {name} do not import each other")
     return bad
@@ -91,17 +95,24 @@ def test_every_import_points_down_the_layers():
 
 def test_no_module_imports_an_entry_point():
     entry_points = LAYERS[0][1]
-    hits = [f"{path.relative_to(SRC.parent)}:{line} imports {target}" for path in sorted(SRC.rglob("*.py"))
-            for line, target in imports(path) if any(target == e or target.startswith(e + ".") for e in entry_points)]
+    hits = [
+        f"{path.relative_to(SRC.parent)}:{line} imports {target}"
+        for path in sorted(SRC.rglob("*.py"))
+        for line, target in imports(path)
+        if any(target == e or target.startswith(e + ".") for e in entry_points)
+    ]
     assert hits == []
 
 
-@pytest.mark.parametrize("source,fragment", [
-    ("from src.train import agent_train_cfg\n", "imports src.train.agent_train_cfg (entry points), a layer above"),
-    ("def f():\n    from src.evaluate import main\n", "imports src.evaluate.main (entry points)"),
-    ("import src.bench\n", "imports src.bench (entry points)"),
-    ("from src.eval import report\n", "imports src.eval.report (evaluation), a layer above"),
-])
+@pytest.mark.parametrize(
+    "source,fragment",
+    [
+        ("from src.train import agent_train_cfg\n", "imports src.train.agent_train_cfg (entry points), a layer above"),
+        ("def f():\n    from src.evaluate import main\n", "imports src.evaluate.main (entry points)"),
+        ("import src.bench\n", "imports src.bench (entry points)"),
+        ("from src.eval import report\n", "imports src.eval.report (evaluation), a layer above"),
+    ],
+)
 def test_a_new_back_edge_fails(source, fragment, tmp_path):
     # A module written into the tasks layer (src/envs/) with an import that points up.
     fake = tmp_path / "src" / "envs" / "sneaky.py"

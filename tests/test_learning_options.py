@@ -15,8 +15,16 @@ SCALES = {"wrist_translation": 0.005, "wrist_rotation": 0.01, "fingers": 0.015}
 
 
 def articulate(**kw):
-    return gym.make("ArtiGrasp-Articulate-v1", hands=("right",), objects=("box",), num_envs=1,
-                    sim_backend="physx_cpu", residual_base="reference", action_scales=SCALES, **kw).unwrapped
+    return gym.make(
+        "ArtiGrasp-Articulate-v1",
+        hands=("right",),
+        objects=("box",),
+        num_envs=1,
+        sim_backend="physx_cpu",
+        residual_base="reference",
+        action_scales=SCALES,
+        **kw,
+    ).unwrapped
 
 
 def final_angle(env, push: torch.Tensor, steps: int) -> float:

@@ -132,4 +132,6 @@ def test_mirroring_matches_reflected_rotation():
     # The same sign flip mirrors MANO axis-angles, so mirroring commutes with conversion.
     aa = Rotation.random(15, random_state=6).as_rotvec() * 0.8
     direct = mano_pose_to_joint_angles(mirror_joint_angles_to_left(aa.reshape(-1)))
-    np.testing.assert_allclose(direct, mirror_joint_angles_to_left(mano_pose_to_joint_angles(aa.reshape(-1))), atol=1e-9)
+    np.testing.assert_allclose(
+        direct, mirror_joint_angles_to_left(mano_pose_to_joint_angles(aa.reshape(-1))), atol=1e-9
+    )

@@ -74,7 +74,11 @@ def test_same_joints_order_and_limits_as_the_open_hand(built, side):
     ref = open_hand_geometry(side)
     np.testing.assert_array_equal(geom.joint_lower, ref.joint_lower)
     np.testing.assert_array_equal(geom.joint_upper, ref.joint_upper)
-    assert 0.2 < sum(geom.link_masses[f"{side}_{n}"] for n in ["palm"] + [f"{f}{k}" for f in FINGERS for k in (1, 2, 3)]) <= 0.35 + 1e-9
+    assert (
+        0.2
+        < sum(geom.link_masses[f"{side}_{n}"] for n in ["palm"] + [f"{f}{k}" for f in FINGERS for k in (1, 2, 3)])
+        <= 0.35 + 1e-9
+    )
 
 
 @pytest.mark.parametrize("side", SIDES)
@@ -132,7 +136,9 @@ def test_left_hand_is_the_mirror_of_the_right(built):
     _, models = built
     right, left = (load_hand_geometry(built[0] / f"mano_{s}.geometry.json") for s in SIDES)
     np.testing.assert_allclose(left.finger_joint_offsets, right.finger_joint_offsets * [-1, 1, 1], atol=1e-12)
-    np.testing.assert_allclose(models["left"].hands_mean.reshape(15, 3), models["right"].hands_mean.reshape(15, 3) * [1, -1, -1])
+    np.testing.assert_allclose(
+        models["left"].hands_mean.reshape(15, 3), models["right"].hands_mean.reshape(15, 3) * [1, -1, -1]
+    )
 
 
 def test_pose_mano_rest_and_root(built):

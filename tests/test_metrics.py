@@ -20,18 +20,27 @@ def quat_about(axis, angle):
     return [math.cos(angle / 2), *(math.sin(angle / 2) * axis)]
 
 
-def motion(protocol, pos, angle=None, quat=None, target_pos=(0, 0, 0), target_quat=IDENTITY, target_angle=0.0,
-           initial_pos=None):
+def motion(
+    protocol, pos, angle=None, quat=None, target_pos=(0, 0, 0), target_quat=IDENTITY, target_angle=0.0, initial_pos=None
+):
     pos = np.asarray(pos, dtype=float)
     steps = len(pos)
     quat = np.tile(IDENTITY, (steps, 1)) if quat is None else np.asarray(quat, dtype=float)
     initial = list(pos[0] if initial_pos is None else initial_pos) + IDENTITY
-    return Motion(hand_qpos={"right": np.zeros((steps, 51))}, active={"right": True, "left": False},
-                  object_base_pose=np.concatenate((pos, quat), 1),
-                  object_angle=np.zeros(steps) if angle is None else np.asarray(angle, dtype=float),
-                  time=np.arange(steps) * 0.01,
-                  metadata={"protocol": protocol, "object": "box", "initial_base_pose": initial,
-                            "target_base_pose": list(target_pos) + list(target_quat), "target_angle": target_angle})
+    return Motion(
+        hand_qpos={"right": np.zeros((steps, 51))},
+        active={"right": True, "left": False},
+        object_base_pose=np.concatenate((pos, quat), 1),
+        object_angle=np.zeros(steps) if angle is None else np.asarray(angle, dtype=float),
+        time=np.arange(steps) * 0.01,
+        metadata={
+            "protocol": protocol,
+            "object": "box",
+            "initial_base_pose": initial,
+            "target_base_pose": list(target_pos) + list(target_quat),
+            "target_angle": target_angle,
+        },
+    )
 
 
 def test_geodesic_angle_of_a_known_rotation():
@@ -103,18 +112,35 @@ def test_grasp_trial_metrics_from_a_motion():
 def test_dynamic_success_needs_position_orientation_and_angle():
     pos = [[0, 0, 0], [-0.07, -0.07, 0.0]]
     yaw = quat_about([0, 0, 1], 0.3)
-    good = motion("dynamic", pos, angle=[0, 0.5], quat=[IDENTITY, yaw], target_pos=(-0.08, -0.07, 0),
-                  target_quat=quat_about([0, 0, 1], 0.4), target_angle=0.55)
+    good = motion(
+        "dynamic",
+        pos,
+        angle=[0, 0.5],
+        quat=[IDENTITY, yaw],
+        target_pos=(-0.08, -0.07, 0),
+        target_quat=quat_about([0, 0, 1], 0.4),
+        target_angle=0.55,
+    )
     m = trial_metrics(good)
     assert m["suc_t"] == 1.0 and m["pe"] == pytest.approx(0.01) and m["ae"] == pytest.approx(0.1)
     assert m["aae"] == pytest.approx(0.05)
-    turned = motion("dynamic", pos, angle=[0, 0.5], quat=[IDENTITY, yaw], target_pos=(-0.08, -0.07, 0),
-                    target_quat=quat_about([0, 0, 1], -0.1), target_angle=0.55)
+    turned = motion(
+        "dynamic",
+        pos,
+        angle=[0, 0.5],
+        quat=[IDENTITY, yaw],
+        target_pos=(-0.08, -0.07, 0),
+        target_quat=quat_about([0, 0, 1], -0.1),
+        target_angle=0.55,
+    )
     assert trial_metrics(turned)["suc_t"] == 0.0  # AE 0.4 rad
 
 
 def test_aggregate_defines_only_its_protocols_keys():
-    rows = [{"suc_a": 1.0, "aae": 0.2, "sd": 0.0, "track_a": 0.0}, {"suc_a": 0.0, "aae": 0.4, "sd": 0.02, "track_a": 1.0}]
+    rows = [
+        {"suc_a": 1.0, "aae": 0.2, "sd": 0.0, "track_a": 0.0},
+        {"suc_a": 0.0, "aae": 0.4, "sd": 0.02, "track_a": 1.0},
+    ]
     out = aggregate(rows, "articulate")
     assert out == pytest.approx({"suc_a": 0.5, "aae": 0.3, "sd": 0.01, "track_a": 0.5})
     with pytest.raises(ValueError, match="protocol"):
@@ -130,12 +156,23 @@ def test_angle_slope_separates_tracking_from_opening_by_a_fixed_amount():
 
 
 def test_the_articulation_metrics_document_holds_the_slope_overall_and_per_object():
-    rows = [{"object": obj, "target_angle": t, "final_angle": 2 * t if obj == "box" else 0.7, "suc_a": 1.0,
-             "aae": abs(t - (2 * t if obj == "box" else 0.7)), "sd": 0.0, "track_a": 0.0}
-            for obj in ("box", "laptop") for t in (0.5, 1.0)]
+    rows = [
+        {
+            "object": obj,
+            "target_angle": t,
+            "final_angle": 2 * t if obj == "box" else 0.7,
+            "suc_a": 1.0,
+            "aae": abs(t - (2 * t if obj == "box" else 0.7)),
+            "sd": 0.0,
+            "track_a": 0.0,
+        }
+        for obj in ("box", "laptop")
+        for t in (0.5, 1.0)
+    ]
     doc = metrics_document(rows, "articulate", {"method": "scripted"})
     assert doc["per_object"]["box"]["angle_slope"] == pytest.approx(2.0)
     assert doc["per_object"]["laptop"]["angle_slope"] == pytest.approx(0.0)
     assert doc["angle_slope"] == pytest.approx(1.0)  # pooled: (1.0 + 0.7 vs 2.0 + 0.7) over 0.5 rad
-    assert "angle_slope" not in metrics_document([{**rows[0], "suc_g": 1.0, "pe": 0.0, "ae": 0.0, "track_g": 1.0}],
-                                                 "grasp", {})
+    assert "angle_slope" not in metrics_document(
+        [{**rows[0], "suc_g": 1.0, "pe": 0.0, "ae": 0.0, "track_g": 1.0}], "grasp", {}
+    )

@@ -17,11 +17,20 @@ REPO = Path(__file__).resolve().parents[1]
 
 def lid_motion(final_angle=0.9, target_angle=1.0, steps=30, obj="box"):
     """A right hand opening a lid linearly to ``final_angle`` on a fixed base."""
-    return Motion(hand_qpos={"right": np.full((steps, 51), 0.1)}, active={"right": True},
-                  object_base_pose=np.tile([0.0, 0.0, 0.1, 1.0, 0.0, 0.0, 0.0], (steps, 1)),
-                  object_angle=np.linspace(0.0, final_angle, steps), time=np.arange(steps) * 0.01,
-                  metadata={"protocol": "articulate", "object": obj, "initial_base_pose": [0, 0, 0.1, 1, 0, 0, 0],
-                            "target_base_pose": [0, 0, 0.1, 1, 0, 0, 0], "target_angle": target_angle})
+    return Motion(
+        hand_qpos={"right": np.full((steps, 51), 0.1)},
+        active={"right": True},
+        object_base_pose=np.tile([0.0, 0.0, 0.1, 1.0, 0.0, 0.0, 0.0], (steps, 1)),
+        object_angle=np.linspace(0.0, final_angle, steps),
+        time=np.arange(steps) * 0.01,
+        metadata={
+            "protocol": "articulate",
+            "object": obj,
+            "initial_base_pose": [0, 0, 0.1, 1, 0, 0, 0],
+            "target_base_pose": [0, 0, 0.1, 1, 0, 0, 0],
+            "target_angle": target_angle,
+        },
+    )
 
 
 def test_round_trip_and_an_absent_hand(tmp_path):
@@ -45,16 +54,19 @@ def write_arrays(path, **changes):
     return path
 
 
-@pytest.mark.parametrize("changes, key", [
-    ({"object_angle": None}, "object_angle"),
-    ({"hand_qpos_left": None}, "hand_qpos_left"),
-    ({"object_base_pose": np.zeros((30, 6))}, "object_base_pose"),
-    ({"hand_qpos_right": np.zeros((29, 51))}, "hand_qpos_right"),
-    ({"object_angle": np.r_[np.zeros(29), np.nan]}, "object_angle"),
-    ({"time": np.zeros(30)}, "time"),
-    ({"active_left": np.array(0.0)}, "active_left"),
-    ({"metadata": np.array(json.dumps({"protocol": "articulate"}))}, "metadata"),
-])
+@pytest.mark.parametrize(
+    "changes, key",
+    [
+        ({"object_angle": None}, "object_angle"),
+        ({"hand_qpos_left": None}, "hand_qpos_left"),
+        ({"object_base_pose": np.zeros((30, 6))}, "object_base_pose"),
+        ({"hand_qpos_right": np.zeros((29, 51))}, "hand_qpos_right"),
+        ({"object_angle": np.r_[np.zeros(29), np.nan]}, "object_angle"),
+        ({"time": np.zeros(30)}, "time"),
+        ({"active_left": np.array(0.0)}, "active_left"),
+        ({"metadata": np.array(json.dumps({"protocol": "articulate"}))}, "metadata"),
+    ],
+)
 def test_a_bad_motion_file_names_the_file_and_the_key(tmp_path, changes, key):
     path = write_arrays(tmp_path / "bad.npz", **changes)
     with pytest.raises(MotionFormatError) as err:
@@ -81,11 +93,21 @@ def test_score_a_folder_of_motion_files(tmp_path):
 def test_score_cli_on_a_motion_file_and_a_bad_one(tmp_path):
     save_motion(tmp_path / "ok" / "a.npz", lid_motion())
     out = tmp_path / "out"
-    proc = subprocess.run([sys.executable, "-m", "src.evaluate", f"score={tmp_path / 'ok' / 'a.npz'}",
-                           f"hydra.run.dir={out}"], cwd=REPO, capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, "-m", "src.evaluate", f"score={tmp_path / 'ok' / 'a.npz'}", f"hydra.run.dir={out}"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert json.loads((out / "metrics.json").read_text())["suc_a"] == 1.0
     bad = write_arrays(tmp_path / "bad.npz", object_base_pose=None)
-    proc = subprocess.run([sys.executable, "-m", "src.evaluate", f"score={bad}", f"hydra.run.dir={tmp_path / 'o2'}"],
-                          cwd=REPO, capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, "-m", "src.evaluate", f"score={bad}", f"hydra.run.dir={tmp_path / 'o2'}"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode != 0 and "bad.npz" in proc.stderr and "'object_base_pose'" in proc.stderr

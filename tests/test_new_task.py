@@ -35,15 +35,20 @@ def example_steps() -> list[tuple[str, str, str]]:
     text = PAGE.read_text()
     start = text.index(SECTION)
     end = text.find("\n## ", start + len(SECTION))
-    section = text[start:end if end > 0 else None]
+    section = text[start : end if end > 0 else None]
     blocks = re.findall(r'```(\w+)(?: title="([^"]+)")?\n(.*?)```', section, flags=re.S)
     return [(kind, path, body) for kind, path, body in blocks]
 
 
 def example_commands() -> set[str]:
     """The bash lines of the example (tests/test_docs_commands.py leaves them to this test)."""
-    return {line.strip() for kind, _, body in example_steps() if kind == "bash" for line in body.splitlines()
-            if line.strip()}
+    return {
+        line.strip()
+        for kind, _, body in example_steps()
+        if kind == "bash"
+        for line in body.splitlines()
+        if line.strip()
+    }
 
 
 def apply_block(root: Path, kind: str, path: str, body: str) -> None:
@@ -94,7 +99,9 @@ def test_the_worked_example_trains_and_evaluates_a_new_task(tmp_path):
     after.update({p.relative_to(root).as_posix(): p.read_bytes() for p in (root / "conf").rglob("*.yaml")})
     changed = {p for p, data in after.items() if before.get(p) != data}
     assert changed == EXPECTED_EDITS
-    added = set(after["src/eval/protocols.py"].decode().splitlines()) - set(before["src/eval/protocols.py"].decode().splitlines())
+    added = set(after["src/eval/protocols.py"].decode().splitlines()) - set(
+        before["src/eval/protocols.py"].decode().splitlines()
+    )
     assert len([line for line in added if line.strip()]) == 1  # one registry line
 
     runs = sorted((root / "outputs" / "lift").glob("*/*/metrics.json"))

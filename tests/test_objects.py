@@ -80,8 +80,13 @@ def overlap_depth(a, b) -> float:
     (na, da), (nb, db) = a, b
     normals = np.vstack([na, nb])
     a_ub = np.hstack([normals, np.ones((len(normals), 1))])
-    res = linprog([0, 0, 0, -1], A_ub=a_ub, b_ub=np.concatenate([da, db]),
-                  bounds=[(None, None)] * 3 + [(-1.0, 1.0)], method="highs")
+    res = linprog(
+        [0, 0, 0, -1],
+        A_ub=a_ub,
+        b_ub=np.concatenate([da, db]),
+        bounds=[(None, None)] * 3 + [(-1.0, 1.0)],
+        method="highs",
+    )
     assert res.status == 0, res.message
     return float(res.x[3])
 
@@ -244,7 +249,9 @@ def test_push_opens_with_fixed_base(asset):
     q1 = float(art.qpos[0])
     assert q1 - q0 > 0.2, f"{asset.name}: pushed part opened only {q1 - q0:.3f} rad"
     assert q1 <= asset.limits[1] + 0.05
-    ang = np.abs((bottom.entity_pose.q * np.sign(bottom.entity_pose.q[0])) - np.asarray(p_bot0.q) * np.sign(p_bot0.q[0])).max()
+    ang = np.abs(
+        (bottom.entity_pose.q * np.sign(bottom.entity_pose.q[0])) - np.asarray(p_bot0.q) * np.sign(p_bot0.q[0])
+    ).max()
     assert ang < 1e-3
 
 

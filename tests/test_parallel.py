@@ -88,7 +88,7 @@ def test_worker_trajectories_match_plain_envs_with_offset_seeds(penv):
             obs, _ = plain.reset(seed=5 + i)
             torch.testing.assert_close(obs["extra"]["right"][0], batched[0][i])
             for t, a in enumerate(acts):
-                obs, reward, *_ = plain.step({"right": a[i:i + 1]})
+                obs, reward, *_ = plain.step({"right": a[i : i + 1]})
                 torch.testing.assert_close(torch.cat((obs["extra"]["right"][0], reward)), batched[t + 1][i])
     finally:
         plain.close()
@@ -112,7 +112,10 @@ def test_partial_reset_restarts_only_the_listed_worker(penv):
 def test_worker_error_names_the_worker_and_close_leaves_no_children(penv):
     pids = penv.pids
     assert all(alive(p) for p in pids)
-    with pytest.raises(RuntimeError, match=r"worker 0 \(objects \['box'\]\) failed during 'step': RuntimeError: shape '\[1, 51\]' is invalid"):
+    with pytest.raises(
+        RuntimeError,
+        match=r"worker 0 \(objects \['box'\]\) failed during 'step': RuntimeError: shape '\[1, 51\]' is invalid",
+    ):
         penv.step({"right": torch.zeros(2, 50)})  # passes the batch check, fails inside the workers
     # A failed batch is closed: the other workers' replies are still in their pipes.
     assert not any(alive(p) for p in pids) and not mp.active_children()
@@ -122,7 +125,10 @@ def test_worker_error_names_the_worker_and_close_leaves_no_children(penv):
 
 def test_worker_failing_at_start_is_reported():
     kwargs = dict(sim_backend="physx_cpu", hands=("right",), objects=("box",))
-    with pytest.raises(RuntimeError, match=r"worker 1 \(objects \['teapot'\]\) failed during 'start': UnknownObjectError: .*'teapot'; known: box"):
+    with pytest.raises(
+        RuntimeError,
+        match=r"worker 1 \(objects \['teapot'\]\) failed during 'start': UnknownObjectError: .*'teapot'; known: box",
+    ):
         ParallelHandObjectEnv(ENV_ID, kwargs, 2, worker_objects=[["box"], ["teapot"]])
 
 
@@ -131,7 +137,9 @@ def test_dead_worker_is_reported_and_the_others_stopped():
     env.reset(seed=0)
     pids = env.pids
     os.kill(pids[1], signal.SIGKILL)
-    with pytest.raises(RuntimeError, match=r"worker 1 \(objects \['box'\]\) failed during 'step': died \(exit code -9\)"):
+    with pytest.raises(
+        RuntimeError, match=r"worker 1 \(objects \['box'\]\) failed during 'step': died \(exit code -9\)"
+    ):
         env.step({"right": torch.zeros(2, 51)})
     env.close()
     assert not any(alive(p) for p in pids) and not mp.active_children()

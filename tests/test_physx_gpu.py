@@ -58,17 +58,33 @@ def test_the_library_is_where_sapien_looks_and_downloads_from(home):
     assert 'parent / "libPhysXGpu_64.so"' in source and not lib.present
 
 
-@pytest.mark.parametrize("backend, envs, gpu", [("physx_cuda", 1, True), ("physx_cuda:1", 4, True), ("gpu", 1, True),
-                                               ("cuda", 1, True), ("auto", 4, True), ("auto", 1, False),
-                                               ("physx_cpu", 4, False), ("cpu", 1, False), (None, 1, False)])
+@pytest.mark.parametrize(
+    "backend, envs, gpu",
+    [
+        ("physx_cuda", 1, True),
+        ("physx_cuda:1", 4, True),
+        ("gpu", 1, True),
+        ("cuda", 1, True),
+        ("auto", 4, True),
+        ("auto", 1, False),
+        ("physx_cpu", 4, False),
+        ("cpu", 1, False),
+        (None, 1, False),
+    ],
+)
 def test_which_backends_need_the_library(backend, envs, gpu):
     assert physx_gpu.is_gpu_backend(backend, envs) is gpu
 
 
 def check_message(message: str, lib) -> None:
     assert "\n" not in message
-    for part in (str(lib.path), str(lib.folder), lib.url, "python -m src.prepare physx_gpu=true",
-                 "python -m src.prepare physx_gpu_lib="):
+    for part in (
+        str(lib.path),
+        str(lib.folder),
+        lib.url,
+        "python -m src.prepare physx_gpu=true",
+        "python -m src.prepare physx_gpu_lib=",
+    ):
         assert part in message, part
 
 
@@ -128,8 +144,11 @@ def test_with_a_network_the_library_is_downloaded_with_a_timeout_then_enabled(ho
     archive = zip_with(tmp_path / "linux-so.zip", {"libPhysXGpu_64.so": FAKE_SO}).read_bytes()
     asked = []
     monkeypatch.setattr(physx_gpu, "network_reachable", lambda url, timeout=physx_gpu.PROBE_TIMEOUT_S: True)
-    monkeypatch.setattr(physx_gpu.urllib.request, "urlopen",
-                        lambda url, timeout=None: asked.append((url, timeout)) or FakeResponse(archive))
+    monkeypatch.setattr(
+        physx_gpu.urllib.request,
+        "urlopen",
+        lambda url, timeout=None: asked.append((url, timeout)) or FakeResponse(archive),
+    )
     physx_gpu.prepare_gpu_backend("physx_cuda", 4)
     lib = physx_gpu.library()
     assert asked == [(lib.url, physx_gpu.FETCH_TIMEOUT_S)]
@@ -149,7 +168,9 @@ def test_a_failed_download_is_the_same_one_line(home, monkeypatch):
 
 
 def test_a_download_that_is_not_the_library_is_refused(home, monkeypatch):
-    monkeypatch.setattr(physx_gpu.urllib.request, "urlopen", lambda url, timeout=None: FakeResponse(b"<html>proxy</html>"))
+    monkeypatch.setattr(
+        physx_gpu.urllib.request, "urlopen", lambda url, timeout=None: FakeResponse(b"<html>proxy</html>")
+    )
     with pytest.raises(physx_gpu.PhysxGpuLibraryMissing, match="what was downloaded is not it"):
         physx_gpu.fetch(log=lambda msg: None)
     assert not physx_gpu.library().present and not list(physx_gpu.library().folder.iterdir())
@@ -219,8 +240,14 @@ def test_enable_without_any_driver_library_names_the_fix(home, monkeypatch):
 def prepare_cli(home: Path, *overrides: str) -> subprocess.CompletedProcess:
     # A closed local proxy: a download attempt fails at once, never reaching the real server.
     env = {**os.environ, "HOME": str(home), "https_proxy": "http://127.0.0.1:9", "HTTPS_PROXY": "http://127.0.0.1:9"}
-    return subprocess.run([sys.executable, "-m", "src.prepare", *overrides], cwd=REPO, env=env, capture_output=True,
-                          text=True, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "src.prepare", *overrides],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
 
 
 def test_prepare_installs_a_brought_zip_and_builds_nothing_else(home, tmp_path):
@@ -253,11 +280,14 @@ def test_prepare_download_without_network_fails_with_the_one_line(home, monkeypa
 
 
 def test_gpu_memory_config_reaches_the_sim_config():
-    env = gym.make("ArtiGrasp-Articulate-v1", num_envs=1, sim_backend="physx_cpu",
-                   gpu_memory={"max_rigid_contact_count": 2**23}).unwrapped
+    env = gym.make(
+        "ArtiGrasp-Articulate-v1", num_envs=1, sim_backend="physx_cpu", gpu_memory={"max_rigid_contact_count": 2**23}
+    ).unwrapped
     try:
         config = env.sim_config.gpu_memory_config
-        assert config.max_rigid_contact_count == 2**23 and config.max_rigid_patch_count == 2**20  # the rest: the config's
+        assert (
+            config.max_rigid_contact_count == 2**23 and config.max_rigid_patch_count == 2**20
+        )  # the rest: the config's
     finally:
         env.close()
     shipped = gym.make("ArtiGrasp-Articulate-v1", num_envs=1, sim_backend="physx_cpu").unwrapped

@@ -39,10 +39,23 @@ def world2cam(view: int) -> np.ndarray:
 def noisy(seq: ra.ArcticSequence, seed: int = 0) -> ra.ArcticSequence:
     """``seq`` as an estimator might have seen it: the known noise on every frame."""
     rng = np.random.default_rng(seed)
-    hands = {s: {**h, "pose": h["pose"] + rng.normal(0, NOISE["pose"], h["pose"].shape),
-                 "trans": h["trans"] + rng.normal(0, NOISE["trans"], h["trans"].shape)} for s, h in seq.hands.items()}
-    return ra.ArcticSequence(seq.subject, seq.name, seq.object, seq.angle + rng.normal(0, NOISE["angle"], seq.num_frames),
-                             seq.base_rotvec, seq.base_pos, hands)
+    hands = {
+        s: {
+            **h,
+            "pose": h["pose"] + rng.normal(0, NOISE["pose"], h["pose"].shape),
+            "trans": h["trans"] + rng.normal(0, NOISE["trans"], h["trans"].shape),
+        }
+        for s, h in seq.hands.items()
+    }
+    return ra.ArcticSequence(
+        seq.subject,
+        seq.name,
+        seq.object,
+        seq.angle + rng.normal(0, NOISE["angle"], seq.num_frames),
+        seq.base_rotvec,
+        seq.base_pos,
+        hands,
+    )
 
 
 def write_misc(arctic: Path, subjects=("s01", "s02", "s05")) -> None:
@@ -61,15 +74,27 @@ def setup(tmp_path_factory):
     paths = write_sequence(arctic, models, "s05")
     mocap = ra.load_sequence("s05", "box_use_01", "box", *paths)
     estimate = noisy(mocap)
-    folder = rp.write_predictions(root / "logs" / "3558f1342" / "eval", estimate, models, world2cam(1), 1, IOI_OFFSET,
-                                  frames=FRAMES, pad_rows=4)
+    folder = rp.write_predictions(
+        root / "logs" / "3558f1342" / "eval", estimate, models, world2cam(1), 1, IOI_OFFSET, frames=FRAMES, pad_rows=4
+    )
     surfaces = ra.PartSurfaces(load_part_meshes(arctic, "box"))
     misc = rp.read_misc(arctic)
     pred = rp.load_predictions(folder)
-    found = rp.references_from_predictions(pred, mocap, misc, arctic / "raw_seqs", surfaces, models,
-                                           ra.ExtractionSettings())
-    return dict(root=root, mano=mano, models=models, arctic=arctic, mocap=mocap, estimate=estimate, folder=folder,
-                pred=pred, misc=misc, found=found)
+    found = rp.references_from_predictions(
+        pred, mocap, misc, arctic / "raw_seqs", surfaces, models, ra.ExtractionSettings()
+    )
+    return dict(
+        root=root,
+        mano=mano,
+        models=models,
+        arctic=arctic,
+        mocap=mocap,
+        estimate=estimate,
+        folder=folder,
+        pred=pred,
+        misc=misc,
+        found=found,
+    )
 
 
 def test_the_importer_recovers_the_estimated_poses_in_the_world(setup):
@@ -99,12 +124,15 @@ def test_the_egocentric_camera_moves_with_each_frame(setup, tmp_path):
     shift = np.stack([np.linspace(0, 0.2, n), np.full(n, 0.3), np.full(n, 1.4)], 1)
     seqs = tmp_path / "raw_seqs"
     (seqs / "s05").mkdir(parents=True)
-    np.save(seqs / "s05" / "box_use_01.egocam.dist.npy",
-            np.array({"R_k_cam_np": turn, "T_k_cam_np": shift[:, :, None], "intrinsics": np.eye(3)}, dtype=object))
+    np.save(
+        seqs / "s05" / "box_use_01.egocam.dist.npy",
+        np.array({"R_k_cam_np": turn, "T_k_cam_np": shift[:, :, None], "intrinsics": np.eye(3)}, dtype=object),
+    )
     w2c = np.tile(np.eye(4), (n, 1, 1))
     w2c[:, :3, :3], w2c[:, :3, 3] = turn, shift
-    folder = rp.write_predictions(tmp_path / "eval", estimate, models, w2c[FRAMES], 0, IOI_OFFSET, frames=FRAMES,
-                                  dtype="float32")
+    folder = rp.write_predictions(
+        tmp_path / "eval", estimate, models, w2c[FRAMES], 0, IOI_OFFSET, frames=FRAMES, dtype="float32"
+    )
     pred = rp.load_predictions(folder)
     frames = pred.frames(IOI_OFFSET)
     [world] = rp.to_world_sequences(pred, frames, rp.world_to_camera({}, seqs, "s05", "box_use_01", 0, frames), models)
@@ -133,10 +161,18 @@ def test_every_image_based_reference_has_its_mocap_twin(setup):
     assert len(found.image) == len(found.mocap)
     for image, twin in zip(found.image, found.mocap):
         pi, pt = image.provenance, twin.provenance
-        assert (twin.object, twin.kind, twin.part, twin.active_sides) == (image.object, image.kind, image.part,
-                                                                         image.active_sides)
-        assert (pt["subject"], pt["sequence"], pt["frame"], pt["segment"]) == (pi["subject"], pi["sequence"],
-                                                                               pi["frame"], pi["segment"])
+        assert (twin.object, twin.kind, twin.part, twin.active_sides) == (
+            image.object,
+            image.kind,
+            image.part,
+            image.active_sides,
+        )
+        assert (pt["subject"], pt["sequence"], pt["frame"], pt["segment"]) == (
+            pi["subject"],
+            pi["sequence"],
+            pi["frame"],
+            pi["segment"],
+        )
         assert pt["pose_source"] == "mocap" and pt["image_based"] is False
         assert pi["twin"] == twin.name and pt["twin"] == image.name and image.name != twin.name
         # The twin's poses are the motion capture's at that frame: the clean fingers.
@@ -169,22 +205,32 @@ def test_a_malformed_file_gets_one_line_naming_the_file_and_key(setup, tmp_path)
     with pytest.raises(rp.PredictionFormatError, match=r"pred\.object\.rot\.pt: key pred\.object\.rot not found"):
         rp.load_predictions(folder)
     (folder / "preds" / "pred.mano.beta.l.pt").write_bytes(b"not a torch file")
-    with pytest.raises(rp.PredictionFormatError, match=r"pred\.mano\.beta\.l\.pt: key pred\.mano\.beta\.l cannot be read"):
+    with pytest.raises(
+        rp.PredictionFormatError, match=r"pred\.mano\.beta\.l\.pt: key pred\.mano\.beta\.l cannot be read"
+    ):
         rp.load_predictions(folder)
     torch.save(["./images/s05/box_use_01/3/00005.jpg"], folder / "meta_info" / "meta_info.imgname.pt")
-    with pytest.raises(rp.PredictionFormatError, match=r"meta_info\.imgname\.pt: key meta_info\.imgname has "
-                                                       r"'\./images/s05/box_use_01/3/00005\.jpg'"):
+    with pytest.raises(
+        rp.PredictionFormatError,
+        match=r"meta_info\.imgname\.pt: key meta_info\.imgname has "
+        r"'\./images/s05/box_use_01/3/00005\.jpg'",
+    ):
         rp.load_predictions(folder)
 
 
 def test_rows_short_of_the_images_and_non_finite_values_are_named(setup, tmp_path):
     folder = _broken(setup, tmp_path)
     torch.save(torch.zeros(10, 3), folder / "preds" / "pred.mano.cam_t.r.pt")
-    with pytest.raises(rp.PredictionFormatError, match=r"pred\.mano\.cam_t\.r\.pt: key pred\.mano\.cam_t\.r has 10 rows "
-                                                       r"for 97 images"):
+    with pytest.raises(
+        rp.PredictionFormatError,
+        match=r"pred\.mano\.cam_t\.r\.pt: key pred\.mano\.cam_t\.r has 10 rows "
+        r"for 97 images",
+    ):
         rp.load_predictions(folder)
     torch.save(torch.full((len(FRAMES), 3), float("nan")), folder / "preds" / "pred.mano.cam_t.r.pt")
-    with pytest.raises(rp.PredictionFormatError, match=r"pred\.mano\.cam_t\.r\.pt: key pred\.mano\.cam_t\.r contains NaN"):
+    with pytest.raises(
+        rp.PredictionFormatError, match=r"pred\.mano\.cam_t\.r\.pt: key pred\.mano\.cam_t\.r contains NaN"
+    ):
         rp.load_predictions(folder)
     with pytest.raises(rp.PredictionFormatError, match="no <subject>_<sequence>_<view>/preds/ folder"):
         rp.find_prediction_folders(folder / "preds")  # a folder, but none of ARCTIC's under it
@@ -203,8 +249,18 @@ def test_prepare_writes_both_sources_holds_the_subject_out_and_measures_the_erro
     out = tmp_path / "out"
     log = io.StringIO()
     with contextlib.redirect_stdout(log):
-        run(compose_cfg([f"out={out}", "objects.names=[box]", f"arctic.root={arctic}", f"mano.root={setup['mano']}",
-                         f"arctic.predictions={setup['root'] / 'logs' / '3558f1342'}"], config_name="prepare"))
+        run(
+            compose_cfg(
+                [
+                    f"out={out}",
+                    "objects.names=[box]",
+                    f"arctic.root={arctic}",
+                    f"mano.root={setup['mano']}",
+                    f"arctic.predictions={setup['root'] / 'logs' / '3558f1342'}",
+                ],
+                config_name="prepare",
+            )
+        )
     image = load_references(out / "arctic/predictions/image/test/box.json")
     mocap = load_references(out / "arctic/predictions/mocap/test/box.json")
     assert [r.name for r in image] == [r.name for r in setup["found"].image]
@@ -222,6 +278,15 @@ def test_prepare_writes_both_sources_holds_the_subject_out_and_measures_the_erro
     assert resolve_preset(out / "arctic/predictions/errors.json").wrist_pos_std == errors["wrist_pos_std"]
     # Predictions need MANO to pose them; nothing is written without.
     with pytest.raises(ValueError, match="arctic.predictions needs arctic.root .* and mano.root"):
-        run(compose_cfg([f"out={tmp_path / 'none'}", "objects.names=[box]", f"arctic.root={arctic}",
-                         f"arctic.predictions={setup['root'] / 'logs'}"], config_name="prepare"))
+        run(
+            compose_cfg(
+                [
+                    f"out={tmp_path / 'none'}",
+                    "objects.names=[box]",
+                    f"arctic.root={arctic}",
+                    f"arctic.predictions={setup['root'] / 'logs'}",
+                ],
+                config_name="prepare",
+            )
+        )
     assert not (tmp_path / "none").exists()

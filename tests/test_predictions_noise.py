@@ -27,8 +27,17 @@ def mid_range_reference(name: str = "ref") -> Reference:
     geom = open_hand_geometry("right")
     q = (np.asarray(geom.joint_lower[6:]) + np.asarray(geom.joint_upper[6:])) / 2
     hand = HandReference(True, q.tolist(), [0.1, 0.0, 0.05], [1.0, 0.0, 0.0, 0.0], [1.0] + [0.0] * 15)
-    return Reference("box", "grasp", "bottom", [0, 0, 0], [1, 0, 0, 0], 0.0, {"right": hand}, name=name,
-                     provenance={"source": "arctic", "pose_source": "mocap", "frame": 7})
+    return Reference(
+        "box",
+        "grasp",
+        "bottom",
+        [0, 0, 0],
+        [1, 0, 0, 0],
+        0.0,
+        {"right": hand},
+        name=name,
+        provenance={"source": "arctic", "pose_source": "mocap", "frame": 7},
+    )
 
 
 def test_a_perturbed_reference_says_what_it_was_drawn_from_and_is_reproducible():
@@ -77,7 +86,9 @@ def test_the_config_key_gives_the_env_a_perturbed_copy_of_its_references(tmp_pat
 
     monkeypatch.setenv("ARTIGRASP_DATA", str(tmp_path))
     clean = gym_kwargs(compose_cfg(["objects.names=[box]"]), ["right"], True)
-    assert "reference_dir" not in clean and clean["cfg"].objects.reference_dir is None  # the shipped references, untouched
+    assert (
+        "reference_dir" not in clean and clean["cfg"].objects.reference_dir is None
+    )  # the shipped references, untouched
     cfg = compose_cfg(["objects.names=[box]", "objects.reference_split=test", "references.noise=arcticnet_sf"])
     noisy = Path(gym_kwargs(cfg, ["right"], True)["reference_dir"])
     assert noisy.parent == tmp_path / "cache" / "references_noise" and noisy.name.startswith("arcticnet_sf-")
@@ -85,8 +96,14 @@ def test_the_config_key_gives_the_env_a_perturbed_copy_of_its_references(tmp_pat
     assert [r.provenance["twin"] for r in refs] == [r.name for r in originals]
     assert all(a.hands[s].finger_q != b.hands[s].finger_q for a, b in zip(refs, originals) for s in a.active_sides)
     assert Path(gym_kwargs(cfg, ["right"], True)["reference_dir"]) == noisy  # cached, the same draw
-    other = compose_cfg(["objects.names=[box]", "objects.reference_split=test", "references.noise=arcticnet_sf",
-                         "references.noise_seed=1"])
+    other = compose_cfg(
+        [
+            "objects.names=[box]",
+            "objects.reference_split=test",
+            "references.noise=arcticnet_sf",
+            "references.noise_seed=1",
+        ]
+    )
     assert Path(gym_kwargs(other, ["right"], True)["reference_dir"]) != noisy
     bank = ReferenceBank(["box"], noisy, ["grasp", "articulate"], ["right", "left"], split="test")
     assert bank.reference_source == "noise:arcticnet_sf"
@@ -100,12 +117,28 @@ def test_the_config_key_gives_the_env_a_perturbed_copy_of_its_references(tmp_pat
 @pytest.mark.slow  # an evaluation process (~20-60 s on a busy CPU)
 def test_an_evaluation_records_its_reference_source(tmp_path):
     out = tmp_path / "eval"
-    proc = subprocess.run([sys.executable, "-m", "src.evaluate", "method=pd_ik", "protocol=articulate",
-                           "objects.names=[box]", "objects.reference_split=test", "references.noise=arcticnet_sf",
-                           "eval.max_references=1", "eval.target_angles=[1.0]", "task.episode_length=5",
-                           "sim.num_envs=1", f"hydra.run.dir={out}"],
-                          cwd=REPO, capture_output=True, text=True, timeout=600,
-                          env={**os.environ, "ARTIGRASP_DATA": str(tmp_path / "data")})
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "src.evaluate",
+            "method=pd_ik",
+            "protocol=articulate",
+            "objects.names=[box]",
+            "objects.reference_split=test",
+            "references.noise=arcticnet_sf",
+            "eval.max_references=1",
+            "eval.target_angles=[1.0]",
+            "task.episode_length=5",
+            "sim.num_envs=1",
+            f"hydra.run.dir={out}",
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env={**os.environ, "ARTIGRASP_DATA": str(tmp_path / "data")},
+    )
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["reference_source"] == "noise:arcticnet_sf"

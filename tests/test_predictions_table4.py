@@ -18,8 +18,10 @@ def test_both_sources_land_in_table_iv_and_nowhere_else(tmp_path):
     put(tmp_path, "clean", "grasp", reference_source="mocap")  # the whole test split: Table I's
     tables = build_tables(collect([tmp_path]))
     ours = ours_in_paper_rows(tables)
-    assert [(r["model"], r["suc_g"]) for r in ours[TABLE_IV]] == [("ArtiGrasp, mocap*", 0.7),
-                                                                  ("ArtiGrasp, image-based", 0.4)]
+    assert [(r["model"], r["suc_g"]) for r in ours[TABLE_IV]] == [
+        ("ArtiGrasp, mocap*", 0.7),
+        ("ArtiGrasp, image-based", 0.4),
+    ]
     assert [r["model"] for r in ours["Table I: grasping and articulation"]] == ["ArtiGrasp"]
     assert not any(t.other_rows for t in tables.values())
     text = to_markdown(tables)
@@ -35,7 +37,8 @@ def test_a_run_on_perturbed_references_sits_under_table_iv_named_by_its_noise(tm
     assert not any(ours_in_paper_rows(tables).values())
     assert [r["run"] for r in tables[TABLE_IV].other_rows] == [
         "ArtiGrasp, image-based — mocap references + arcticnet_sf noise",
-        "ArtiGrasp, image-based — train split, mocap references + arcticnet_sf noise"]
+        "ArtiGrasp, image-based — train split, mocap references + arcticnet_sf noise",
+    ]
     assert not tables["Table I: grasping and articulation"].other_rows
 
 

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from src.prepare import run
-from tests.conftest import assert_same_reference_kinds, reference_kind_counts, compose_cfg
+from tests.conftest import assert_same_reference_kinds, compose_cfg, reference_kind_counts
 from tests.test_arctic_fixtures import (
     write_arctic_object,
     write_mano_dir,
@@ -62,10 +62,18 @@ def prepared(tmp_path_factory):
 def test_writes_objects_references_and_hands(prepared):
     *_, out = prepared
     files = _listing(out)
-    for f in ["arctic/objects/box/box.urdf", "arctic/objects/box/meta.json", "arctic/objects/box/top.obj",
-              "arctic/objects/box/bottom_hull_0.obj", "arctic/references/train/box.json",
-              "arctic/references/test/box.json", "mano/mano_right.urdf", "mano/mano_left.geometry.json",
-              "mano/mano_right/right_palm.obj", "mano/mano_left/left_thumb3.obj"]:
+    for f in [
+        "arctic/objects/box/box.urdf",
+        "arctic/objects/box/meta.json",
+        "arctic/objects/box/top.obj",
+        "arctic/objects/box/bottom_hull_0.obj",
+        "arctic/references/train/box.json",
+        "arctic/references/test/box.json",
+        "mano/mano_right.urdf",
+        "mano/mano_left.geometry.json",
+        "mano/mano_right/right_palm.obj",
+        "mano/mano_left/left_thumb3.obj",
+    ]:
         assert f in files
     assert not any(".prepare-staging" in f for f in files)
     assert not any("laptop" in f for f in files)
@@ -113,10 +121,18 @@ def test_env_resets_and_steps_on_the_mano_hand_and_arctic_object(prepared, monke
 
     *_, out = prepared
     monkeypatch.setenv("ARTIGRASP_DATA", str(out))
-    env = gym.make("ArtiGrasp-Articulate-v1", hands=("right",), objects=("box",), object_source="arctic",
-                   reference_dir=str(out / "arctic/references"), reference_split="train",
-                   urdf=str(out / "mano/mano_{side}.urdf"), geometry=str(out / "mano/mano_{side}.geometry.json"),
-                   num_envs=1, sim_backend="physx_cpu").unwrapped
+    env = gym.make(
+        "ArtiGrasp-Articulate-v1",
+        hands=("right",),
+        objects=("box",),
+        object_source="arctic",
+        reference_dir=str(out / "arctic/references"),
+        reference_split="train",
+        urdf=str(out / "mano/mano_{side}.urdf"),
+        geometry=str(out / "mano/mano_{side}.geometry.json"),
+        num_envs=1,
+        sim_backend="physx_cpu",
+    ).unwrapped
     try:
         obs, _ = env.reset(seed=0)
         assert obs["extra"]["right"].shape == (1, 276)
@@ -200,19 +216,34 @@ def test_image_based_estimates_go_through_the_same_path(prepared):
 
 @pytest.mark.slow  # the references are made in the simulator (~30 s for one object)
 def test_shipped_defaults_rebuild(tmp_path, capsys):
-    run(compose_cfg(["shipped.enabled=true", f"shipped.root={tmp_path}", "objects.names=[laptop]"], config_name="prepare"))
+    run(
+        compose_cfg(
+            ["shipped.enabled=true", f"shipped.root={tmp_path}", "objects.names=[laptop]"], config_name="prepare"
+        )
+    )
     laptop = sorted(os.listdir(tmp_path / "objects/procedural/laptop"))
     assert {"laptop.urdf", "meta.json", "top.obj", "bottom_hull_0.obj"} <= set(laptop)
     hands = _listing(REPO / "assets" / "hands")
-    assert _listing(tmp_path) == ["hands", *[f"hands/{f}" for f in hands], "objects", "objects/procedural",
-                                  "objects/procedural/laptop", *[f"objects/procedural/laptop/{f}" for f in laptop],
-                                  "references", "references/procedural", "references/procedural/test",
-                                  "references/procedural/test/laptop.json", "references/procedural/train",
-                                  "references/procedural/train/laptop.json"]
+    assert _listing(tmp_path) == [
+        "hands",
+        *[f"hands/{f}" for f in hands],
+        "objects",
+        "objects/procedural",
+        "objects/procedural/laptop",
+        *[f"objects/procedural/laptop/{f}" for f in laptop],
+        "references",
+        "references/procedural",
+        "references/procedural/test",
+        "references/procedural/test/laptop.json",
+        "references/procedural/train",
+        "references/procedural/train/laptop.json",
+    ]
     # the simulator's references come out as committed (in kind and number: tests/conftest.py)
     rels = [f"references/procedural/{split}/laptop.json" for split in ("train", "test")]
-    assert_same_reference_kinds(reference_kind_counts(*[tmp_path / r for r in rels]),
-                                reference_kind_counts(*[REPO / "assets" / r for r in rels]))
+    assert_same_reference_kinds(
+        reference_kind_counts(*[tmp_path / r for r in rels]),
+        reference_kind_counts(*[REPO / "assets" / r for r in rels]),
+    )
     for f in hands:
         if (REPO / "assets" / "hands" / f).is_file():  # the visual meshes too, byte for byte
             assert (tmp_path / "hands" / f).read_bytes() == (REPO / "assets" / "hands" / f).read_bytes(), f
@@ -223,8 +254,13 @@ def test_shipped_defaults_rebuild(tmp_path, capsys):
 def test_cli(tmp_path):
     mano = write_mano_dir(tmp_path / "models")
     out = tmp_path / "data"
-    proc = subprocess.run([sys.executable, "-m", "src.prepare", "hand=mano", f"mano.root={mano}", f"out={out}"], cwd=REPO,
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "src.prepare", "hand=mano", f"mano.root={mano}", f"out={out}"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr
     assert "[mano] right" in proc.stdout and "[arctic] skipped" in proc.stdout
     assert (out / "mano/mano_right.urdf").is_file()
@@ -239,8 +275,11 @@ def test_the_docs_commands_compose(tmp_path, monkeypatch):
     monkeypatch.setenv("ARTIGRASP_DATA", str(tmp_path))
     text = (REPO / "docs" / "arctic_mano.md").read_text()
     blocks = re.findall(r"```bash\n(.*?)```", text, re.S)
-    lines = [ln.strip().replace("<run dir>", str(tmp_path / "run")).replace("$ARTIGRASP_DATA", str(tmp_path))
-             for b in blocks for ln in b.replace("\\\n", " ").splitlines()]
+    lines = [
+        ln.strip().replace("<run dir>", str(tmp_path / "run")).replace("$ARTIGRASP_DATA", str(tmp_path))
+        for b in blocks
+        for ln in b.replace("\\\n", " ").splitlines()
+    ]
     commands = [ln.split()[2:] for ln in lines if re.match(r"python -m src\.(prepare|train|evaluate)\b", ln)]
     names = {"src.prepare": "prepare", "src.train": "config", "src.evaluate": "evaluate"}
     assert sorted({c[0] for c in commands}) == sorted(names)

@@ -26,11 +26,20 @@ def lift():
 def lifted_motion(protocol: str) -> Motion:
     steps = 4
     pos = np.array([[0.0, 0.0, 0.1], [0.0, 0.0, 0.15], [0.0, 0.0, 0.25], [0.0, 0.0, 0.3]])
-    return Motion(hand_qpos={"right": np.zeros((steps, 51))}, active={"right": True, "left": False},
-                  object_base_pose=np.concatenate((pos, np.tile([1.0, 0, 0, 0], (steps, 1))), 1),
-                  object_angle=np.zeros(steps), time=np.arange(steps) * 0.01,
-                  metadata={"protocol": protocol, "object": "box", "initial_base_pose": [0, 0, 0.1, 1, 0, 0, 0],
-                            "target_base_pose": [0, 0, 0.3, 1, 0, 0, 0], "target_angle": 0.0})
+    return Motion(
+        hand_qpos={"right": np.zeros((steps, 51))},
+        active={"right": True, "left": False},
+        object_base_pose=np.concatenate((pos, np.tile([1.0, 0, 0, 0], (steps, 1))), 1),
+        object_angle=np.zeros(steps),
+        time=np.arange(steps) * 0.01,
+        metadata={
+            "protocol": protocol,
+            "object": "box",
+            "initial_base_pose": [0, 0, 0.1, 1, 0, 0, 0],
+            "target_base_pose": [0, 0, 0.3, 1, 0, 0, 0],
+            "target_angle": 0.0,
+        },
+    )
 
 
 def test_the_papers_protocols_and_their_rules():
@@ -53,7 +62,9 @@ def test_bad_registrations_fail_when_registered():
     with pytest.raises(ValueError, match=r"metric keys \['height'\] are not metrics"):
         register_protocol(dataclasses.replace(PROTOCOLS["grasp"], name="x", metric_keys=("suc_g", "height")))
     with pytest.raises(ValueError, match="base='floating'; choose one of"):
-        register_protocol(Protocol("x", PROTOCOLS["grasp"].trials, PROTOCOLS["grasp"].metrics, ("pe",), base="floating"))
+        register_protocol(
+            Protocol("x", PROTOCOLS["grasp"].trials, PROTOCOLS["grasp"].metrics, ("pe",), base="floating")
+        )
     assert "x" not in PROTOCOLS
     with pytest.raises(ValueError, match=r"protocol='lift': choose one of \['grasp', 'articulate', 'dynamic'"):
         get_protocol("lift")
@@ -79,14 +90,20 @@ def test_an_unregistered_protocol_is_refused_before_anything_runs():
         save_motion("/nonexistent/lift.npz", lifted_motion("lift"))
     # Training that would evaluate an unregistered protocol fails in the preflight, not after training.
     cfg = compose_cfg(["experiment=smoke", "eval.after_train=true", "eval.protocols=[grasp,lift]"])
-    with pytest.raises(ConfigError, match="eval.protocols: protocol 'lift' is not registered; choose from grasp, "
-                                          "articulate, dynamic, register it in src/eval/protocols.py"):
+    with pytest.raises(
+        ConfigError,
+        match="eval.protocols: protocol 'lift' is not registered; choose from grasp, "
+        "articulate, dynamic, register it in src/eval/protocols.py",
+    ):
         check_config(cfg, "train")
     # The task's own protocol, when eval.protocols is not given: a new task with no registry entry.
     own = compose_cfg(["experiment=smoke", "task=grasp", "eval.after_train=true"])
     own.task.name = "lift"
-    with pytest.raises(ConfigError, match=r"task=lift \(eval.after_train runs its protocol\): protocol 'lift' is not "
-                                          "registered"):
+    with pytest.raises(
+        ConfigError,
+        match=r"task=lift \(eval.after_train runs its protocol\): protocol 'lift' is not "
+        "registered",
+    ):
         check_config(own, "train")
     evaluate_cfg = compose_cfg(["method=pd_ik", "protocol=lift"], config_name="evaluate")
     with pytest.raises(ConfigError, match="protocol=lift is unknown; choose one of grasp, articulate, dynamic"):
@@ -96,9 +113,13 @@ def test_an_unregistered_protocol_is_refused_before_anything_runs():
 def test_the_preflight_checks_a_registered_protocols_task_config(lift):
     # Registered, but another task's run cannot evaluate it: conf/task/lift.yaml does not exist.
     cfg = compose_cfg(["experiment=smoke", "eval.after_train=true", "eval.protocols=[lift]"])
-    with pytest.raises(ConfigError, match=r"protocol 'lift' runs on the task config .*conf/task/lift.yaml, which does not exist"):
+    with pytest.raises(
+        ConfigError, match=r"protocol 'lift' runs on the task config .*conf/task/lift.yaml, which does not exist"
+    ):
         check_config(cfg, "train")
-    check_config(compose_cfg(["experiment=smoke", "eval.after_train=true", "eval.protocols=[grasp,articulate]"]), "train")
+    check_config(
+        compose_cfg(["experiment=smoke", "eval.after_train=true", "eval.protocols=[grasp,articulate]"]), "train"
+    )
 
 
 def test_the_base_rule_of_a_registered_protocol_decides_the_evaluations_base(lift):

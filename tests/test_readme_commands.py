@@ -14,8 +14,13 @@ from tests.conftest import compose_cfg
 
 REPO = Path(__file__).resolve().parents[1]
 #: entry point module -> its Hydra config
-HYDRA_APPS = {"src.train": "config", "src.evaluate": "evaluate", "src.bench": "bench", "src.generate": "generate",
-              "src.prepare": "prepare"}
+HYDRA_APPS = {
+    "src.train": "config",
+    "src.evaluate": "evaluate",
+    "src.bench": "bench",
+    "src.generate": "generate",
+    "src.prepare": "prepare",
+}
 
 
 def readme_commands() -> list[str]:
@@ -38,7 +43,7 @@ def concrete(arg: str, tmp_path: Path) -> str:
 def test_readme_command_composes(command, tmp_path):
     words = shlex.split(concrete(command, tmp_path))
     module = words[words.index("-m", words.index("python") if "python" in words else 0) + 1]
-    args = words[words.index(module) + 1:]
+    args = words[words.index(module) + 1 :]
     if module in HYDRA_APPS:
         multirun = "-m" in args
         overrides = [a for a in args if a not in ("-m", "--cfg", "job")]

@@ -75,8 +75,16 @@ def load_error(tmp_path: Path, mutate) -> str:
 
 # --- round trip -------------------------------------------------------------------------------
 def test_save_load_round_trip(tmp_path):
-    refs = [reference(), reference(kind="grasp", part="bottom", name="box_grasp_both",
-                                   hands={"right": hand(True, 1), "left": hand(True, 2)}, object_angle=0.0)]
+    refs = [
+        reference(),
+        reference(
+            kind="grasp",
+            part="bottom",
+            name="box_grasp_both",
+            hands={"right": hand(True, 1), "left": hand(True, 2)},
+            object_angle=0.0,
+        ),
+    ]
     path = save_references(tmp_path / "out" / "box.json", refs)  # parent is created
     assert path == tmp_path / "out" / "box.json"
     loaded = load_references(path)

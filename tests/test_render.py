@@ -33,8 +33,14 @@ def _make(**kw):
 
 
 def _run(code: str, env: dict | None = None, prefix: tuple = ()) -> subprocess.CompletedProcess:
-    return subprocess.run([*prefix, sys.executable, "-c", textwrap.dedent(code)], cwd=REPO, capture_output=True,
-                          text=True, timeout=300, env={**os.environ, **(env or {})})
+    return subprocess.run(
+        [*prefix, sys.executable, "-c", textwrap.dedent(code)],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, **(env or {})},
+    )
 
 
 def test_render_backend_follows_the_render_mode():
@@ -47,7 +53,8 @@ def test_render_backend_follows_the_render_mode():
 def test_without_a_device_the_error_says_what_to_install():
     # An ICD list naming no driver hides every Vulkan device from this process, as on a bare machine.
     hidden = {"VK_ICD_FILENAMES": "/nonexistent/icd.json", "VK_DRIVER_FILES": "/nonexistent/icd.json"}
-    out = _run("""
+    out = _run(
+        """
         import gymnasium as gym, src.envs
         from src.envs.cameras import RenderUnavailableError
         gym.make("ArtiGrasp-Articulate-v1").close()  # no render mode: no device needed
@@ -55,7 +62,9 @@ def test_without_a_device_the_error_says_what_to_install():
             gym.make("ArtiGrasp-Articulate-v1", render_mode="rgb_array")
         except RenderUnavailableError as e:
             print("ERROR:", e)
-        """, hidden)
+        """,
+        hidden,
+    )
     assert out.returncode == 0, out.stderr[-2000:]
     line = next(ln for ln in out.stdout.splitlines() if ln.startswith("ERROR:"))
     assert "render_mode='rgb_array' needs a Vulkan rendering device" in line
@@ -102,8 +111,13 @@ def test_record_episode_writes_a_video(tmp_path):
     import imageio.v3 as iio
     from mani_skill.utils.wrappers.record import RecordEpisode
 
-    env = RecordEpisode(_make(render_mode="rgb_array", hands=("right", "left")), str(tmp_path), save_trajectory=False,
-                        save_video=True, video_fps=10)
+    env = RecordEpisode(
+        _make(render_mode="rgb_array", hands=("right", "left")),
+        str(tmp_path),
+        save_trajectory=False,
+        save_video=True,
+        video_fps=10,
+    )
     env.reset(seed=0)
     for _ in range(4):
         env.step(env.action_space.sample())
@@ -152,12 +166,23 @@ def test_viewer_opens_where_a_display_exists():
     assert "VIEWER Viewer (960, 1280, 4)" in out.stdout, out.stderr[-2000:]
     # And without a display, one line says why and what to do instead.
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
-    out = subprocess.run([sys.executable, "-c", textwrap.dedent("""
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            textwrap.dedent("""
         import gymnasium as gym, src.envs
         from src.envs.cameras import RenderUnavailableError
         try:
             gym.make("ArtiGrasp-Articulate-v1", render_mode="human")
         except RenderUnavailableError as e:
             print("ERROR:", e)
-        """)], cwd=REPO, capture_output=True, text=True, timeout=300, env=env)
+        """),
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+    )
     assert "ERROR: render_mode='human' opens the SAPIEN viewer, which needs a display" in out.stdout, out.stderr[-2000:]

@@ -75,8 +75,16 @@ def test_the_logger_line_shows_elapsed_and_eta(tmp_path, capsys):
 
 
 def _train(run_dir: Path, *extra: str) -> list[str]:
-    return [sys.executable, "-m", "src.train", "experiment=smoke", "train.iterations=12", "train.save_interval=4",
-            f"hydra.run.dir={run_dir}", *extra]
+    return [
+        sys.executable,
+        "-m",
+        "src.train",
+        "experiment=smoke",
+        "train.iterations=12",
+        "train.save_interval=4",
+        f"hydra.run.dir={run_dir}",
+        *extra,
+    ]
 
 
 @pytest.mark.slow
@@ -112,9 +120,22 @@ def test_kill_9_then_resume_leaves_one_row_per_iteration(tmp_path, kill_after):
 def test_a_failed_sweep_job_is_recorded_and_the_sweep_goes_on(tmp_path):
     sweep = tmp_path / "sweep"
     # job #0 cannot run (no env count), job #1 can: #1 must still run.
-    proc = subprocess.run([sys.executable, "-m", "src.train", "-m", "experiment=smoke", "train.iterations=1",
-                           "sim.num_envs=-3,1", f"hydra.sweep.dir={sweep}"], cwd=REPO, capture_output=True, text=True,
-                          timeout=600)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "src.train",
+            "-m",
+            "experiment=smoke",
+            "train.iterations=1",
+            "sim.num_envs=-3,1",
+            f"hydra.sweep.dir={sweep}",
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert proc.returncode == 1, proc.stderr
     failed = sweep / "experiment=smoke,sim.num_envs=-3,train.iterations=1"
     done = sweep / "experiment=smoke,sim.num_envs=1,train.iterations=1"

@@ -83,8 +83,11 @@ def test_wrist_velocity():
 
 
 def test_object_velocity():
-    out = rewards.object_velocity(torch.tensor([2.0, -1.0]), torch.tensor([[1.0, 0.0, 0.0], [0.0, 0.0, 0.0]]),
-                                  torch.tensor([[0.0, 1.0, 1.0], [0.0, 0.0, 0.0]]))
+    out = rewards.object_velocity(
+        torch.tensor([2.0, -1.0]),
+        torch.tensor([[1.0, 0.0, 0.0], [0.0, 0.0, 0.0]]),
+        torch.tensor([[0.0, 1.0, 1.0], [0.0, 0.0, 0.0]]),
+    )
     close(out, [-7.0, -1.0])
 
 
@@ -122,8 +125,14 @@ def test_penalties_are_non_positive_and_bonuses_non_negative():
 # --- RewardTerms ----------------------------------------------------------------------------
 def test_term_names_cover_the_reward_module():
     assert set(TERM_NAMES) >= {  # the paper's eq. 2-8
-        "keypoint_position", "pose_error", "contact_fraction", "contact_impulse",
-        "wrist_velocity", "object_velocity", "angle_error", "base_displacement",
+        "keypoint_position",
+        "pose_error",
+        "contact_fraction",
+        "contact_impulse",
+        "wrist_velocity",
+        "object_velocity",
+        "angle_error",
+        "base_displacement",
     }
     for name in TERM_NAMES:
         assert callable(getattr(rewards, name))

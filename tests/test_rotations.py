@@ -134,8 +134,12 @@ def test_quat_apply_matches_matrix_and_scipy():
 def test_quat_apply_hand_computed():
     half = math.sqrt(0.5)
     q = torch.tensor([[half, 0.0, 0.0, half]], dtype=DT)  # 90° about z
-    torch.testing.assert_close(quat_apply(q, torch.tensor([[1.0, 0.0, 0.0]], dtype=DT)),
-                               torch.tensor([[0.0, 1.0, 0.0]], dtype=DT), atol=1e-12, rtol=0)
+    torch.testing.assert_close(
+        quat_apply(q, torch.tensor([[1.0, 0.0, 0.0]], dtype=DT)),
+        torch.tensor([[0.0, 1.0, 0.0]], dtype=DT),
+        atol=1e-12,
+        rtol=0,
+    )
 
 
 def test_quat_apply_broadcasts_one_quaternion_over_points():
@@ -171,7 +175,9 @@ def test_euler_xyz_to_matrix_order_matters():
     """Rx(90°)·Rz(90°) maps x to z (not the extrinsic order, which maps x to y)."""
     e = torch.tensor([[math.pi / 2, 0.0, math.pi / 2]], dtype=DT)
     x = torch.tensor([1.0, 0.0, 0.0], dtype=DT)
-    torch.testing.assert_close(euler_xyz_to_matrix(e)[0] @ x, torch.tensor([0.0, 0.0, 1.0], dtype=DT), atol=1e-12, rtol=0)
+    torch.testing.assert_close(
+        euler_xyz_to_matrix(e)[0] @ x, torch.tensor([0.0, 0.0, 1.0], dtype=DT), atol=1e-12, rtol=0
+    )
 
 
 def test_matrix_to_euler_inverts_away_from_gimbal_lock():

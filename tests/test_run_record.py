@@ -9,8 +9,8 @@ from pathlib import Path
 
 from omegaconf import OmegaConf
 
-from src.eval.sources import CheckpointSource, curriculum_completed, find_checkpoint
 from src.eval.evaluation import ablation_composed, evaluate_checkpoint
+from src.eval.sources import CheckpointSource, curriculum_completed, find_checkpoint
 from src.rl.checkpoints import list_checkpoints
 from src.rl.curriculum import phases_from_config
 from src.train import run_phase
@@ -18,13 +18,23 @@ from tests.conftest import compose_cfg
 
 
 def recorded(phase_dir: Path) -> dict[int, list[str]]:
-    return {it: json.loads((ckpt / "DONE").read_text()).get("curriculum_completed")
-            for it, ckpt in list_checkpoints(phase_dir)}
+    return {
+        it: json.loads((ckpt / "DONE").read_text()).get("curriculum_completed")
+        for it, ckpt in list_checkpoints(phase_dir)
+    }
 
 
 def test_the_trainer_records_the_phases_completed_and_the_evaluation_writes_them(tmp_path):
-    cfg = compose_cfg(["experiment=smoke", "curriculum=full", "task.episode_length=10", "train.iterations=2",
-                       "eval.max_references=1", "eval.target_angles=[1.0]"])
+    cfg = compose_cfg(
+        [
+            "experiment=smoke",
+            "curriculum=full",
+            "task.episode_length=10",
+            "train.iterations=2",
+            "eval.max_references=1",
+            "eval.target_angles=[1.0]",
+        ]
+    )
     phases = phases_from_config(cfg)
     run_phase(cfg, phases, 0, tmp_path)
     final = run_phase(cfg, phases, 1, tmp_path)
@@ -77,8 +87,9 @@ def test_older_checkpoints_get_the_phases_from_their_runs_config(tmp_path):
     assert curriculum_completed(find_checkpoint(run / "phase1")) == ["phase1"]
     assert curriculum_completed(None) == []  # no checkpoint (PD+IK): nothing trained
     # Phase 2 from another run's policies (train.init_from): this run's config cannot say which phases.
-    other = older_run(tmp_path / "phase2_only", ["curriculum=phase2", "train.init_from=elsewhere"],
-                      checkpoints={"phase2": [4]})
+    other = older_run(
+        tmp_path / "phase2_only", ["curriculum=phase2", "train.init_from=elsewhere"], checkpoints={"phase2": [4]}
+    )
     assert curriculum_completed(find_checkpoint(other)) is None
     # A record in DONE wins over the config.
     done = run / "phase1" / "checkpoints" / "model_000004" / "DONE"

@@ -15,9 +15,13 @@ from src.tables import build_tables, collect
 REPO = Path(__file__).resolve().parents[1]
 SWEEPS = REPO / "sweeps"
 #: sweep file -> (entry point config, its jobs' protocols)
-FILES = {"table1": ("train", ["grasp", "articulate"]), "table2": ("train", ["dynamic"]),
-         "table5_ablations": ("train", ["grasp", "articulate"]), "seeds": ("train", None),
-         "table1_pd_ik": ("evaluate", None)}
+FILES = {
+    "table1": ("train", ["grasp", "articulate"]),
+    "table2": ("train", ["dynamic"]),
+    "table5_ablations": ("train", ["grasp", "articulate"]),
+    "seeds": ("train", None),
+    "table1_pd_ik": ("evaluate", None),
+}
 
 
 @pytest.mark.parametrize("scale", ["smoke", "cpu", "paper"])
@@ -37,7 +41,11 @@ def test_every_sweep_composes_at_every_scale(name, scale):
 def test_the_table_rows_pick_the_methods_curriculum():
     dgrasp = compose("table1", ["model=dgrasp"], str(SWEEPS))
     artigrasp = compose("table1", ["model=artigrasp"], str(SWEEPS))
-    assert (dgrasp.method.name, dgrasp.curriculum.name, dgrasp.method.features.articulation) == ("dgrasp", "none", False)
+    assert (dgrasp.method.name, dgrasp.curriculum.name, dgrasp.method.features.articulation) == (
+        "dgrasp",
+        "none",
+        False,
+    )
     assert (artigrasp.method.name, artigrasp.curriculum.name) == ("artigrasp", "full")
     assert compose("table5_ablations", ["ablation=no_cooperation"], str(SWEEPS)).curriculum.name == "phase1"
 
@@ -50,11 +58,17 @@ def test_the_launcher_configs_compose(launcher, plugin):
     from hydra import initialize_config_dir
 
     with initialize_config_dir(config_dir=str(SWEEPS), version_base="1.3"):
-        cfg = hydra_compose("table1", [f"hydra.searchpath=[file://{REPO / 'conf'}]", f"hydra/launcher={launcher}"],
-                            return_hydra_config=True)
+        cfg = hydra_compose(
+            "table1",
+            [f"hydra.searchpath=[file://{REPO / 'conf'}]", f"hydra/launcher={launcher}"],
+            return_hydra_config=True,
+        )
     target = cfg.hydra.launcher._target_
-    assert ("JoblibLauncher" in target and cfg.hydra.launcher.n_jobs == 2) if launcher == "local" else \
-        ("SlurmLauncher" in target and cfg.hydra.launcher.gpus_per_node == 1)
+    assert (
+        ("JoblibLauncher" in target and cfg.hydra.launcher.n_jobs == 2)
+        if launcher == "local"
+        else ("SlurmLauncher" in target and cfg.hydra.launcher.gpus_per_node == 1)
+    )
 
 
 def test_a_bad_protocol_list_is_one_clear_error():
@@ -67,14 +81,27 @@ def test_a_bad_protocol_list_is_one_clear_error():
 
 def run_sweep(app: str, name: str, out: Path, *extra: str) -> None:
     main = __import__(f"src.{app}", fromlist=["main"]).main
-    main(["-m", "--config-dir", str(SWEEPS), "--config-name", name, "scale=smoke", "seed=0", *extra,
-          f"hydra.sweep.dir={out / name}"])
+    main(
+        [
+            "-m",
+            "--config-dir",
+            str(SWEEPS),
+            "--config-name",
+            name,
+            "scale=smoke",
+            "seed=0",
+            *extra,
+            f"hydra.sweep.dir={out / name}",
+        ]
+    )
 
 
 @pytest.mark.slow
 def test_every_sweep_runs_at_smoke_scale_into_the_tables(tmp_path):
-    joblib = importlib.util.find_spec("hydra_plugins") is not None and \
-        importlib.util.find_spec("hydra_plugins.hydra_joblib_launcher") is not None
+    joblib = (
+        importlib.util.find_spec("hydra_plugins") is not None
+        and importlib.util.find_spec("hydra_plugins.hydra_joblib_launcher") is not None
+    )
     run_sweep("train", "table1", tmp_path)
     run_sweep("evaluate", "table1_pd_ik", tmp_path)
     run_sweep("train", "table2", tmp_path, *(["hydra/launcher=local"] if joblib else []))  # two jobs at once
@@ -96,6 +123,10 @@ def test_every_sweep_runs_at_smoke_scale_into_the_tables(tmp_path):
     assert list(other["Table II"]) == ["D-Grasp — train split", "ArtiGrasp — train split"]
     assert all(r["suc_t"] is not None for r in other["Table II"].values())
     # w/o cooperation ends in phase 1, so its articulation trials keep that phase's fixed base.
-    assert list(other["Table V"]) == ["ArtiGrasp (full) — train split", "w/o curriculum — train split",
-                                      "w/o cooperation — train split", "w/o cooperation — train split, fixed base",
-                                      "w/o art. features — train split"]
+    assert list(other["Table V"]) == [
+        "ArtiGrasp (full) — train split",
+        "w/o curriculum — train split",
+        "w/o cooperation — train split",
+        "w/o cooperation — train split, fixed base",
+        "w/o art. features — train split",
+    ]

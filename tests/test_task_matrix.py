@@ -10,8 +10,13 @@ from src.train import run_phase
 from tests.conftest import compose_cfg
 
 TASKS = ("grasp", "articulate", "dynamic")
-SMOKE = ["experiment=smoke", "task.hands=[right,left]", "task.episode_length=8", "agent.num_steps_per_env=8",
-         "train.iterations=1"]
+SMOKE = [
+    "experiment=smoke",
+    "task.hands=[right,left]",
+    "task.episode_length=8",
+    "agent.num_steps_per_env=8",
+    "train.iterations=1",
+]
 
 
 def train_all_phases(overrides, run_dir):

@@ -29,10 +29,23 @@ def test_curves_and_scatter_from_a_training_run_and_an_evaluation(tmp_path):
     run, ev = tmp_path / "run", tmp_path / "eval"
     run.mkdir()
     ev.mkdir()
-    write_csv(run / "progress_phase1.csv", [{"iteration": i, "total_steps": 100 * i, "right/reward": 0.0,
-                                             "right/episode/angle_error": 1.0 - 0.1 * i if i % 3 == 0 else "",
-                                             "right/episode/success": 1.0 if i % 3 == 0 else ""} for i in range(1, 10)])
-    write_csv(ev / "trials.csv", [{"trial": i, "target_angle": t, "final_angle": 0.9 * t} for i, t in enumerate((0.5, 1.0, 1.5))])
+    write_csv(
+        run / "progress_phase1.csv",
+        [
+            {
+                "iteration": i,
+                "total_steps": 100 * i,
+                "right/reward": 0.0,
+                "right/episode/angle_error": 1.0 - 0.1 * i if i % 3 == 0 else "",
+                "right/episode/success": 1.0 if i % 3 == 0 else "",
+            }
+            for i in range(1, 10)
+        ],
+    )
+    write_csv(
+        ev / "trials.csv",
+        [{"trial": i, "target_angle": t, "final_angle": 0.9 * t} for i, t in enumerate((0.5, 1.0, 1.5))],
+    )
     curves = episode_curves(run)
     np.testing.assert_allclose(curves["angle_error"][0], [900.0])  # 3 logged points, one full window... of 3
     np.testing.assert_allclose(curves["angle_error"][1], [np.mean([0.7, 0.4, 0.1])])

@@ -110,8 +110,9 @@ def test_env_episode_draws_follow_the_reset_seed():
 
     import src.envs  # noqa: F401
 
-    env = gym.make("ArtiGrasp-Articulate-v1", num_envs=1, sim_backend="physx_cpu", hands=("right",),
-                   objects=("box",)).unwrapped
+    env = gym.make(
+        "ArtiGrasp-Articulate-v1", num_envs=1, sim_backend="physx_cpu", hands=("right",), objects=("box",)
+    ).unwrapped
     draws = []
     for global_seed in (1, 2):
         env.reset(seed=3)

@@ -21,8 +21,14 @@ from src.eval.motion import load_motion
 from src.mdp.rotations import euler_xyz_to_matrix
 
 REPO = Path(__file__).resolve().parents[1]
-SHORT = ["task.sequence.grasp_steps=3", "task.sequence.lift_steps=3", "task.sequence.relocate_steps=3",
-         "task.sequence.release_steps=2", "task.sequence.transit_steps=3", "task.sequence.articulate_steps=4"]
+SHORT = [
+    "task.sequence.grasp_steps=3",
+    "task.sequence.lift_steps=3",
+    "task.sequence.relocate_steps=3",
+    "task.sequence.release_steps=2",
+    "task.sequence.transit_steps=3",
+    "task.sequence.articulate_steps=4",
+]
 FINGERS = ("index", "middle", "pinky", "ring", "thumb")  # the order of q[6:51] (src.mdp.kinematics)
 TOL = 1e-5
 
@@ -123,8 +129,16 @@ def chain_run(tmp_path_factory):
     from src.generate import main
 
     out = tmp_path_factory.mktemp("viewer") / "run"
-    main(["generate.objects=[box,laptop]", "task.hands=[right,left]", *SHORT, "generate.keyframes=0",
-          "generate.video=false", f"hydra.run.dir={out}"])
+    main(
+        [
+            "generate.objects=[box,laptop]",
+            "task.hands=[right,left]",
+            *SHORT,
+            "generate.keyframes=0",
+            "generate.video=false",
+            f"hydra.run.dir={out}",
+        ]
+    )
     return out
 
 
@@ -182,8 +196,13 @@ def test_a_chain_exports_every_link_with_a_key_per_step_and_the_motions_poses(ch
         target, angle = np.asarray(seg["target_base_pose"]), seg["target_angle"]
         target_r = matrix_wxyz(target[3:7])
         assert_pose(poses, f"{name}/target_base", step, target[:3], target_r)
-        assert_pose(poses, f"{name}/target_angle", step, target_r @ xyz + target[:3],
-                    target_r @ rpy @ Rotation.from_rotvec(axis * angle).as_matrix())
+        assert_pose(
+            poses,
+            f"{name}/target_angle",
+            step,
+            target_r @ xyz + target[:3],
+            target_r @ rpy @ Rotation.from_rotvec(axis * angle).as_matrix(),
+        )
         # the hands' links from the root pose and the joint angles
         for side in ("right", "left"):
             links = hand_link_poses(np.asarray(seg["hand_root_pose"][side]), motion.hand_qpos[side][step], side)
@@ -198,8 +217,19 @@ def test_a_saved_evaluation_trial_gets_its_glb_with_the_hands_found_by_reset(tmp
     from src.evaluate import main
 
     out = tmp_path / "eval"
-    main(["method=pd_ik", "protocol=articulate", "task.hands=[right]", "objects.names=[box]", "eval.max_references=1",
-          "eval.target_angles=[1.0]", "task.episode_length=12", "eval.save_motions=true", f"hydra.run.dir={out}"])
+    main(
+        [
+            "method=pd_ik",
+            "protocol=articulate",
+            "task.hands=[right]",
+            "objects.names=[box]",
+            "eval.max_references=1",
+            "eval.target_angles=[1.0]",
+            "task.episode_length=12",
+            "eval.save_motions=true",
+            f"hydra.run.dir={out}",
+        ]
+    )
     npz = sorted((out / "motions").glob("*.npz"))
     assert len(npz) == 1 and npz[0].with_suffix(".glb").is_file()
     motion = load_motion(npz[0])
@@ -285,8 +315,13 @@ def test_the_server_serves_the_pages_and_the_motion_files_only(served):
     assert b"data-sequence" not in trial  # sequence.json is the chain's
     assert get(served + "/files/chain.glb") == (200, b"glTF chain")
     assert get(served + "/viewer.js") == (200, b"// the bundle")
-    for path in ("/files/motions/00000_box_articulate.npz", "/files/../secret.glb", "/files/%2e%2e/secret.glb",
-                 "/view/sequence.json", "/nothing"):
+    for path in (
+        "/files/motions/00000_box_articulate.npz",
+        "/files/../secret.glb",
+        "/files/%2e%2e/secret.glb",
+        "/view/sequence.json",
+        "/nothing",
+    ):
         assert get(served + path)[0] == 404, path
 
 

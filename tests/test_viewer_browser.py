@@ -23,10 +23,14 @@ from tests.test_docs_browser import build_site
 
 REPO = Path(__file__).resolve().parents[1]
 #: viewer page -> two times (s) whose pictures must differ, and the stage label expected at each
-PAGES = {"viewer/articulate/": ((0.2, ""), (2.5, "")),
-         "viewer/sequence/": ((0.5, "box · grasp"), (11.0, "box · articulate"))}
-READY = ("Promise.all((window.artigraspViewers || []).map(v => v.ready)).then(vs => vs.length ? 'ok' : 'no viewer',"
-         " e => 'failed: ' + e.message)")
+PAGES = {
+    "viewer/articulate/": ((0.2, ""), (2.5, "")),
+    "viewer/sequence/": ((0.5, "box · grasp"), (11.0, "box · articulate")),
+}
+READY = (
+    "Promise.all((window.artigraspViewers || []).map(v => v.ready)).then(vs => vs.length ? 'ok' : 'no viewer',"
+    " e => 'failed: ' + e.message)"
+)
 
 
 def needs_browser():
@@ -55,11 +59,16 @@ async def view(tools, url: str, times) -> list[dict]:
     assert ready["result"]["value"] == "ok", f"{url}: {ready['result']['value']}"
     shots = []
     for t in times:
-        probe = await tools.call("Runtime.evaluate", awaitPromise=True, returnByValue=True, expression=f"""
+        probe = await tools.call(
+            "Runtime.evaluate",
+            awaitPromise=True,
+            returnByValue=True,
+            expression=f"""
             (async () => {{ const v = window.artigraspViewers[0]; v.pause(); v.seek({t}); await v.frame();
               const r = v.renderer.domElement.getBoundingClientRect();
               return JSON.stringify({{x: r.x + scrollX, y: r.y + scrollY, width: r.width, height: r.height,
-                                     stage: v.stage.textContent, time: v.time, duration: v.duration}}); }})()""")
+                                     stage: v.stage.textContent, time: v.time, duration: v.duration}}); }})()""",
+        )
         info = json.loads(probe["result"]["value"])
         clip = {k: info[k] for k in ("x", "y", "width", "height")} | {"scale": 1}
         shot = await tools.call("Page.captureScreenshot", format="png", clip=clip, captureBeyondViewport=True)
@@ -76,7 +85,9 @@ def check_pictures(where: str, shots: list[dict], errors: list[str]) -> None:
         assert shot["picture"].std() > 8, f"{where} at t = {shot['time']}: a blank picture"
         assert shot["duration"] > 2.0
     changed = (np.abs(first - second).max(axis=2) > 24).mean()
-    assert changed > 0.01, f"{where}: the pictures at t = {shots[0]['time']} and {shots[1]['time']} hardly differ ({changed:.4f})"
+    assert changed > 0.01, (
+        f"{where}: the pictures at t = {shots[0]['time']} and {shots[1]['time']} hardly differ ({changed:.4f})"
+    )
 
 
 @pytest.mark.slow

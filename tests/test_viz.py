@@ -50,12 +50,21 @@ def simulate(steps: int = 12):
         record(info)
     env.close()
     n = len(rows["angle"])
-    motion = Motion(hand_qpos={"right": np.stack(rows["q"]), "left": np.zeros((n, 51))},
-                    active={"right": True, "left": False}, object_base_pose=np.stack(rows["base"]),
-                    object_angle=np.array(rows["angle"]), time=0.01 * np.arange(n),
-                    metadata={"protocol": "articulate", "object": "box", "reference": reference.name,
-                              "initial_base_pose": rows["base"][0].tolist(), "target_base_pose": rows["base"][0].tolist(),
-                              "target_angle": 1.0})
+    motion = Motion(
+        hand_qpos={"right": np.stack(rows["q"]), "left": np.zeros((n, 51))},
+        active={"right": True, "left": False},
+        object_base_pose=np.stack(rows["base"]),
+        object_angle=np.array(rows["angle"]),
+        time=0.01 * np.arange(n),
+        metadata={
+            "protocol": "articulate",
+            "object": "box",
+            "reference": reference.name,
+            "initial_base_pose": rows["base"][0].tolist(),
+            "target_base_pose": rows["base"][0].tolist(),
+            "target_angle": 1.0,
+        },
+    )
     return cfg, motion, rows["links"]
 
 
@@ -82,7 +91,9 @@ def test_keyframes_draw_the_motion_side_by_side(tmp_path):
 
 def test_curves_come_from_the_progress_csvs_with_gaps(tmp_path):
     header = "iteration,right/reward,right/reward/pose_error,right/episode/success,right/episode/max_opening,right/episode/angle_error"
-    (tmp_path / "progress_phase1.csv").write_text(header + "\n1,-1.0,-0.5,,,\n2,-0.8,-0.4,0.0,0.1,0.9\n3,-0.6,-0.3,,,\n")
+    (tmp_path / "progress_phase1.csv").write_text(
+        header + "\n1,-1.0,-0.5,,,\n2,-0.8,-0.4,0.0,0.1,0.9\n3,-0.6,-0.3,,,\n"
+    )
     (tmp_path / "progress_phase2.csv").write_text(header + "\n1,-0.5,-0.2,1.0,0.6,0.4\n")
     out = plot_curves(tmp_path, tmp_path / "curves.png")
     assert np.asarray(Image.open(out).convert("L")).std() > 5

@@ -22,17 +22,36 @@ class ConfigError(ValueError):
     """A config value that cannot work; the message names the key and the fix."""
 
 
-def opt(default=MISSING, *, at_least=None, above=None, at_most=None, choices: Sequence | None = None,
-        each_of: Sequence | None = None, non_empty: bool = False, length: int | None = None):
+def opt(
+    default=MISSING,
+    *,
+    at_least=None,
+    above=None,
+    at_most=None,
+    choices: Sequence | None = None,
+    each_of: Sequence | None = None,
+    non_empty: bool = False,
+    length: int | None = None,
+):
     """A schema field: its default (mutable ones are copied per instance) and what it accepts.
 
     ``at_least`` / ``above`` / ``at_most`` bound a number (each number of a list); ``choices`` the
     value itself, ``each_of`` every entry of a list; ``non_empty`` / ``length`` a list's size.
     ``None`` passes every check (an optional field left unset).
     """
-    checks = {k: v for k, v in dict(at_least=at_least, above=above, at_most=at_most, choices=choices,
-                                   each_of=each_of, non_empty=non_empty or None, length=length).items()
-              if v is not None}
+    checks = {
+        k: v
+        for k, v in dict(
+            at_least=at_least,
+            above=above,
+            at_most=at_most,
+            choices=choices,
+            each_of=each_of,
+            non_empty=non_empty or None,
+            length=length,
+        ).items()
+        if v is not None
+    }
     metadata = {"checks": checks}
     if isinstance(default, (list, dict)) or dataclasses.is_dataclass(default):
         return dataclasses.field(default_factory=lambda: copy.deepcopy(default), metadata=metadata)
@@ -75,8 +94,11 @@ def _shown(value) -> str:
 def _bad_number(value, checks: dict) -> bool:
     if not _is_number(value):
         return True
-    return (("at_least" in checks and value < checks["at_least"]) or ("above" in checks and value <= checks["above"])
-            or ("at_most" in checks and value > checks["at_most"]))
+    return (
+        ("at_least" in checks and value < checks["at_least"])
+        or ("above" in checks and value <= checks["above"])
+        or ("at_most" in checks and value > checks["at_most"])
+    )
 
 
 def check_value(key: str, value, field_type, checks: dict) -> None:
@@ -92,8 +114,11 @@ def check_value(key: str, value, field_type, checks: dict) -> None:
         unknown = [v for v in items if "each_of" in checks and v not in checks["each_of"]]
         if unknown:
             raise ConfigError(f"{key} has unknown entries {unknown}; choose from {', '.join(checks['each_of'])}")
-        if (checks.get("non_empty") and not items) or ("length" in checks and len(items) != checks["length"]) \
-                or (numeric and any(_bad_number(v, checks) for v in items)):
+        if (
+            (checks.get("non_empty") and not items)
+            or ("length" in checks and len(items) != checks["length"])
+            or (numeric and any(_bad_number(v, checks) for v in items))
+        ):
             raise ConfigError(f"{key}={shown} must be {accepts(field_type, checks)}")
     elif numeric and _bad_number(value, checks):
         raise ConfigError(f"{key}={shown} must be {accepts(field_type, checks)}")
@@ -139,8 +164,10 @@ def schema_error(exc: BaseException) -> ConfigError | None:
         schema = getattr(exc, "object_type", None)
         if isinstance(exc, ConfigKeyError) and getattr(exc, "full_key", None) and field_specs(schema):
             key = str(exc.full_key)
-            return ConfigError(f"{key} is not an option of {key.rsplit('.', 1)[0] if '.' in key else 'the config'}; "
-                               f"its options: {', '.join(field_specs(schema))}")
+            return ConfigError(
+                f"{key} is not an option of {key.rsplit('.', 1)[0] if '.' in key else 'the config'}; "
+                f"its options: {', '.join(field_specs(schema))}"
+            )
         if isinstance(exc, ValidationError) and getattr(exc, "full_key", None):
             key, schema = str(exc.full_key), getattr(exc, "object_type", None)
             spec = field_specs(schema).get(key.rsplit(".", 1)[-1])

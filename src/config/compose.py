@@ -21,7 +21,9 @@ SCHEMA_PREFIX = "/schema/"
 def schema_of(key: str, node=None) -> type | None:
     """The schema of a run config's top-level ``key`` (a task's by its ``name``), None if it has none."""
     if key == "task":
-        name = None if node is None else OmegaConf.select(node, "name") if OmegaConf.is_config(node) else node.get("name")
+        name = (
+            None if node is None else OmegaConf.select(node, "name") if OmegaConf.is_config(node) else node.get("name")
+        )
         if name is None:
             return None
         try:
@@ -44,9 +46,9 @@ def _schema_named(entry: str) -> type | None:
     """The schema a defaults-list entry names (``/schema/task/grasp@_here_`` -> GraspTask), else None."""
     if not isinstance(entry, str) or not entry.startswith(SCHEMA_PREFIX):
         return None
-    path = entry[len(SCHEMA_PREFIX):].split("@")[0]
+    path = entry[len(SCHEMA_PREFIX) :].split("@")[0]
     if path.startswith("task/"):
-        return TASKS.get(path[len("task/"):])
+        return TASKS.get(path[len("task/") :])
     return GROUPS.get(path) or SECTIONS.get(path)
 
 
@@ -84,8 +86,10 @@ def upgrade_saved(cfg: DictConfig) -> DictConfig:
     if task is not None and "reward_terms" in task:
         weights = reward.get("weights") or {} if reward is not None else {}
         with open_dict(cfg):
-            task.reward_weights = {**dict.fromkeys(PAPER_REWARD_WEIGHTS),
-                                   **{str(t): weights.get(t) for t in task.reward_terms}}
+            task.reward_weights = {
+                **dict.fromkeys(PAPER_REWARD_WEIGHTS),
+                **{str(t): weights.get(t) for t in task.reward_terms},
+            }
             del task["reward_terms"]
     if reward is not None and "weights" in reward:
         with open_dict(cfg):

@@ -25,8 +25,13 @@ from src.config.schema import EnvConfig
 #: the run-config sections an env reads
 SECTIONS = tuple(f.name for f in dataclasses.fields(EnvConfig))
 #: keywords that name one config key under another name, or one of two keys of that name
-ALIASES = {"objects": "objects.names", "object_source": "objects.source", "residual_base": "hand.residual_base",
-           "articulation_features": "method.features.articulation", "compile_step_math": "sim.compile"}
+ALIASES = {
+    "objects": "objects.names",
+    "object_source": "objects.source",
+    "residual_base": "hand.residual_base",
+    "articulation_features": "method.features.articulation",
+    "compile_step_math": "sim.compile",
+}
 #: names that are the env's or ManiSkill's own arguments, never a config keyword
 RESERVED = ("hands", "num_envs", "cfg")
 
@@ -61,7 +66,9 @@ def _sections(cfg) -> dict:
         raise TypeError(f"cfg must be a run config (DictConfig), an EnvConfig or a mapping, got {type(cfg).__name__}")
     unknown = [k for k in cfg if k not in SECTIONS] if not isinstance(cfg, DictConfig) else []
     if unknown:
-        raise ConfigError(f"cfg has keys {unknown} that are no section of the env's config; its sections: {list(SECTIONS)}")
+        raise ConfigError(
+            f"cfg has keys {unknown} that are no section of the env's config; its sections: {list(SECTIONS)}"
+        )
     return {k: cfg[k] for k in SECTIONS if k in cfg and cfg[k] is not None}
 
 
@@ -95,8 +102,10 @@ def env_config(task: str, cfg=None, keywords: dict | None = None) -> EnvConfig:
             if given is not None and OmegaConf.is_config(given):
                 given_type = OmegaConf.get_type(given)
                 if isinstance(given_type, type) and given_type not in (dict, type(defaults)):
-                    raise ConfigError(f"task: cfg holds the {OmegaConf.select(given, 'name')} task's config, "
-                                      f"not the {task} task's; build {defaults.env_id} with task={task}")
+                    raise ConfigError(
+                        f"task: cfg holds the {OmegaConf.select(given, 'name')} task's config, "
+                        f"not the {task} task's; build {defaults.env_id} with task={task}"
+                    )
             merged = OmegaConf.merge(merged, parts)
         merged = OmegaConf.merge(merged, overrides)
         validate(merged)

@@ -39,7 +39,9 @@ class InitPose:
 class TargetBase:
     """The episode's target 6-DoF base pose relative to its initial pose (default: stay put)."""
 
-    position_range: list[list[float]] = opt([[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]], length=3)  # m, x, y, z offsets ~ U(lo, hi)
+    position_range: list[list[float]] = opt(
+        [[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]], length=3
+    )  # m, x, y, z offsets ~ U(lo, hi)
     rotation_noise: float = opt(0.0, at_least=0)  # rad per axis ~ U(-r, r)
 
 
@@ -73,7 +75,9 @@ class SuccessThresholds:
 class RelocationTarget:
     """The composed sequence's relocation target (SPEC §10 dynamic protocol)."""
 
-    position_range: list[list[float]] = opt([[-0.1, -0.05], [-0.1, -0.05], [0.0, 0.0]], length=3)  # m, x, y, z ~ U(lo, hi)
+    position_range: list[list[float]] = opt(
+        [[-0.1, -0.05], [-0.1, -0.05], [0.0, 0.0]], length=3
+    )  # m, x, y, z ~ U(lo, hi)
     yaw_range: float = opt(0.4, at_least=0)  # rad, yaw about the world z axis ~ U(-r, r)
 
 
@@ -86,9 +90,13 @@ class ComposedSequence:
     lift_steps: int = opt(150, at_least=1)  # synthesis toward the initial pose raised by lift_height
     lift_height: float = 0.15
     relocate_steps: int = opt(300, at_least=1)  # synthesis toward the target base pose (back on the table)
-    release_steps: int = opt(60, at_least=1)  # fingers open, wrist retreats release_distance along object centre -> wrist
+    release_steps: int = opt(
+        60, at_least=1
+    )  # fingers open, wrist retreats release_distance along object centre -> wrist
     release_distance: float = 0.10
-    transit_steps: int = opt(100, at_least=1)  # scripted wrist path to the articulation pre-grasp, arcing transit_lift up
+    transit_steps: int = opt(
+        100, at_least=1
+    )  # scripted wrist path to the articulation pre-grasp, arcing transit_lift up
     transit_lift: float = 0.15
     articulate_steps: int = opt(400, at_least=1)
     target_base: RelocationTarget = field(default_factory=RelocationTarget)
@@ -118,18 +126,32 @@ class TaskConfig:
 
     name: str = MISSING  # the task: articulate | grasp | dynamic
     env_id: str = MISSING  # the gym id of its env
-    hands: list[str] = opt(["right", "left"], non_empty=True, each_of=SIDES)  # phase 1 trains each in its own env; phase 2 both in one
-    reference_kinds: list[str] = opt(MISSING, non_empty=True, each_of=REFERENCE_KINDS)  # which references of objects.reference_dir the episodes draw
+    hands: list[str] = opt(
+        ["right", "left"], non_empty=True, each_of=SIDES
+    )  # phase 1 trains each in its own env; phase 2 both in one
+    reference_kinds: list[str] = opt(
+        MISSING, non_empty=True, each_of=REFERENCE_KINDS
+    )  # which references of objects.reference_dir the episodes draw
     episode_length: int = opt(300, at_least=1)  # control steps (100 Hz)
-    terminate_on_success: bool = False  # gym.make's `terminated`: fail only (true: success too); training ignores success
-    reward_weights: dict[str, float | None] = opt(PAPER_REWARD_WEIGHTS)  # term (src/mdp/rewards.py) -> weight; null or 0: off
-    target_angle_range: list[float] = opt(MISSING, length=2)  # rad, target angle ω̄ ~ U(lo, hi) per episode of an articulation reference
+    terminate_on_success: bool = (
+        False  # gym.make's `terminated`: fail only (true: success too); training ignores success
+    )
+    reward_weights: dict[str, float | None] = opt(
+        PAPER_REWARD_WEIGHTS
+    )  # term (src/mdp/rewards.py) -> weight; null or 0: off
+    target_angle_range: list[float] = opt(
+        MISSING, length=2
+    )  # rad, target angle ω̄ ~ U(lo, hi) per episode of an articulation reference
     target_base: TargetBase = field(default_factory=TargetBase)
-    retarget_steps: int | None = opt(None, at_least=1)  # draw a new target every this many steps (null: one per episode; pinned targets stay)
+    retarget_steps: int | None = opt(
+        None, at_least=1
+    )  # draw a new target every this many steps (null: one per episode; pinned targets stay)
     synthesis: Synthesis = field(default_factory=Synthesis)
     success: SuccessThresholds = field(default_factory=SuccessThresholds)
     init: InitPose = field(default_factory=InitPose)
-    grasp_steps: int | None = opt(None, at_least=1)  # control steps of a grasp stage before motion synthesis (grasp task; null: none)
+    grasp_steps: int | None = opt(
+        None, at_least=1
+    )  # control steps of a grasp stage before motion synthesis (grasp task; null: none)
     sequence: ComposedSequence | None = None  # the composed sequence (dynamic task; null: none)
 
 
@@ -151,10 +173,15 @@ class GraspTask(TaskConfig):
     name: str = "grasp"
     env_id: str = "ArtiGrasp-Grasp-v1"
     reference_kinds: list[str] = opt(["grasp"], non_empty=True, each_of=REFERENCE_KINDS)
-    grasp_steps: int | None = opt(300, at_least=1)  # control steps of the grasp stage; training, as in the paper, is this stage only
+    grasp_steps: int | None = opt(
+        300, at_least=1
+    )  # control steps of the grasp stage; training, as in the paper, is this stage only
     target_angle_range: list[float] = opt([0.0, 0.0], length=2)  # keep the part closed
-    target_base: TargetBase = field(default_factory=lambda: TargetBase(  # SPEC §10 grasp protocol
-        position_range=[[-0.15, 0.15], [-0.15, 0.15], [0.15, 0.45]], rotation_noise=0.3))
+    target_base: TargetBase = field(
+        default_factory=lambda: TargetBase(  # SPEC §10 grasp protocol
+            position_range=[[-0.15, 0.15], [-0.15, 0.15], [0.15, 0.45]], rotation_noise=0.3
+        )
+    )
 
 
 @dataclass
@@ -165,7 +192,9 @@ class DynamicTask(TaskConfig):
     name: str = "dynamic"
     env_id: str = "ArtiGrasp-Dynamic-v1"
     reference_kinds: list[str] = opt(["grasp", "articulate"], non_empty=True, each_of=REFERENCE_KINDS)
-    target_angle_range: list[float] = opt([0.5, 1.5], length=2)  # articulation references in training; grasp references keep 0
+    target_angle_range: list[float] = opt(
+        [0.5, 1.5], length=2
+    )  # articulation references in training; grasp references keep 0
     sequence: ComposedSequence | None = field(default_factory=ComposedSequence)
 
 
@@ -216,7 +245,9 @@ RESIDUAL_BASES = ("current", "reference")
 class WristActionMode:
     """How a wrist-translation action becomes the push."""
 
-    mode: str = opt("absolute", choices=("absolute", "integrated"))  # absolute (paper: the action is the push) | integrated (push += rate x action)
+    mode: str = opt(
+        "absolute", choices=("absolute", "integrated")
+    )  # absolute (paper: the action is the push) | integrated (push += rate x action)
     rate: float = opt(0.1, above=0)  # integrated: action units of push per unit action and step
     limit: float = opt(4.0, above=0)  # integrated: |push| cap, action units
 
@@ -226,12 +257,16 @@ class HandConfig:
     """The hand: the shipped open hand (src/assets/hand.py) unless a file says otherwise."""
 
     name: str = "open"
-    hand_length: float = opt(0.19, at_least=0.12, at_most=0.26)  # m, wrist to middle fingertip; open-hand URDFs are regenerated if it differs
+    hand_length: float = opt(
+        0.19, at_least=0.12, at_most=0.26
+    )  # m, wrist to middle fingertip; open-hand URDFs are regenerated if it differs
     urdf: str | None = None  # URDF per side ({side} is replaced); null: assets/hands/open_<side>.urdf
     geometry: str | None = None  # FK geometry JSON per side ({side}); null: computed from hand_length
     gains: PDGains = field(default_factory=PDGains)
     synthesis_gains: SynthesisGains = field(default_factory=SynthesisGains)
-    residual_base: str = opt("current", choices=RESIDUAL_BASES)  # fingers/wrist rotation: residual on the current joints (paper) | on the reference
+    residual_base: str = opt(
+        "current", choices=RESIDUAL_BASES
+    )  # fingers/wrist rotation: residual on the current joints (paper) | on the reference
     # wrist-translation residual: root (paper: the hand's root frame) | opening (the part's opening
     # frame at the reference wrist: +x opens the part; CPU presets)
     wrist_action_frame: str = opt("root", choices=("root", "opening"))
@@ -243,7 +278,9 @@ class HandConfig:
 class ObjectsConfig:
     """Objects and their references."""
 
-    source: str = opt("procedural", choices=("procedural", "arctic"))  # procedural (shipped) | arctic (imported by src.prepare)
+    source: str = opt(
+        "procedural", choices=("procedural", "arctic")
+    )  # procedural (shipped) | arctic (imported by src.prepare)
     names: list[str] = opt(["box"], non_empty=True)  # objects of the source; gym.make's default is the smallest env
     reference_dir: str | None = None  # <dir>/<reference_split>/<object>.json; null: assets/references/<source>
     reference_split: str = opt("train", choices=("train", "test"))  # train | test (held-out references)
@@ -261,7 +298,9 @@ class Features:
 class ScriptedControl:
     """The scripted controller's law (method=scripted, src/eval/scripted.py)."""
 
-    feed_forward: float = opt(MISSING, at_least=0)  # m of wrist push along the opening direction, always on while opening
+    feed_forward: float = opt(
+        MISSING, at_least=0
+    )  # m of wrist push along the opening direction, always on while opening
     angle_gain: float = opt(MISSING, at_least=0)  # m per rad of target-angle error
     velocity_gain: float = opt(MISSING, at_least=0)  # m per rad/s of opening speed (damping)
     max_push: float = opt(MISSING, at_least=0)  # m, |push| cap
@@ -274,8 +313,12 @@ class MethodConfig:
 
     name: str = "artigrasp"
     features: Features = field(default_factory=Features)
-    wrist_angle_lead: float = opt(0.0, at_least=0)  # rad per step the wrist target leads the part toward ω̄ (0: guidance on the part as it is)
-    residual_base: str | None = opt(None, choices=RESIDUAL_BASES)  # overrides hand.residual_base when set (pd_ik: reference)
+    wrist_angle_lead: float = opt(
+        0.0, at_least=0
+    )  # rad per step the wrist target leads the part toward ω̄ (0: guidance on the part as it is)
+    residual_base: str | None = opt(
+        None, choices=RESIDUAL_BASES
+    )  # overrides hand.residual_base when set (pd_ik: reference)
     scripted: ScriptedControl | None = None  # method=scripted: the controller's gains
 
 
@@ -300,7 +343,9 @@ class GpuMemory:
     max_rigid_contact_count: int = opt(2**22, at_least=1)  # (ManiSkill: 2^19)
     max_rigid_patch_count: int = opt(2**20, at_least=1)  # (ManiSkill: 2^18)
     found_lost_pairs_capacity: int = opt(2**26, at_least=1)  # (ManiSkill: 2^25)
-    temp_buffer_capacity: int = opt(2**24, at_least=1)  # "PxgPinnedHostLinearMemoryAllocator: overflowing initial allocation size"
+    temp_buffer_capacity: int = opt(
+        2**24, at_least=1
+    )  # "PxgPinnedHostLinearMemoryAllocator: overflowing initial allocation size"
     heap_capacity: int = opt(2**26, at_least=1)
     found_lost_aggregate_pairs_capacity: int = opt(2**10, at_least=1)
     total_aggregate_pairs_capacity: int = opt(2**10, at_least=1)
@@ -313,10 +358,14 @@ class SimConfig:
 
     backend: str = "physx_cpu"  # physx_cpu | physx_cuda (physx_cuda:<index>)
     num_envs: int = opt(1, at_least=1)  # sub-scenes; on CPU, > 1 is that many worker processes (src.envs.parallel)
-    start_method: str = opt("forkserver", choices=("forkserver", "spawn"))  # CPU workers (never fork: SAPIEN state must not be inherited)
+    start_method: str = opt(
+        "forkserver", choices=("forkserver", "spawn")
+    )  # CPU workers (never fork: SAPIEN state must not be inherited)
     device: str = "cpu"  # where the learners run: cpu | cuda (cuda:<index>)
     solver_position_iterations: int = opt(20, at_least=1)
-    compile: bool = False  # torch.compile the per-step math into one fused kernel (same results; the first build compiles)
+    compile: bool = (
+        False  # torch.compile the per-step math into one fused kernel (same results; the first build compiles)
+    )
     gpu_memory: GpuMemory = field(default_factory=GpuMemory)  # GPU backend only
 
 
@@ -392,15 +441,23 @@ class ModelConfig:
 
 
 def _actor() -> ModelConfig:
-    return ModelConfig(distribution_cfg={"class_name": "GaussianDistribution", "init_std": 1.0, "std_type": "scalar",
-                                         "std_range": [0.2, 10.0]})  # std floored at 0.2 as in the official code
+    return ModelConfig(
+        distribution_cfg={
+            "class_name": "GaussianDistribution",
+            "init_std": 1.0,
+            "std_type": "scalar",
+            "std_range": [0.2, 10.0],
+        }
+    )  # std floored at 0.2 as in the official code
 
 
 @dataclass
 class AgentConfig:
     """rsl-rl settings, one actor-critic per hand."""
 
-    num_steps_per_env: int = opt("${task.episode_length}", at_least=1)  # steps per env per PPO iteration (default: one episode, as in the official code)
+    num_steps_per_env: int = opt(
+        "${task.episode_length}", at_least=1
+    )  # steps per env per PPO iteration (default: one episode, as in the official code)
     obs_groups: dict[str, list[str]] = opt({"actor": ["policy"], "critic": ["policy"]})
     algorithm: PPOConfig = field(default_factory=PPOConfig)
     actor: ModelConfig = field(default_factory=_actor)
@@ -429,14 +486,18 @@ class ActionStd:
 class TrainSettings:
     """The training loop (src.train)."""
 
-    iterations: int = opt(1000, at_least=1)  # PPO iterations per phase (one rollout of agent.num_steps_per_env steps each)
+    iterations: int = opt(
+        1000, at_least=1
+    )  # PPO iterations per phase (one rollout of agent.num_steps_per_env steps each)
     save_interval: int = opt(50, at_least=1)  # checkpoint every N iterations (and at the end)
     log_interval: int = opt(1, at_least=1)  # console line every N iterations
     resume: bool = True  # continue from the last complete checkpoint in this run dir
     init_from: str | None = None  # a phase-1 run dir (or checkpoint dir) to initialise phase 2 from
     export: bool = True  # write TorchScript/ONNX policies at the end of each phase
     torch_threads: int | None = opt(1, at_least=1)  # torch intra-op threads (null: torch's default)
-    actor_output_gain: float | None = opt(0.01, above=0)  # scale of the actor's last layer at init (null: rsl-rl's default init)
+    actor_output_gain: float | None = opt(
+        0.01, above=0
+    )  # scale of the actor's last layer at init (null: rsl-rl's default init)
     action_std: ActionStd = field(default_factory=ActionStd)
 
 
@@ -444,7 +505,9 @@ class TrainSettings:
 class ReferenceNoise:
     """References perturbed as an image-based estimator would (Table IV without image predictions)."""
 
-    noise: str | None = None  # a preset of src/references/noise.py (arcticnet_sf), or an errors.json (null: the references as they are)
+    noise: str | None = (
+        None  # a preset of src/references/noise.py (arcticnet_sf), or an errors.json (null: the references as they are)
+    )
     noise_seed: int = 0  # the draw of that noise (per reference; the run's seed does not change it)
 
 
@@ -453,13 +516,21 @@ class EvalSettings:
     """The evaluation protocols (SPEC §10), after training and in src.evaluate."""
 
     after_train: bool = False  # run the task's evaluation protocol on the final policies
-    protocols: list[str] | None = opt(None, non_empty=True)  # after_train: these protocols (src/eval/protocols.py; e.g. [grasp,articulate]; null: the task's)
-    target_angles: list[float] = opt([0.5, 0.75, 1.0, 1.25, 1.5], non_empty=True)  # rad, the articulation protocol's ω̄ per reference
+    protocols: list[str] | None = opt(
+        None, non_empty=True
+    )  # after_train: these protocols (src/eval/protocols.py; e.g. [grasp,articulate]; null: the task's)
+    target_angles: list[float] = opt(
+        [0.5, 0.75, 1.0, 1.25, 1.5], non_empty=True
+    )  # rad, the articulation protocol's ω̄ per reference
     max_references: int | None = opt(None, at_least=1)  # cap references per object (null: all)
     stochastic: bool = False  # false: the policy's mean action (paper protocol); true: sample from it
     grasp_poses: int = opt(30, at_least=1)  # target 6-DoF poses per grasp reference, drawn from task.target_base
-    synthesis_steps: int | None = opt(300, at_least=0)  # grasp protocol: motion-synthesis steps after task.grasp_steps (null: the task's episode_length)
-    fix_base: bool | None = None  # src.evaluate: null: the setting of the checkpoint's phase (phase 1 fixed, phase 2 free)
+    synthesis_steps: int | None = opt(
+        300, at_least=0
+    )  # grasp protocol: motion-synthesis steps after task.grasp_steps (null: the task's episode_length)
+    fix_base: bool | None = (
+        None  # src.evaluate: null: the setting of the checkpoint's phase (phase 1 fixed, phase 2 free)
+    )
     use_run_config: bool = True  # src.evaluate: take the env and policy settings from the run's .hydra/config.yaml
     save_motions: bool = False  # src.evaluate: one motion file per trial under <run dir>/motions/ (src/eval/motion.py)
 
@@ -544,13 +615,17 @@ class ArcticImport:
     """src.prepare: ARCTIC objects and references from the user's download."""
 
     root: str | None = None  # ARCTIC's data folder, the one holding meta/ and raw_seqs/
-    seqs_dir: str | None = None  # null: <root>/raw_seqs (references and rest poses); or image-based estimates in the same layout
+    seqs_dir: str | None = (
+        None  # null: <root>/raw_seqs (references and rest poses); or image-based estimates in the same layout
+    )
     image_based: bool = False  # marks the references as image-based (provenance) and writes them apart
     references: bool = True  # extract references (needs mano.root too)
     # ARCTIC's extracted predictions (logs/<exp>/eval, extract_predicts.py): image-based references
     # and their mocap twins, arctic/predictions/{image,mocap}/test (Table IV)
     predictions: str | None = None
-    masses: dict[str, Any] = opt({})  # per-object overrides, e.g. {box: {top: 0.13, bottom: 1.0}}; default: ArtiGrasp's table
+    masses: dict[str, Any] = opt(
+        {}
+    )  # per-object overrides, e.g. {box: {top: 0.13, bottom: 1.0}}; default: ArtiGrasp's table
     limits: dict[str, Any] = opt({})  # per-object [lower, upper] rad; default [0, pi], espresso 1.5, ketchup 2.5
     # per-object rest orientation (w, x, y, z), canonical -> world; default: as the object stands
     # in the sequences' first frames, else on its largest flat face
@@ -570,9 +645,25 @@ class ManoImport:
 
 
 #: run-config sections outside the groups (conf/<entry point>.yaml) -> their schema
-SECTIONS: dict[str, type] = {"train": TrainSettings, "references": ReferenceNoise, "faults": FaultChecks, "eval": EvalSettings,
-                             "bench": BenchSettings, "generate": GenerateSettings, "shipped": ShippedAssets,
-                             "arctic": ArcticImport, "mano": ManoImport}
+SECTIONS: dict[str, type] = {
+    "train": TrainSettings,
+    "references": ReferenceNoise,
+    "faults": FaultChecks,
+    "eval": EvalSettings,
+    "bench": BenchSettings,
+    "generate": GenerateSettings,
+    "shipped": ShippedAssets,
+    "arctic": ArcticImport,
+    "mano": ManoImport,
+}
 #: config group -> its schema (the task group's is per option: TASKS)
-GROUPS: dict[str, type] = {"hand": HandConfig, "objects": ObjectsConfig, "method": MethodConfig, "reward": RewardConfig,
-                           "sim": SimConfig, "curriculum": CurriculumConfig, "agent": AgentConfig, "logger": LoggerConfig}
+GROUPS: dict[str, type] = {
+    "hand": HandConfig,
+    "objects": ObjectsConfig,
+    "method": MethodConfig,
+    "reward": RewardConfig,
+    "sim": SimConfig,
+    "curriculum": CurriculumConfig,
+    "agent": AgentConfig,
+    "logger": LoggerConfig,
+}

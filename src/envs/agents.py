@@ -10,8 +10,8 @@ Hydra (``gym.make(..., robot_uids=("artigrasp_open_hand_right",))``).
 
 from __future__ import annotations
 
-import hashlib
 import dataclasses
+import hashlib
 from dataclasses import astuple, dataclass
 from functools import lru_cache
 from pathlib import Path

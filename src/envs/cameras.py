@@ -27,9 +27,11 @@ RENDER_SIZE = 512
 SENSOR_SIZE = 128
 
 #: One place for the install hint (docs and messages agree).
-VULKAN_HINT = ("install a Vulkan driver; with no GPU, Mesa >= 24.3's CPU driver (lavapipe) works: on Debian 12 add "
-               "`deb http://deb.debian.org/debian bookworm-backports main` to apt's sources, then "
-               "`apt-get install -t bookworm-backports mesa-vulkan-drivers libvulkan1`")
+VULKAN_HINT = (
+    "install a Vulkan driver; with no GPU, Mesa >= 24.3's CPU driver (lavapipe) works: on Debian 12 add "
+    "`deb http://deb.debian.org/debian bookworm-backports main` to apt's sources, then "
+    "`apt-get install -t bookworm-backports mesa-vulkan-drivers libvulkan1`"
+)
 
 
 class RenderUnavailableError(RuntimeError):
@@ -68,11 +70,15 @@ def render_failure_message(exc: BaseException, render_mode: str | None) -> str:
     """One line naming what failed and the fix."""
     text = " ".join(str(exc).split())
     if "window" in text.lower() or "display" in text.lower():
-        return (f"render_mode={render_mode!r} opens the SAPIEN viewer, which needs a display ({text}); run it on a "
-                "desktop or under `xvfb-run -a`, or record videos headless with render_mode='rgb_array' and "
-                "ManiSkill's RecordEpisode")
-    return (f"render_mode={render_mode!r} needs a Vulkan rendering device, and SAPIEN found none ({text}); "
-            f"{VULKAN_HINT}; or leave render_mode unset (training and evaluation need no rendering)")
+        return (
+            f"render_mode={render_mode!r} opens the SAPIEN viewer, which needs a display ({text}); run it on a "
+            "desktop or under `xvfb-run -a`, or record videos headless with render_mode='rgb_array' and "
+            "ManiSkill's RecordEpisode"
+        )
+    return (
+        f"render_mode={render_mode!r} needs a Vulkan rendering device, and SAPIEN found none ({text}); "
+        f"{VULKAN_HINT}; or leave render_mode unset (training and evaluation need no rendering)"
+    )
 
 
 class CameraMixin:

@@ -89,6 +89,18 @@ class GymContract:
 
 
 #: Per-env episode tensors (``src.envs.episodes.EpisodeTensors``) saved in the state.
-TASK_STATE_FIELDS = ("reference_index", "target_angle", "init_angle", "base_pos_init", "base_rot_init", "base_quat_init",
-                     "base_pos_goal", "target_base_pos", "target_base_rot", "target_base_quat", "stage", "stage_steps",
-                     "control")
+TASK_STATE_FIELDS = (
+    "reference_index",
+    "target_angle",
+    "init_angle",
+    "base_pos_init",
+    "base_rot_init",
+    "base_quat_init",
+    "base_pos_goal",
+    "target_base_pos",
+    "target_base_rot",
+    "target_base_quat",
+    "stage",
+    "stage_steps",
+    "control",
+)

@@ -42,8 +42,15 @@ GRASP, LIFT, RELOCATE, RELEASE, TRANSIT, ARTICULATE = range(len(SEQUENCE))
 @register_env("ArtiGrasp-Dynamic-v1", max_episode_steps=DynamicTask.episode_length)
 class DynamicEnv(HandObjectEnv):
     task_name = "dynamic"
-    episode_metrics = ("success", "angle_error", "max_opening", "max_lift", "position_error", "orientation_error",
-                       "base_displacement")
+    episode_metrics = (
+        "success",
+        "angle_error",
+        "max_opening",
+        "max_lift",
+        "position_error",
+        "orientation_error",
+        "base_displacement",
+    )
 
     @property
     def compose(self) -> bool:
@@ -58,7 +65,14 @@ class DynamicEnv(HandObjectEnv):
         if not self.cfg.task.sequence.compose:
             return (Stage("unified", CONTROL_POLICY, 0),)
         c = self.cfg.task.sequence
-        control = (CONTROL_POLICY, CONTROL_SYNTHESIS, CONTROL_SYNTHESIS, CONTROL_SCRIPTED, CONTROL_SCRIPTED, CONTROL_POLICY)
+        control = (
+            CONTROL_POLICY,
+            CONTROL_SYNTHESIS,
+            CONTROL_SYNTHESIS,
+            CONTROL_SCRIPTED,
+            CONTROL_SCRIPTED,
+            CONTROL_POLICY,
+        )
         return tuple(Stage(name, ctl, getattr(c, f"{name}_steps")) for name, ctl in zip(SEQUENCE, control))
 
     # ------------------------------------------------------------------ episodes
@@ -94,7 +108,9 @@ class DynamicEnv(HandObjectEnv):
         lo = torch.tensor([r[0] for r in t.position_range], device=self.device)
         hi = torch.tensor([r[1] for r in t.position_range], device=self.device)
         yaw = t.yaw_range * (2 * self._uniform(b) - 1)
-        return torch.cat((lo + (hi - lo) * self._uniform(b, 3), torch.zeros(b, 2, device=self.device), yaw[:, None]), -1)
+        return torch.cat(
+            (lo + (hi - lo) * self._uniform(b, 3), torch.zeros(b, 2, device=self.device), yaw[:, None]), -1
+        )
 
     def _after_reconfigure(self, options: dict):
         super()._after_reconfigure(options)
@@ -108,8 +124,12 @@ class DynamicEnv(HandObjectEnv):
         self.final_target_angle = torch.zeros(n)
         self.final_target_pos = torch.zeros(n, 3)
         self.final_target_rot = torch.eye(3).repeat(n, 1, 1)
-        self.script_start = {s: (torch.zeros(n, 3), torch.eye(3).repeat(n, 1, 1), torch.zeros(n, 45)) for s in self.sides}
-        self.script_goal = {s: (torch.zeros(n, 3), torch.eye(3).repeat(n, 1, 1), torch.zeros(n, 45)) for s in self.sides}
+        self.script_start = {
+            s: (torch.zeros(n, 3), torch.eye(3).repeat(n, 1, 1), torch.zeros(n, 45)) for s in self.sides
+        }
+        self.script_goal = {
+            s: (torch.zeros(n, 3), torch.eye(3).repeat(n, 1, 1), torch.zeros(n, 45)) for s in self.sides
+        }
 
     # ------------------------------------------------------------------ stages
     def _on_enter_stage(self, env_idx: torch.Tensor, stage: int) -> None:
@@ -120,8 +140,9 @@ class DynamicEnv(HandObjectEnv):
             ep.set_targets(env_idx, target_base_pos=raised, target_base_rot=ep.base_rot_init[env_idx])
             ep.base_pos_goal[env_idx] = raised
         elif stage == RELOCATE:
-            ep.set_targets(env_idx, target_base_pos=self.final_target_pos[env_idx],
-                           target_base_rot=self.final_target_rot[env_idx])
+            ep.set_targets(
+                env_idx, target_base_pos=self.final_target_pos[env_idx], target_base_rot=self.final_target_rot[env_idx]
+            )
             ep.base_pos_goal[env_idx] = self.final_target_pos[env_idx]
         elif stage == RELEASE:
             centre_w = out["base_pos_w"][env_idx] + mat_vec(out["base_rot_w"][env_idx], self.object_centre_c[env_idx])
@@ -129,8 +150,12 @@ class DynamicEnv(HandObjectEnv):
                 pos, rot, fingers = self._hand_now(side, env_idx)
                 active = ep.goals[side]["active"][env_idx]  # a hand the grasp did not use stays put
                 away = approach_pose(pos, centre_w, self.cfg.task.sequence.release_distance)
-                self._script(side, env_idx, (pos, rot, fingers), (torch.where(active[:, None], away, pos), rot,
-                                                                    torch.where(active[:, None], 0.0, fingers)))
+                self._script(
+                    side,
+                    env_idx,
+                    (pos, rot, fingers),
+                    (torch.where(active[:, None], away, pos), rot, torch.where(active[:, None], 0.0, fingers)),
+                )
         elif stage == TRANSIT:
             art = self.articulation_reference[env_idx]
             ep.assign_reference(env_idx, self.bank, art, self.kin)
@@ -150,9 +175,11 @@ class DynamicEnv(HandObjectEnv):
                 start = self._hand_now(side, env_idx)
                 active = goal["active"][env_idx]
                 fingers = self.cfg.task.init.finger_scale * goal["finger_q"][env_idx]
-                target = (torch.where(active[:, None], pregrasp, start[0]),
-                          torch.where(active[:, None, None], mat_mul(part_rot, goal["wrist_rot_p"][env_idx]), start[1]),
-                          torch.where(active[:, None], fingers, start[2]))
+                target = (
+                    torch.where(active[:, None], pregrasp, start[0]),
+                    torch.where(active[:, None, None], mat_mul(part_rot, goal["wrist_rot_p"][env_idx]), start[1]),
+                    torch.where(active[:, None], fingers, start[2]),
+                )
                 self._script(side, env_idx, start, target)
         elif stage == ARTICULATE:
             for side in self.sides:  # a hand the articulation does not use stays where the script left it
@@ -160,8 +187,11 @@ class DynamicEnv(HandObjectEnv):
 
     def _hand_now(self, side: str, env_idx: torch.Tensor):
         out = self._step_outputs()
-        return (out["wrist_pos_w"][side][env_idx].clone(), out["wrist_rot_w"][side][env_idx].clone(),
-                self._readout.q[side][env_idx, 6:].clone())
+        return (
+            out["wrist_pos_w"][side][env_idx].clone(),
+            out["wrist_rot_w"][side][env_idx].clone(),
+            self._readout.q[side][env_idx, 6:].clone(),
+        )
 
     def _script(self, side: str, env_idx: torch.Tensor, start: tuple, goal: tuple) -> None:
         for table, values in ((self.script_start[side], start), (self.script_goal[side], goal)):
@@ -180,8 +210,10 @@ class DynamicEnv(HandObjectEnv):
         fraction = (ep.stage_steps[scripted] + 1).float() / self.stage_lengths[stage]
         lift = torch.where(stage == TRANSIT, self.cfg.task.sequence.transit_lift, 0.0)
         for side in self.sides:
-            (p0, r0, f0), (p1, r1, f1) = ([t[scripted] for t in self.script_start[side]],
-                                          [t[scripted] for t in self.script_goal[side]])
+            (p0, r0, f0), (p1, r1, f1) = (
+                [t[scripted] for t in self.script_start[side]],
+                [t[scripted] for t in self.script_goal[side]],
+            )
             pos, rot = interpolate_pose(p0, r0, p1, r1, fraction, lift)
             q = self._readout.q[side][scripted]
             wrist = wrist_pose_to_joints(pos, rot, ep.root_pos[side][scripted], ep.root_rot[side][scripted], q)
@@ -192,9 +224,12 @@ class DynamicEnv(HandObjectEnv):
     def _success(self, step: dict) -> torch.Tensor:
         c = self.cfg.task.success
         if self.compose:
-            return ((step["position_error"] < c.position_error) & (step["orientation_error"] < c.orientation_error)
-                    & ((self.episode.target_angle - step["angle"]).abs() < c.angle_error)
-                    & (self.episode.stage == ARTICULATE))
+            return (
+                (step["position_error"] < c.position_error)
+                & (step["orientation_error"] < c.orientation_error)
+                & ((self.episode.target_angle - step["angle"]).abs() < c.angle_error)
+                & (self.episode.stage == ARTICULATE)
+            )
         grasp = self.bank.is_grasp[self.episode.reference_index]
         opened = (step["opening"] > c.open_threshold) & (step["base_displacement"] < c.slip_distance)
         return torch.where(grasp, step["lift_height"] > c.lift_height, opened)

@@ -19,8 +19,14 @@ from src.mdp.kinematics import HandKinematics
 from src.mdp.rotations import mat_mul, mat_vec, matrix_to_quat, quat_to_matrix, rotvec_to_matrix
 
 #: Keys of a hand's goal row (``goals[side][key]``) and their trailing shapes.
-GOAL_SHAPES = {"finger_q": (45,), "wrist_pos_p": (3,), "wrist_rot_p": (3, 3), "keypoints_p": (21, 3),
-               "contacts": (16,), "contact_parts": (2,)}
+GOAL_SHAPES = {
+    "finger_q": (45,),
+    "wrist_pos_p": (3,),
+    "wrist_rot_p": (3, 3),
+    "keypoints_p": (21, 3),
+    "contacts": (16,),
+    "contact_parts": (2,),
+}
 
 
 class EpisodeTensors:
@@ -61,18 +67,25 @@ class EpisodeTensors:
             self.wrist_push = {s: torch.zeros(n, 3) for s in sides}
         self.mass_top = self.mass_bottom = None  # per env, set by the env with its objects
 
-    def assign_reference(self, env_idx: torch.Tensor, bank: ReferenceBank, ref: torch.Tensor,
-                         kin: dict[str, HandKinematics]) -> None:
+    def assign_reference(
+        self, env_idx: torch.Tensor, bank: ReferenceBank, ref: torch.Tensor, kin: dict[str, HandKinematics]
+    ) -> None:
         """Give envs ``env_idx`` the goals of references ``ref`` (both (b,) long, on ``device``)."""
         self.reference_index[env_idx] = ref
         for side in self.sides:
             g = self.goals[side]
-            finger_q, wrist_pos_p, wrist_rot_p = bank.finger_q[side][ref], bank.wrist_pos_p[side][ref], bank.wrist_rot_p[side][ref]
+            finger_q, wrist_pos_p, wrist_rot_p = (
+                bank.finger_q[side][ref],
+                bank.wrist_pos_p[side][ref],
+                bank.wrist_rot_p[side][ref],
+            )
             q_goal = torch.cat((torch.zeros(len(ref), 6, device=self.device), finger_q), -1)
             g["finger_q"][env_idx] = finger_q
             g["wrist_pos_p"][env_idx] = wrist_pos_p
             g["wrist_rot_p"][env_idx] = wrist_rot_p
-            g["keypoints_p"][env_idx] = wrist_pos_p[:, None, :] + mat_vec(wrist_rot_p.unsqueeze(1), kin[side].keypoints_palm(q_goal))
+            g["keypoints_p"][env_idx] = wrist_pos_p[:, None, :] + mat_vec(
+                wrist_rot_p.unsqueeze(1), kin[side].keypoints_palm(q_goal)
+            )
             g["contacts"][env_idx] = bank.contacts[side][ref]
             g["contact_parts"][env_idx] = bank.contact_parts[side][ref]
             g["active"][env_idx] = bank.active[side][ref]
@@ -84,8 +97,13 @@ class EpisodeTensors:
         self.base_quat_init[env_idx] = matrix_to_quat(base_rot_w)
         self.base_pos_goal[env_idx] = base_pos_w
 
-    def set_targets(self, env_idx: torch.Tensor, target_angle: torch.Tensor | None = None,
-                    target_base_pos: torch.Tensor | None = None, target_base_rot: torch.Tensor | None = None) -> None:
+    def set_targets(
+        self,
+        env_idx: torch.Tensor,
+        target_angle: torch.Tensor | None = None,
+        target_base_pos: torch.Tensor | None = None,
+        target_base_rot: torch.Tensor | None = None,
+    ) -> None:
         """Rewrite the targets of envs ``env_idx`` (any of them; the rest stay)."""
         if target_angle is not None:
             self.target_angle[env_idx] = target_angle
@@ -103,17 +121,34 @@ class EpisodeTensors:
 
     def as_dict(self) -> dict:
         """What the step math and action math read (the same tensors, not copies)."""
-        return dict(goals=self.goals, root_pos=self.root_pos, root_rot=self.root_rot, target_angle=self.target_angle,
-                    init_angle=self.init_angle, base_pos_init=self.base_pos_init, base_rot_init=self.base_rot_init,
-                    base_pos_goal=self.base_pos_goal, target_base_pos=self.target_base_pos,
-                    target_base_rot=self.target_base_rot, synthesis_start_pos=self.synthesis_start_pos,
-                    synthesis_start_rot=self.synthesis_start_rot, synthesis_wrist_pos=self.synthesis_wrist_pos,
-                    synthesis_wrist_rot=self.synthesis_wrist_rot, stage=self.stage, stage_steps=self.stage_steps,
-                    control=self.control, mass_top=self.mass_top, mass_bottom=self.mass_bottom, hold_q=self.hold_q,
-                    scripted_q=self.scripted_q)
+        return dict(
+            goals=self.goals,
+            root_pos=self.root_pos,
+            root_rot=self.root_rot,
+            target_angle=self.target_angle,
+            init_angle=self.init_angle,
+            base_pos_init=self.base_pos_init,
+            base_rot_init=self.base_rot_init,
+            base_pos_goal=self.base_pos_goal,
+            target_base_pos=self.target_base_pos,
+            target_base_rot=self.target_base_rot,
+            synthesis_start_pos=self.synthesis_start_pos,
+            synthesis_start_rot=self.synthesis_start_rot,
+            synthesis_wrist_pos=self.synthesis_wrist_pos,
+            synthesis_wrist_rot=self.synthesis_wrist_rot,
+            stage=self.stage,
+            stage_steps=self.stage_steps,
+            control=self.control,
+            mass_top=self.mass_top,
+            mass_bottom=self.mass_bottom,
+            hold_q=self.hold_q,
+            scripted_q=self.scripted_q,
+        )
 
 
-def target_base_pose(base_pos_w: torch.Tensor, base_rot_w: torch.Tensor, offset: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+def target_base_pose(
+    base_pos_w: torch.Tensor, base_rot_w: torch.Tensor, offset: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
     """A target base pose relative to the initial one: offset (b, 6) = world position offset (m) and a
     world-frame rotation vector (rad) applied to the initial orientation -> (b, 3), (b, 3, 3)."""
     return base_pos_w + offset[:, :3], mat_mul(rotvec_to_matrix(offset[:, 3:]), base_rot_w)

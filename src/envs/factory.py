@@ -16,8 +16,12 @@ def gym_kwargs(cfg: DictConfig, hands: Sequence[str], fix_base: bool) -> dict:
     """Keyword arguments of ``gym.make(cfg.task.env_id, **kwargs)`` for one env of the run config
     ``cfg``: the env's config (its sections of ``cfg``, checked), the hands it simulates, whether
     the object base is fixed, and gym's time limit."""
-    kwargs = dict(cfg=env_config(str(cfg.task.name), cfg), hands=tuple(hands), fix_base=bool(fix_base),
-                  max_episode_steps=int(cfg.task.episode_length))
+    kwargs = dict(
+        cfg=env_config(str(cfg.task.name), cfg),
+        hands=tuple(hands),
+        fix_base=bool(fix_base),
+        max_episode_steps=int(cfg.task.episode_length),
+    )
     if OmegaConf.select(cfg, "references.noise") is not None:  # a perturbed copy of the references, made once here
         kwargs["reference_dir"] = configured_reference_dir(cfg)
     return kwargs
@@ -46,8 +50,13 @@ def make_batched_env(cfg: DictConfig, hands: Sequence[str], fix_base: bool, seed
         return gym.make(cfg.task.env_id, **kwargs).unwrapped
     from src.envs.parallel import ParallelHandObjectEnv
 
-    return ParallelHandObjectEnv(cfg.task.env_id, kwargs, num_workers=num_envs,
-                                 seed=int(cfg.seed if seed is None else seed), start_method=cfg.sim.start_method)
+    return ParallelHandObjectEnv(
+        cfg.task.env_id,
+        kwargs,
+        num_workers=num_envs,
+        seed=int(cfg.seed if seed is None else seed),
+        start_method=cfg.sim.start_method,
+    )
 
 
 def configure_torch(cfg: DictConfig) -> None:

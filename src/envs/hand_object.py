@@ -30,8 +30,14 @@ from mani_skill.envs.sapien_env import BaseEnv
 from mani_skill.utils.structs.pose import Pose
 from mani_skill.utils.structs.types import DefaultMaterialsConfig, SceneConfig, SimConfig
 
-from src.assets.hand import (TIP_KEYPOINT_INDICES, canonical_to_sapien_index, check_side, contact_link_names,
-                             open_hand_geometry, sapien_to_canonical_index)
+from src.assets.hand import (
+    TIP_KEYPOINT_INDICES,
+    canonical_to_sapien_index,
+    check_side,
+    contact_link_names,
+    open_hand_geometry,
+    sapien_to_canonical_index,
+)
 from src.assets.registry import object_asset
 from src.config.env import env_config
 from src.envs.agents import OPEN_HAND_URDF, HandGains, make_hand_agent
@@ -41,8 +47,14 @@ from src.envs.episodes import EpisodeTensors, approach_pose, pose_from_vector, t
 from src.envs.gpu import apply_drive_targets, clear_sim_state, gpu_memory_config
 from src.envs.physx_gpu import prepare_gpu_backend
 from src.envs.references import ReferenceBank, default_reference_dir
-from src.envs.scene import (CpuContactReader, GpuContactReader, build_table, closed_centre, filter_hand_collisions,
-                            load_objects)
+from src.envs.scene import (
+    CpuContactReader,
+    GpuContactReader,
+    build_table,
+    closed_centre,
+    filter_hand_collisions,
+    load_objects,
+)
 from src.envs.stages import Stage
 from src.envs.state import CpuSimReader, EnvState, read_sim_batched
 from src.envs.step_math import CONTROL_POLICY, CONTROL_SYNTHESIS, ActionMath, StepMath, episode_state
@@ -71,7 +83,9 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         prepare_gpu_backend(kwargs["sim_backend"], kwargs["num_envs"])
         self.sides = tuple(check_side(s) for s in hands)
         if len(set(self.sides)) != len(self.sides) or not self.sides:
-            raise ValueError(f"hands must be a non-empty list of distinct sides from ('right', 'left'), got {list(hands)}")
+            raise ValueError(
+                f"hands must be a non-empty list of distinct sides from ('right', 'left'), got {list(hands)}"
+            )
         self.fix_base = bool(fix_base)
         self.object_names = list(cfg.objects.names)
         self.object_source = cfg.objects.source
@@ -85,8 +99,11 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         self.gains = HandGains(**dataclasses.asdict(hand.gains))
         self.action_scales = ActionScales(**dataclasses.asdict(hand.action_scales))
         self.residual_base = cfg.method.residual_base or hand.residual_base  # a method's (pd_ik) wins
-        self.reward_terms = RewardTerms({t: w for t, w in cfg.task.reward_weights.items() if w is not None},
-                                        clip=cfg.reward.clip, where="task.reward_weights")
+        self.reward_terms = RewardTerms(
+            {t: w for t, w in cfg.task.reward_weights.items() if w is not None},
+            clip=cfg.reward.clip,
+            where="task.reward_weights",
+        )
         self.stages = self._stage_plan()
         if len(self.sides) > 1:  # how often a shared env's episode is bi-manual (phase 2)
             self.episode_metrics = (*type(self).episode_metrics, "both_hands")
@@ -96,8 +113,13 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         self.stage_seconds = dict.fromkeys(STAGES, 0.0)
         # CPU generator of every episode draw (see reset): the same stream on the CPU and GPU backends.
         self.episode_generator = torch.Generator().manual_seed(0)
-        self.bank = ReferenceBank(self.object_names, self.reference_dir, cfg.task.reference_kinds, self.sides,
-                                  split=cfg.objects.reference_split)
+        self.bank = ReferenceBank(
+            self.object_names,
+            self.reference_dir,
+            cfg.task.reference_kinds,
+            self.sides,
+            split=cfg.objects.reference_split,
+        )
         agent_classes = tuple(make_hand_agent(s, self.hand_urdfs[s], self.gains) for s in self.sides)
         # More objects than sub-scenes (a CPU env holds one): rebuild the scene at every reset,
         # cycling through the objects, so every object is trained on.
@@ -119,8 +141,9 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
             control_freq=100,
             spacing=3,
             scene_config=SceneConfig(solver_position_iterations=self.cfg.sim.solver_position_iterations),
-            default_materials_config=DefaultMaterialsConfig(static_friction=self.cfg.objects.friction,
-                                                            dynamic_friction=self.cfg.objects.friction),
+            default_materials_config=DefaultMaterialsConfig(
+                static_friction=self.cfg.objects.friction, dynamic_friction=self.cfg.objects.friction
+            ),
             gpu_memory_config=gpu_memory_config(dataclasses.asdict(self.cfg.sim.gpu_memory)),
         )
 
@@ -144,8 +167,11 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         if chosen is not None and chosen not in self.object_names:
             raise ValueError(f"reset option object={chosen!r} is not one of this env's objects {self.object_names}")
         k = self._scene_builds * self.num_envs
-        self.env_object_names = ([chosen] * self.num_envs if chosen is not None else
-                                 [self.object_names[(k + i) % len(self.object_names)] for i in range(self.num_envs)])
+        self.env_object_names = (
+            [chosen] * self.num_envs
+            if chosen is not None
+            else [self.object_names[(k + i) % len(self.object_names)] for i in range(self.num_envs)]
+        )
         self._scene_builds += 1
         self.obj = load_objects(self.scene, [self.assets[n] for n in self.env_object_names], self.fix_base)
         for joint in self.obj.get_active_joints():
@@ -165,7 +191,9 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         self.episode.mass_top = torch.tensor([a.mass_top for a in asset_list], device=dev)
         self.episode.mass_bottom = torch.tensor([a.mass_bottom for a in asset_list], device=dev)
         self.rest_pos = torch.tensor([[0.0, 0.0, a.rest_z] for a in asset_list], device=dev)
-        self.rest_rot = quat_to_matrix(torch.tensor([a.rest_quat_wxyz for a in asset_list], dtype=torch.float32, device=dev))
+        self.rest_rot = quat_to_matrix(
+            torch.tensor([a.rest_quat_wxyz for a in asset_list], dtype=torch.float32, device=dev)
+        )
         self.object_centre_c = torch.tensor([closed_centre(a) for a in asset_list], dtype=torch.float32, device=dev)
         self.angle_limits = torch.tensor([a.limits for a in asset_list], dtype=torch.float32, device=dev)
         keypoint_scale = torch.ones(21, device=dev)
@@ -191,19 +219,37 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         self._cpu_reader = None if self.gpu_sim_enabled else CpuSimReader(self)
         self._contacts_valid = torch.zeros(n, dtype=torch.bool, device=dev)
         cfg = self.cfg
-        self.step_math = StepMath(self.sides, self.kin, self.reward_terms, self.fix_base, cfg.method.features.articulation,
-                                  cfg.reward.impulse_cap_per_kg, self.keypoint_scale,
-                                  joint_limit_margin=cfg.faults.joint_limit_margin, workspace_radius=cfg.faults.workspace_radius)
+        self.step_math = StepMath(
+            self.sides,
+            self.kin,
+            self.reward_terms,
+            self.fix_base,
+            cfg.method.features.articulation,
+            cfg.reward.impulse_cap_per_kg,
+            self.keypoint_scale,
+            joint_limit_margin=cfg.faults.joint_limit_margin,
+            workspace_radius=cfg.faults.workspace_radius,
+        )
         gains, stiff = self.gains, cfg.hand.synthesis_gains
-        ratio = torch.tensor([stiff.wrist_translation_p / gains.wrist_translation_p] * 3
-                             + [stiff.wrist_rotation_p / gains.wrist_rotation_p] * 3, device=dev)
+        ratio = torch.tensor(
+            [stiff.wrist_translation_p / gains.wrist_translation_p] * 3
+            + [stiff.wrist_rotation_p / gains.wrist_rotation_p] * 3,
+            device=dev,
+        )
         synthesis = cfg.task.synthesis
-        self.action_math = ActionMath(self.sides, self.kin, self.action_scales, self.residual_base,
-                                      (synthesis.position_rate, synthesis.rotation_rate)
-                                      if any(st.control == CONTROL_SYNTHESIS for st in self.stages) else None,
-                                      ratio, cfg.method.wrist_angle_lead,
-                                      None if synthesis.schedule == "ramp" else max(1, round(synthesis.duration * self.control_freq)),
-                                      cfg.hand.wrist_action_frame)
+        self.action_math = ActionMath(
+            self.sides,
+            self.kin,
+            self.action_scales,
+            self.residual_base,
+            (synthesis.position_rate, synthesis.rotation_rate)
+            if any(st.control == CONTROL_SYNTHESIS for st in self.stages)
+            else None,
+            ratio,
+            cfg.method.wrist_angle_lead,
+            None if synthesis.schedule == "ramp" else max(1, round(synthesis.duration * self.control_freq)),
+            cfg.hand.wrist_action_frame,
+        )
         self._step_fn = self.step_math
         if cfg.sim.compile:
             # On CPU the kernels are cheap and the Python wrapper around them is not (a hundred
@@ -337,9 +383,14 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
     def set_targets(self, env_idx: torch.Tensor | None = None, **targets: torch.Tensor) -> None:
         """Change the targets of envs ``env_idx`` (all: None) mid-episode: ``target_angle`` (b,),
         ``target_base_pos`` (b, 3), ``target_base_rot`` (b, 3, 3); the next observation sees them."""
-        idx = torch.arange(self.num_envs, device=self.device) if env_idx is None else torch.as_tensor(env_idx, device=self.device)
-        self.episode.set_targets(idx, **{k: torch.as_tensor(v, dtype=torch.float32, device=self.device)
-                                         for k, v in targets.items()})
+        idx = (
+            torch.arange(self.num_envs, device=self.device)
+            if env_idx is None
+            else torch.as_tensor(env_idx, device=self.device)
+        )
+        self.episode.set_targets(
+            idx, **{k: torch.as_tensor(v, dtype=torch.float32, device=self.device) for k, v in targets.items()}
+        )
         self._step_out = None
 
     # ------------------------------------------------------------------ stages
@@ -386,9 +437,14 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
 
     def _split_action(self, action) -> dict[str, torch.Tensor]:
         if isinstance(action, dict):
-            return {s: torch.as_tensor(action[s], device=self.device, dtype=torch.float32).reshape(self.num_envs, 51) for s in self.sides}
-        action = torch.as_tensor(action, device=self.device, dtype=torch.float32).reshape(self.num_envs, 51 * len(self.sides))
-        return {s: action[:, 51 * i: 51 * (i + 1)] for i, s in enumerate(self.sides)}
+            return {
+                s: torch.as_tensor(action[s], device=self.device, dtype=torch.float32).reshape(self.num_envs, 51)
+                for s in self.sides
+            }
+        action = torch.as_tensor(action, device=self.device, dtype=torch.float32).reshape(
+            self.num_envs, 51 * len(self.sides)
+        )
+        return {s: action[:, 51 * i : 51 * (i + 1)] for i, s in enumerate(self.sides)}
 
     def _integrate_wrist_push(self, actions: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """``hand.wrist_action_mode=integrated``: each wrist-translation action adds ``rate`` × itself to
@@ -485,7 +541,8 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
             position_error=out["position_error"],
             orientation_error=out["orientation_error"],
             stage=ep.stage.clone(),
-            both_hands=torch.stack([ep.goals[s]["active"] for s in self.sides]).all(0) if len(self.sides) > 1
+            both_hands=torch.stack([ep.goals[s]["active"] for s in self.sides]).all(0)
+            if len(self.sides) > 1
             else torch.zeros(self.num_envs, dtype=torch.bool, device=self.device),
             hand_qpos={s: self._readout.q[s] for s in self.sides},
         )
@@ -502,8 +559,12 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
 
     def _get_obs_extra(self, info: dict):
         ep = self.episode
-        targets = {"target_angle": ep.target_angle[:, None], "target_base_pos": ep.target_base_pos,
-                   "target_base_quat": ep.target_base_quat, "stage": ep.stage[:, None].float()}
+        targets = {
+            "target_angle": ep.target_angle[:, None],
+            "target_base_pos": ep.target_base_pos,
+            "target_base_quat": ep.target_base_quat,
+            "stage": ep.stage[:, None].float(),
+        }
         return {**self._step_outputs()["obs"], "targets": targets}
 
     def compute_dense_reward(self, obs, action, info: dict):

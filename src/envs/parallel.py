@@ -69,8 +69,13 @@ def _batch(trees: list):
 
 
 #: Reset options that may hold one row per env (see HandObjectEnv._initialize_episode).
-PER_ENV_OPTIONS = ("reference_index", "articulation_reference_index", "target_angle", "target_base_offset",
-                   "target_base_pose")
+PER_ENV_OPTIONS = (
+    "reference_index",
+    "articulation_reference_index",
+    "target_angle",
+    "target_base_offset",
+    "target_base_pose",
+)
 
 
 def _worker_options(options: dict, i: int, num_workers: int) -> dict:
@@ -80,7 +85,7 @@ def _worker_options(options: dict, i: int, num_workers: int) -> dict:
         value = out.get(key)
         per_env_ndim = 2 if key.startswith("target_base") else 1  # a (6,) offset is one offset for all envs
         if isinstance(value, np.ndarray) and value.ndim == per_env_ndim and value.shape[0] == num_workers:
-            out[key] = value[i:i + 1]
+            out[key] = value[i : i + 1]
     return out
 
 
@@ -98,8 +103,17 @@ def _worker(index: int, conn, env_id: str, kwargs: dict, seed: int) -> None:
         import src.envs  # noqa: F401  (registers the env ids in this process)
 
         env = gym.make(env_id, **kwargs).unwrapped
-        conn.send(("ok", {"sides": tuple(env.sides), "sim_steps_per_control": int(env._sim_steps_per_control),
-                          "object_names": list(env.object_names), "episode_metrics": tuple(env.episode_metrics)}))
+        conn.send(
+            (
+                "ok",
+                {
+                    "sides": tuple(env.sides),
+                    "sim_steps_per_control": int(env._sim_steps_per_control),
+                    "object_names": list(env.object_names),
+                    "episode_metrics": tuple(env.episode_metrics),
+                },
+            )
+        )
     except Exception as exc:
         conn.send(("error", (f"{type(exc).__name__}: {exc}", traceback.format_exc())))
         conn.close()
@@ -164,8 +178,15 @@ class ParallelHandObjectEnv:
     naming the worker; the env is closed then, since the other workers are mid-command.
     """
 
-    def __init__(self, env_id: str, env_kwargs: dict, num_workers: int, seed: int = 0,
-                 worker_objects: Sequence[Sequence[str]] | None = None, start_method: str | None = None):
+    def __init__(
+        self,
+        env_id: str,
+        env_kwargs: dict,
+        num_workers: int,
+        seed: int = 0,
+        worker_objects: Sequence[Sequence[str]] | None = None,
+        start_method: str | None = None,
+    ):
         if num_workers < 1:
             raise ValueError(f"num_workers must be >= 1, got {num_workers}")
         self.num_envs = self.num_workers = int(num_workers)
@@ -197,8 +218,12 @@ class ParallelHandObjectEnv:
             for i in range(self.num_workers):
                 parent, child = ctx.Pipe()
                 kwargs = {**env_kwargs, "num_envs": 1, "objects": tuple(self.worker_objects[i])}
-                proc = ctx.Process(target=_worker, args=(i, child, env_id, kwargs, self.seed + i),
-                                   name=f"hand-env-worker-{i}", daemon=True)
+                proc = ctx.Process(
+                    target=_worker,
+                    args=(i, child, env_id, kwargs, self.seed + i),
+                    name=f"hand-env-worker-{i}",
+                    daemon=True,
+                )
                 proc.start()
                 child.close()  # so the parent sees EOF when the worker exits
                 self._procs.append(proc)
@@ -302,8 +327,9 @@ class ParallelHandObjectEnv:
         else:
             seeds = [int(seed) + i for i in idx]
         options = _to_numpy(options)
-        replies = self._broadcast("reset", [(s, _worker_options(options, i, self.num_workers)) for s, i in zip(seeds, idx)],
-                                  idx)
+        replies = self._broadcast(
+            "reset", [(s, _worker_options(options, i, self.num_workers)) for s, i in zip(seeds, idx)], idx
+        )
         for i, (obs, _) in zip(idx, replies):
             self._last_obs[i] = obs
         if any(o is None for o in self._last_obs):
@@ -317,12 +343,12 @@ class ParallelHandObjectEnv:
         (obs, reward, terminated, truncated, info)."""
         if not isinstance(actions, dict):
             flat = np.asarray(_to_numpy(actions), dtype=np.float32).reshape(self.num_workers, -1)
-            actions = {s: flat[:, 51 * j: 51 * (j + 1)] for j, s in enumerate(self.sides)}
+            actions = {s: flat[:, 51 * j : 51 * (j + 1)] for j, s in enumerate(self.sides)}
         arrays = {s: np.asarray(_to_numpy(actions[s]), dtype=np.float32) for s in self.sides}
         for s, a in arrays.items():
             if a.ndim < 1 or a.shape[0] != self.num_workers:
                 raise ValueError(f"actions[{s!r}] has shape {a.shape}; expected ({self.num_workers}, 51)")
-        per_worker = [{s: a[i:i + 1] for s, a in arrays.items()} for i in range(self.num_workers)]
+        per_worker = [{s: a[i : i + 1] for s, a in arrays.items()} for i in range(self.num_workers)]
         replies = self._broadcast("step", per_worker, range(self.num_workers))
         for i, reply in enumerate(replies):
             self._last_obs[i] = reply[0]

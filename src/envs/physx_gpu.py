@@ -89,9 +89,11 @@ def is_gpu_backend(sim_backend: str | None, num_envs: int = 1) -> bool:
 
 def missing_message(lib: PhysxGpuLibrary, why: str = "and there is no network here to download it") -> str:
     """The one line that says what is missing, where it goes, where it comes from and how to get it."""
-    return (f"GPU PhysX (sim=gpu) needs SAPIEN's PhysX GPU library {lib.path}, which is missing, {why}. "
-            f"On a machine with network run `{FETCH_COMMAND}` (it downloads {lib.url} into {lib.folder}), "
-            f"or bring the .so or .zip and run `{INSTALL_COMMAND}`; or use sim=cpu")
+    return (
+        f"GPU PhysX (sim=gpu) needs SAPIEN's PhysX GPU library {lib.path}, which is missing, {why}. "
+        f"On a machine with network run `{FETCH_COMMAND}` (it downloads {lib.url} into {lib.folder}), "
+        f"or bring the .so or .zip and run `{INSTALL_COMMAND}`; or use sim=cpu"
+    )
 
 
 def network_reachable(url: str, timeout: float = PROBE_TIMEOUT_S) -> bool:
@@ -129,8 +131,10 @@ def _check_library_file(path: Path, what: str) -> None:
     with path.open("rb") as f:
         head = f.read(4)
     if head != ELF_MAGIC and platform.system() != "Windows":
-        raise ValueError(f"{what} is not a shared library (it does not start with the ELF header; "
-                         f"an HTML error page saved as a download looks like this)")
+        raise ValueError(
+            f"{what} is not a shared library (it does not start with the ELF header; "
+            f"an HTML error page saved as a download looks like this)"
+        )
 
 
 def install(source: str | Path, lib: PhysxGpuLibrary | None = None) -> Path:
@@ -138,8 +142,10 @@ def install(source: str | Path, lib: PhysxGpuLibrary | None = None) -> Path:
     lib = lib or library()
     source = Path(source).expanduser()
     if not source.is_file():
-        raise ValueError(f"physx_gpu_lib={source} does not exist; pass the path of {lib.path.name} or of the "
-                         f"release archive {lib.url.rsplit('/', 1)[1]} ({lib.url})")
+        raise ValueError(
+            f"physx_gpu_lib={source} does not exist; pass the path of {lib.path.name} or of the "
+            f"release archive {lib.url.rsplit('/', 1)[1]} ({lib.url})"
+        )
     lib.folder.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(dir=lib.folder, prefix=".install-"))
     try:
@@ -148,8 +154,10 @@ def install(source: str | Path, lib: PhysxGpuLibrary | None = None) -> Path:
                 members = [m for m in z.infolist() if not m.is_dir()]
                 found = [m for m in members if Path(m.filename).name == lib.path.name]
                 if not found:
-                    raise ValueError(f"physx_gpu_lib={source} holds no {lib.path.name} "
-                                     f"(it holds {[m.filename for m in members][:5]})")
+                    raise ValueError(
+                        f"physx_gpu_lib={source} holds no {lib.path.name} "
+                        f"(it holds {[m.filename for m in members][:5]})"
+                    )
                 # SAPIEN unzips the whole archive into the folder; its members are flat.
                 for m in members:
                     name = Path(m.filename).name
@@ -200,8 +208,10 @@ def _load_driver() -> None:
             return
         except OSError as e:
             errors.append(str(e))
-    raise OSError("GPU PhysX needs the NVIDIA driver's libcuda.so (or libcuda.so.1), which the loader does not "
-                  f"find ({'; '.join(errors)}); add its folder to LD_LIBRARY_PATH")
+    raise OSError(
+        "GPU PhysX needs the NVIDIA driver's libcuda.so (or libcuda.so.1), which the loader does not "
+        f"find ({'; '.join(errors)}); add its folder to LD_LIBRARY_PATH"
+    )
 
 
 def enable_gpu(lib: PhysxGpuLibrary | None = None) -> None:
@@ -232,8 +242,9 @@ def prepare_gpu_backend(sim_backend: str | None, num_envs: int = 1) -> None:
     if sapien.physx.is_gpu_enabled():
         return
     if not torch.cuda.is_available():
-        raise OSError(f"sim_backend={sim_backend} (sim=gpu) needs a CUDA GPU, and torch finds none on this machine; "
-                      "use sim=cpu")
+        raise OSError(
+            f"sim_backend={sim_backend} (sim=gpu) needs a CUDA GPU, and torch finds none on this machine; use sim=cpu"
+        )
     lib = library()
     if not lib.present:
         if not network_reachable(lib.url):

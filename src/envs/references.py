@@ -74,8 +74,14 @@ class ReferenceBank:
     ``contact_parts[side]`` (R, 2), and ``is_grasp`` (R,).
     """
 
-    def __init__(self, object_names: Sequence[str], reference_dir: str | Path, kinds: Sequence[str],
-                 sides: Sequence[str], split: str = "train"):
+    def __init__(
+        self,
+        object_names: Sequence[str],
+        reference_dir: str | Path,
+        kinds: Sequence[str],
+        sides: Sequence[str],
+        split: str = "train",
+    ):
         self.object_names = list(dict.fromkeys(object_names))
         self.sides = tuple(sides)
         self.kinds = tuple(kinds)
@@ -86,7 +92,9 @@ class ReferenceBank:
         for oi, name in enumerate(self.object_names):
             path = reference_file(reference_dir, split, name)
             self.files.append(path)
-            usable = [r for r in load_references(path) if r.kind in self.kinds and set(r.active_sides) <= set(self.sides)]
+            usable = [
+                r for r in load_references(path) if r.kind in self.kinds and set(r.active_sides) <= set(self.sides)
+            ]
             if not usable:
                 raise ValueError(
                     f"{path} has no {' or '.join(map(repr, self.kinds))} reference for hands {list(self.sides)}; "
@@ -114,14 +122,16 @@ class ReferenceBank:
         # moved with the other tables by to(); and, on the CPU, the objects that have none of that
         # kind, so sampling checks them without reading the device (no host sync at each reset).
         self._tables = {kind: self._index_table(kind) for kind in (None, *self.kinds)}
-        self._missing = {kind: torch.nonzero(count == 0).flatten().tolist() for kind, (_, count) in self._tables.items()}
+        self._missing = {
+            kind: torch.nonzero(count == 0).flatten().tolist() for kind, (_, count) in self._tables.items()
+        }
 
     def _index_table(self, kind: str | None) -> tuple[torch.Tensor, torch.Tensor]:
         per_object = [self.indices(kind, name) for name in self.object_names]
         count = torch.tensor([len(ix) for ix in per_object])
         table = torch.zeros(len(per_object), max(1, int(count.max())), dtype=torch.long)
         for oi, ix in enumerate(per_object):
-            table[oi, :len(ix)] = torch.tensor(ix, dtype=torch.long)
+            table[oi, : len(ix)] = torch.tensor(ix, dtype=torch.long)
         return table, count
 
     def object_index(self, name: str) -> int:
@@ -129,11 +139,15 @@ class ReferenceBank:
 
     def indices(self, kind: str | None = None, object_name: str | None = None) -> list[int]:
         """Indices of the references of one kind and/or object (evaluation enumerates them)."""
-        return [i for i, r in enumerate(self.references)
-                if (kind is None or r.kind == kind) and (object_name is None or r.object == object_name)]
+        return [
+            i
+            for i, r in enumerate(self.references)
+            if (kind is None or r.kind == kind) and (object_name is None or r.object == object_name)
+        ]
 
-    def sample(self, object_index: torch.Tensor, generator: torch.Generator | None = None,
-               kind: str | None = None) -> torch.Tensor:
+    def sample(
+        self, object_index: torch.Tensor, generator: torch.Generator | None = None, kind: str | None = None
+    ) -> torch.Tensor:
         """A uniformly drawn reference (of ``kind``; None: any) of each env's object: (b,) -> (b,) on
         ``object_index``'s device (the tables must be there too: :meth:`to`).
 
@@ -154,8 +168,15 @@ class ReferenceBank:
         return table[object_index, (u * count).long().clamp_max(count - 1)]
 
     def to(self, device) -> ReferenceBank:
-        for table in (self.finger_q, self.wrist_pos_p, self.wrist_rot_p, self.contacts, self.active, self.part,
-                      self.contact_parts):
+        for table in (
+            self.finger_q,
+            self.wrist_pos_p,
+            self.wrist_rot_p,
+            self.contacts,
+            self.active,
+            self.part,
+            self.contact_parts,
+        ):
             for side in table:
                 table[side] = table[side].to(device)
         self.is_grasp = self.is_grasp.to(device)

@@ -20,7 +20,9 @@ def build_table(scene) -> object:
     builder = scene.create_actor_builder()
     builder.add_box_collision(half_size=TABLE_HALF_SIZE)
     if scene.can_render():  # creating a render material needs a rendering device
-        builder.add_box_visual(half_size=TABLE_HALF_SIZE, material=sapien.render.RenderMaterial(base_color=[0.6, 0.5, 0.4, 1]))
+        builder.add_box_visual(
+            half_size=TABLE_HALF_SIZE, material=sapien.render.RenderMaterial(base_color=[0.6, 0.5, 0.4, 1])
+        )
     builder.initial_pose = sapien.Pose(p=[0, 0, -TABLE_HALF_SIZE[2]])
     table = builder.build_static(name="table")
     for obj in table._objs:

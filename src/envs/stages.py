@@ -22,9 +22,14 @@ class Stage:
     steps: int  # control steps before the next stage begins; the last stage lasts to the episode's end
 
 
-def interpolate_pose(start_pos_w: torch.Tensor, start_rot_w: torch.Tensor, goal_pos_w: torch.Tensor,
-                     goal_rot_w: torch.Tensor, fraction: torch.Tensor,
-                     lift: torch.Tensor | float = 0.0) -> tuple[torch.Tensor, torch.Tensor]:
+def interpolate_pose(
+    start_pos_w: torch.Tensor,
+    start_rot_w: torch.Tensor,
+    goal_pos_w: torch.Tensor,
+    goal_rot_w: torch.Tensor,
+    fraction: torch.Tensor,
+    lift: torch.Tensor | float = 0.0,
+) -> tuple[torch.Tensor, torch.Tensor]:
     """A pose ``fraction`` (b,) of the way from start to goal ((b, 3), (b, 3, 3) each): straight in
     position plus ``lift`` (scalar or (b,)) · sin(π·fraction) in z, to pass over the object;
     geodesic in rotation."""

@@ -59,8 +59,9 @@ class CpuSimReader:
     def __init__(self, env):
         self.obj = env.obj._objs[0]
         self.fix_base = env.fix_base
-        self.hands = [(side, env.hand_agents[side].robot._objs[0], np.asarray(env.to_canonical[side].cpu()))
-                      for side in env.sides]
+        self.hands = [
+            (side, env.hand_agents[side].robot._objs[0], np.asarray(env.to_canonical[side].cpu())) for side in env.sides
+        ]
         self.contacts = env.contacts
 
     def read(self) -> SimReadout:
@@ -76,8 +77,17 @@ class CpuSimReader:
         angvel = zeros if self.fix_base else self.obj.get_root_angular_velocity()
         q = {side: row(art.get_qpos()[idx]) for side, art, idx in self.hands}
         qd = {side: row(art.get_qvel()[idx]) for side, art, idx in self.hands}
-        return SimReadout(row(pose.p), row(pose.q), row(linvel), row(angvel), row(self.obj.get_qpos()[:1])[0],
-                          row(self.obj.get_qvel()[:1])[0], q, qd, self.contacts.read())
+        return SimReadout(
+            row(pose.p),
+            row(pose.q),
+            row(linvel),
+            row(angvel),
+            row(self.obj.get_qpos()[:1])[0],
+            row(self.obj.get_qvel()[:1])[0],
+            q,
+            qd,
+            self.contacts.read(),
+        )
 
 
 def read_sim_batched(env) -> SimReadout:
@@ -92,7 +102,9 @@ def read_sim_batched(env) -> SimReadout:
         robot = env.hand_agents[side].robot
         q[side] = robot.get_qpos()[:, env.to_canonical[side]]
         qd[side] = robot.get_qvel()[:, env.to_canonical[side]]
-    return SimReadout(pose.p, pose.q, linvel, angvel, env.obj.qpos[:, 0], env.obj.qvel[:, 0], q, qd, env.contacts.read())
+    return SimReadout(
+        pose.p, pose.q, linvel, angvel, env.obj.qpos[:, 0], env.obj.qvel[:, 0], q, qd, env.contacts.read()
+    )
 
 
 def euler_rates_to_angvel(euler: torch.Tensor, rates: torch.Tensor) -> torch.Tensor:
@@ -111,10 +123,16 @@ def euler_rates_to_angvel(euler: torch.Tensor, rates: torch.Tensor) -> torch.Ten
 PART_TOP, PART_BASE = 0, 1
 
 
-def state_from_readout(r: SimReadout, kin: dict[str, HandKinematics], root_pos_w: dict[str, torch.Tensor],
-                       root_rot_w: dict[str, torch.Tensor], part: dict[str, torch.Tensor],
-                       contact_parts: dict[str, torch.Tensor], mass_top: torch.Tensor,
-                       mass_bottom: torch.Tensor) -> EnvState:
+def state_from_readout(
+    r: SimReadout,
+    kin: dict[str, HandKinematics],
+    root_pos_w: dict[str, torch.Tensor],
+    root_rot_w: dict[str, torch.Tensor],
+    part: dict[str, torch.Tensor],
+    contact_parts: dict[str, torch.Tensor],
+    mass_top: torch.Tensor,
+    mass_bottom: torch.Tensor,
+) -> EnvState:
     """Hands and object from one readout; per side ``kin``, ``root_*``, and per env and side:
 
     ``part[side]`` (N,) long, :data:`PART_TOP` or :data:`PART_BASE`: the part whose frame the hand's
@@ -133,11 +151,19 @@ def state_from_readout(r: SimReadout, kin: dict[str, HandKinematics], root_pos_w
     for i, (side, q) in enumerate(r.q.items()):
         on_top = part[side] == PART_TOP
         objs[side] = ObjectState(
-            part_pos_w=r.base_pos_w, part_rot_w=torch.where(on_top[:, None, None], top_rot, base_rot),
-            part_linvel_w=r.base_linvel_w, part_angvel_w=torch.where(on_top[:, None], top_angvel, r.base_angvel_w),
-            base_pos_w=r.base_pos_w, base_linvel_w=r.base_linvel_w, base_angvel_w=r.base_angvel_w,
-            angle=r.angle, angle_vel=r.angle_vel, axis_dir_w=axis_w, axis_point_w=r.base_pos_w,
-            mass_part=torch.where(on_top, mass_top, mass_bottom), mass_base=mass_bottom,
+            part_pos_w=r.base_pos_w,
+            part_rot_w=torch.where(on_top[:, None, None], top_rot, base_rot),
+            part_linvel_w=r.base_linvel_w,
+            part_angvel_w=torch.where(on_top[:, None], top_angvel, r.base_angvel_w),
+            base_pos_w=r.base_pos_w,
+            base_linvel_w=r.base_linvel_w,
+            base_angvel_w=r.base_angvel_w,
+            angle=r.angle,
+            angle_vel=r.angle_vel,
+            axis_dir_w=axis_w,
+            axis_point_w=r.base_pos_w,
+            mass_part=torch.where(on_top, mass_top, mass_bottom),
+            mass_base=mass_bottom,
         )
         qd = r.qd[side]
         root_pos, root_rot = root_pos_w[side], root_rot_w[side]
@@ -148,7 +174,7 @@ def state_from_readout(r: SimReadout, kin: dict[str, HandKinematics], root_pos_w
         twist_r = torch.stack((qd[:, 0:3], euler_rates_to_angvel(q[:, 3:6], qd[:, 3:6])), 1)  # (N, 2, 3)
         twist_w = mat_vec(root_rot.unsqueeze(1), twist_r)
         keypoints_w = wrist_pos_w[:, None, :] + mat_vec(wrist_rot_w.unsqueeze(1), kin[side].keypoints_palm(q))
-        hand_imp = r.impulses[:, CONTACT_LINKS_PER_HAND * i: CONTACT_LINKS_PER_HAND * (i + 1)]  # (N, 16, 2, 3)
+        hand_imp = r.impulses[:, CONTACT_LINKS_PER_HAND * i : CONTACT_LINKS_PER_HAND * (i + 1)]  # (N, 16, 2, 3)
         impulse = (hand_imp * contact_parts[side][:, None, :, None]).sum(2).norm(dim=-1)
         hands[side] = HandState(q, qd, wrist_pos_w, wrist_rot_w, twist_w[:, 0], twist_w[:, 1], keypoints_w, impulse)
         finite = finite + q.sum(-1) + qd.sum(-1) + impulse.sum(-1)

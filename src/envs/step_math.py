@@ -25,9 +25,16 @@ import torch
 
 from src.envs.state import HINGE_AXIS_C, PART_TOP, EnvState, SimReadout, hand_goal, state_from_readout
 from src.mdp import features as F
-from src.mdp.control import (ActionScales, carried_wrist_pose, residual_to_targets, synthesis_profile_pose,
-                              opening_frame_w, synthesis_wrist_targets, wrist_pose_to_joints,
-                              wrist_target_root)
+from src.mdp.control import (
+    ActionScales,
+    carried_wrist_pose,
+    opening_frame_w,
+    residual_to_targets,
+    synthesis_profile_pose,
+    synthesis_wrist_targets,
+    wrist_pose_to_joints,
+    wrist_target_root,
+)
 from src.mdp.kinematics import HandKinematics
 from src.mdp.rotations import axis_rotation, mat_mul, mat_vec, matrix_to_euler_xyz, vec_mat
 from src.mdp.terms import RewardTerms
@@ -41,18 +48,33 @@ STAGE_GRASP, STAGE_SYNTHESIS = 0, 1
 def episode_state(readout: SimReadout, kin: dict[str, HandKinematics], episode: dict) -> EnvState:
     """The hands and object of ``readout`` as the episode's goals see them (each hand in its part's frame)."""
     goals = episode["goals"]
-    return state_from_readout(readout, kin, episode["root_pos"], episode["root_rot"],
-                              {s: g["part"] for s, g in goals.items()}, {s: g["contact_parts"] for s, g in goals.items()},
-                              episode["mass_top"], episode["mass_bottom"])
+    return state_from_readout(
+        readout,
+        kin,
+        episode["root_pos"],
+        episode["root_rot"],
+        {s: g["part"] for s, g in goals.items()},
+        {s: g["contact_parts"] for s, g in goals.items()},
+        episode["mass_top"],
+        episode["mass_bottom"],
+    )
 
 
 class StepMath:
     """Readout -> observations, per-hand rewards and their terms, and what success and the actions need."""
 
-    def __init__(self, sides: Sequence[str], kin: dict[str, HandKinematics], reward_terms: RewardTerms,
-                 fix_base: bool, articulation_features: bool, impulse_cap_per_kg: float,
-                 keypoint_scale: torch.Tensor, joint_limit_margin: float = float("inf"),
-                 workspace_radius: float = float("inf")):
+    def __init__(
+        self,
+        sides: Sequence[str],
+        kin: dict[str, HandKinematics],
+        reward_terms: RewardTerms,
+        fix_base: bool,
+        articulation_features: bool,
+        impulse_cap_per_kg: float,
+        keypoint_scale: torch.Tensor,
+        joint_limit_margin: float = float("inf"),
+        workspace_radius: float = float("inf"),
+    ):
         self.sides = tuple(sides)
         self.kin = kin
         self.reward_terms = reward_terms
@@ -76,8 +98,11 @@ class StepMath:
             obs[side] = torch.nan_to_num(feats, nan=0.0, posinf=0.0, neginf=0.0)
             inputs = self.term_inputs(state, side, goal, goals, episode, rot_err, kp_err_p)
             values = self.reward_terms.values(inputs, free_base=not self.fix_base)
-            total, logs = self.reward_terms(values, mask=goals["active"].float()) if values else (
-                torch.zeros_like(state.angle), {})
+            total, logs = (
+                self.reward_terms(values, mask=goals["active"].float())
+                if values
+                else (torch.zeros_like(state.angle), {})
+            )
             hand_reward[side] = torch.nan_to_num(total, nan=0.0)
             reward_terms[side] = logs
         base_displacement = (state.base_pos_w - episode["base_pos_init"]).norm(dim=-1)
@@ -109,8 +134,16 @@ class StepMath:
             wrist_rot_w={s: state.hands[s].wrist_rot_w for s in self.sides},
         )
 
-    def term_inputs(self, state: EnvState, side: str, goal, goals: dict, episode: dict, rot_err: torch.Tensor,
-                    kp_err_p: torch.Tensor) -> dict[str, torch.Tensor]:
+    def term_inputs(
+        self,
+        state: EnvState,
+        side: str,
+        goal,
+        goals: dict,
+        episode: dict,
+        rot_err: torch.Tensor,
+        kp_err_p: torch.Tensor,
+    ) -> dict[str, torch.Tensor]:
         """The named inputs the registered reward terms read (``src.mdp.registry``), for one hand."""
         hand = state.hands[side]
         # The impulse cap is λ·m_o of the mass the hand acts on: the parts whose contacts count
@@ -169,13 +202,23 @@ class ActionMath:
     attaches it to the part as it is (SPEC §6).
     """
 
-    def __init__(self, sides: Sequence[str], kin: dict[str, HandKinematics], scales: ActionScales, residual_base: str,
-                 synthesis_rates: tuple[float, float] | None = None, synthesis_gain_ratio: torch.Tensor | None = None,
-                 wrist_angle_lead: float = 0.0, synthesis_duration_steps: int | None = None,
-                 wrist_action_frame: str = "root"):
+    def __init__(
+        self,
+        sides: Sequence[str],
+        kin: dict[str, HandKinematics],
+        scales: ActionScales,
+        residual_base: str,
+        synthesis_rates: tuple[float, float] | None = None,
+        synthesis_gain_ratio: torch.Tensor | None = None,
+        wrist_angle_lead: float = 0.0,
+        synthesis_duration_steps: int | None = None,
+        wrist_action_frame: str = "root",
+    ):
         if wrist_action_frame not in ("root", "opening"):
-            raise ValueError(f"wrist_action_frame={wrist_action_frame!r}: choose 'root' (paper: the hand's root "
-                             "frame) or 'opening' (along the part's opening direction, radial, hinge axis)")
+            raise ValueError(
+                f"wrist_action_frame={wrist_action_frame!r}: choose 'root' (paper: the hand's root "
+                "frame) or 'opening' (along the part's opening direction, radial, hinge axis)"
+            )
         self.wrist_action_frame = wrist_action_frame
         self.sides = tuple(sides)
         self.kin = kin
@@ -186,8 +229,9 @@ class ActionMath:
         self.wrist_angle_lead = float(wrist_angle_lead)
         self.synthesis_duration_steps = synthesis_duration_steps
 
-    def __call__(self, actions: dict[str, torch.Tensor], q: dict[str, torch.Tensor], step: dict,
-                 episode: dict) -> dict[str, torch.Tensor]:
+    def __call__(
+        self, actions: dict[str, torch.Tensor], q: dict[str, torch.Tensor], step: dict, episode: dict
+    ) -> dict[str, torch.Tensor]:
         targets = {}
         scripted = episode["control"] == CONTROL_SCRIPTED
         if self.synthesis_rates is not None:
@@ -197,9 +241,13 @@ class ActionMath:
                 frac_pos = (self.synthesis_rates[0] * k).clamp(max=1.0)
                 frac_rot = (self.synthesis_rates[1] * k).clamp(max=1.0)
             else:  # the profile schedule: where the minimum-jerk path of the base stands now
-                path_pos, path_rot = synthesis_profile_pose(episode["synthesis_start_pos"], episode["synthesis_start_rot"],
-                                                            episode["target_base_pos"], episode["target_base_rot"],
-                                                            k / self.synthesis_duration_steps)
+                path_pos, path_rot = synthesis_profile_pose(
+                    episode["synthesis_start_pos"],
+                    episode["synthesis_start_rot"],
+                    episode["target_base_pos"],
+                    episode["target_base_rot"],
+                    k / self.synthesis_duration_steps,
+                )
         for side in self.sides:
             goal, root_pos, root_rot = episode["goals"][side], episode["root_pos"][side], episode["root_rot"][side]
             part_pos_w, part_rot_w = step["part_pos_w"][side], step["part_rot_w"][side]
@@ -221,22 +269,37 @@ class ActionMath:
                 # Hands on the moving part push in its opening frame at the reference wrist; the others
                 # (a grasp, a hand holding the base) keep the root frame.
                 axis_w = step["base_rot_w"][:, :, 2] * HINGE_AXIS_C[2]
-                frame_w = opening_frame_w(part_pos_w + mat_vec(part_rot_w, goal["wrist_pos_p"]), step["base_pos_w"], axis_w)
+                frame_w = opening_frame_w(
+                    part_pos_w + mat_vec(part_rot_w, goal["wrist_pos_p"]), step["base_pos_w"], axis_w
+                )
                 push_root = vec_mat(mat_vec(frame_w, action[:, :3]), root_rot)
                 on_top = (goal["part"] == PART_TOP)[:, None]
                 action = torch.cat((torch.where(on_top, push_root, action[:, :3]), action[:, 3:]), -1)
             t = residual_to_targets(action, base, wrist_target, kin.lower, kin.upper, self.scales)
             if self.synthesis_rates is not None:
                 if self.synthesis_duration_steps is None:
-                    wrist = synthesis_wrist_targets(step["wrist_pos_w"][side], step["wrist_rot_w"][side],
-                                                    step["base_pos_w"], step["base_rot_w"], episode["target_base_pos"],
-                                                    episode["target_base_rot"], root_pos, root_rot, q[side], frac_pos,
-                                                    frac_rot)
+                    wrist = synthesis_wrist_targets(
+                        step["wrist_pos_w"][side],
+                        step["wrist_rot_w"][side],
+                        step["base_pos_w"],
+                        step["base_rot_w"],
+                        episode["target_base_pos"],
+                        episode["target_base_rot"],
+                        root_pos,
+                        root_rot,
+                        q[side],
+                        frac_pos,
+                        frac_rot,
+                    )
                 else:
-                    wrist_pos_w, wrist_rot_w = carried_wrist_pose(path_pos, path_rot, episode["synthesis_start_pos"],
-                                                                  episode["synthesis_start_rot"],
-                                                                  episode["synthesis_wrist_pos"][side],
-                                                                  episode["synthesis_wrist_rot"][side])
+                    wrist_pos_w, wrist_rot_w = carried_wrist_pose(
+                        path_pos,
+                        path_rot,
+                        episode["synthesis_start_pos"],
+                        episode["synthesis_start_rot"],
+                        episode["synthesis_wrist_pos"][side],
+                        episode["synthesis_wrist_rot"][side],
+                    )
                     wrist = wrist_pose_to_joints(wrist_pos_w, wrist_rot_w, root_pos, root_rot, q[side])
                 if self.synthesis_gain_ratio is not None:
                     wrist = q[side][:, :6] + self.synthesis_gain_ratio * (wrist - q[side][:, :6])

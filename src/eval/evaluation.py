@@ -23,8 +23,14 @@ from src.eval.policy import make_policy
 from src.eval.protocols import get_protocol
 from src.eval.report import save_trial_motion, score_motion, summary_line, write_results
 from src.eval.runner import run_trials
-from src.eval.sources import (CheckpointSource, curriculum_completed, explicit_keys, find_checkpoint, phase_fix_base,
-                              training_config)
+from src.eval.sources import (
+    CheckpointSource,
+    curriculum_completed,
+    explicit_keys,
+    find_checkpoint,
+    phase_fix_base,
+    training_config,
+)
 
 #: what is done with an evaluation's saved motion files once it is scored: (config, paths) -> anything
 MotionExport = Callable[[DictConfig, list[Path]], object]
@@ -73,8 +79,14 @@ def env_attr(env, name: str):
     return env.get_attr(name)[0]
 
 
-def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, protocol: str, fix_base: bool,
-             export: MotionExport | None = None) -> dict:
+def evaluate(
+    cfg: DictConfig,
+    source: CheckpointSource | None,
+    out_dir: Path,
+    protocol: str,
+    fix_base: bool,
+    export: MotionExport | None = None,
+) -> dict:
     """Run ``protocol`` on every object of ``cfg.objects.names`` with the checkpoint's policies
     (``source`` None: the method's own, :mod:`src.eval.methods`) and write metrics.json, trials.csv
     and motions into ``out_dir``; ``export(cfg, motion files)`` then gets the saved motions (the
@@ -87,10 +99,15 @@ def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, pr
     steps = int(cfg.task.episode_length)
     save_motions = cfg.eval.save_motions
     checkpoint = source.checkpoint if source is not None else None
-    policy_from = (f"no checkpoint ({method}: no learned policy, residuals on the reference pose)" if source is None
-                   else f"checkpoint {source.checkpoint}" + (f" ({source.phase})" if source.phase else ""))
-    print(f"[eval] protocol {protocol}, method {method}, base {'fixed' if fix_base else 'free'}, hands {hands}, "
-          f"{steps} steps per trial, {policy_from}")
+    policy_from = (
+        f"no checkpoint ({method}: no learned policy, residuals on the reference pose)"
+        if source is None
+        else f"checkpoint {source.checkpoint}" + (f" ({source.phase})" if source.phase else "")
+    )
+    print(
+        f"[eval] protocol {protocol}, method {method}, base {'fixed' if fix_base else 'free'}, hands {hands}, "
+        f"{steps} steps per trial, {policy_from}"
+    )
     rows: list[dict] = []
     reference_dirs: list[str] = []
     reference_files: list[str] = []
@@ -110,8 +127,11 @@ def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, pr
             n_references += len(references)
             pose_sources += getattr(bank, "reference_source", "mocap").split("+")
             trials = entry.trials(cfg, references, seed)
-            print(f"[eval] {name}: references {reference_dir} (split {cfg.objects.reference_split}), "
-                  f"{len(references)} references -> {len(trials)} trials on {env.num_envs} envs", flush=True)
+            print(
+                f"[eval] {name}: references {reference_dir} (split {cfg.objects.reference_split}), "
+                f"{len(references)} references -> {len(trials)} trials on {env.num_envs} envs",
+                flush=True,
+            )
             policy = make_policy(cfg, checkpoint, env)
 
             def on_batch(batch):
@@ -127,14 +147,22 @@ def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, pr
     info = {
         # What ran, not a preset's name: the ablation config composed (None: none was) and the
         # curriculum phases that trained the policies to their end.
-        "method": method, "ablation": ablation_composed(cfg), "curriculum_completed": curriculum_completed(source),
+        "method": method,
+        "ablation": ablation_composed(cfg),
+        "curriculum_completed": curriculum_completed(source),
         "base": "fixed" if fix_base else "free",
         "actions": "none" if checkpoint is None else ("stochastic" if cfg.eval.stochastic else "deterministic"),
-        "objects": list(cfg.objects.names), "hands": hands, "seed": int(cfg.seed),
-        "checkpoint": str(checkpoint) if checkpoint else None, "phase": source.phase if source else None,
-        "reference_dir": sorted(set(reference_dirs)), "reference_split": cfg.objects.reference_split,
-        "reference_files": reference_files, "reference_source": reference_source(pose_sources),
-        "n_references": n_references, "episode_steps": steps,
+        "objects": list(cfg.objects.names),
+        "hands": hands,
+        "seed": int(cfg.seed),
+        "checkpoint": str(checkpoint) if checkpoint else None,
+        "phase": source.phase if source else None,
+        "reference_dir": sorted(set(reference_dirs)),
+        "reference_split": cfg.objects.reference_split,
+        "reference_files": reference_files,
+        "reference_source": reference_source(pose_sources),
+        "n_references": n_references,
+        "episode_steps": steps,
     }
     doc = write_results(out_dir, rows, protocol, info)
     print(summary_line(doc) + f" -> {out_dir / 'metrics.json'}", flush=True)
@@ -143,8 +171,14 @@ def evaluate(cfg: DictConfig, source: CheckpointSource | None, out_dir: Path, pr
     return doc
 
 
-def evaluate_checkpoint(cfg: DictConfig, checkpoint, out_path: Path, fix_base: bool = True,
-                        protocol: str | None = None, export: MotionExport | None = None) -> dict:
+def evaluate_checkpoint(
+    cfg: DictConfig,
+    checkpoint,
+    out_path: Path,
+    fix_base: bool = True,
+    protocol: str | None = None,
+    export: MotionExport | None = None,
+) -> dict:
     """Evaluate a checkpoint with its run's config ``cfg``; writes metrics.json at ``out_path``
     (and trials.csv beside it)."""
     source = find_checkpoint(checkpoint)
@@ -152,8 +186,9 @@ def evaluate_checkpoint(cfg: DictConfig, checkpoint, out_path: Path, fix_base: b
     return evaluate(protocol_config(cfg, protocol), source, Path(out_path).parent, protocol, bool(fix_base), export)
 
 
-def evaluate_after_training(cfg: DictConfig, run_dir: Path, checkpoint, trained_fix_base: bool,
-                            export: MotionExport | None = None) -> dict:
+def evaluate_after_training(
+    cfg: DictConfig, run_dir: Path, checkpoint, trained_fix_base: bool, export: MotionExport | None = None
+) -> dict:
     """A training run's own evaluation (``eval.after_train``) of its final ``checkpoint``: each of
     ``eval.protocols`` (the protocols a table needs, e.g. Table I's grasp and articulate; null: the
     task's own). The task's own writes run_dir/metrics.json, any other run_dir/eval_<protocol>/metrics.json;
@@ -165,7 +200,9 @@ def evaluate_after_training(cfg: DictConfig, run_dir: Path, checkpoint, trained_
         own = protocol == str(cfg.task.name)
         out = Path(run_dir) / ("metrics.json" if own else f"eval_{protocol}/metrics.json")
         fix_base = get_protocol(protocol, "eval.protocols").fix_base(trained_fix_base)
-        results[protocol] = evaluate_checkpoint(cfg, checkpoint, out, fix_base=fix_base, protocol=protocol, export=export)
+        results[protocol] = evaluate_checkpoint(
+            cfg, checkpoint, out, fix_base=fix_base, protocol=protocol, export=export
+        )
     return next(iter(results.values())) if len(results) == 1 else results
 
 
@@ -188,14 +225,21 @@ def score(path: str, out_dir: Path) -> dict:
     motions = [load_motion(f) for f in files]
     protocols = sorted({m.metadata["protocol"] for m in motions})
     if len(protocols) > 1:
-        raise ValueError(f"score={path}: the motion files mix protocols {protocols}; score one protocol's files at a time")
+        raise ValueError(
+            f"score={path}: the motion files mix protocols {protocols}; score one protocol's files at a time"
+        )
     rows = [score_motion(i, m, motion_file=str(f)) for i, (m, f) in enumerate(zip(motions, files))]
     methods = sorted({str(m.metadata.get("method", "motion files")) for m in motions})
     seeds = {m.metadata.get("seed") for m in motions}
     # Motion files do not say how their policies were trained: ablation and curriculum unknown.
-    info = {"method": methods[0] if len(methods) == 1 else "mixed", "ablation": None, "curriculum_completed": None,
-            "source": str(path),
-            "objects": sorted({m.metadata["object"] for m in motions}), "seed": seeds.pop() if len(seeds) == 1 else None}
+    info = {
+        "method": methods[0] if len(methods) == 1 else "mixed",
+        "ablation": None,
+        "curriculum_completed": None,
+        "source": str(path),
+        "objects": sorted({m.metadata["object"] for m in motions}),
+        "seed": seeds.pop() if len(seeds) == 1 else None,
+    }
     doc = write_results(out_dir, rows, protocols[0], info)
     print(f"[eval] scored {len(files)} motion files from {path}")
     print(summary_line(doc) + f" -> {Path(out_dir) / 'metrics.json'}", flush=True)

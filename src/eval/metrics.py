@@ -29,8 +29,17 @@ import numpy as np
 
 #: The per-trial metrics a protocol averages (the paper's and the stricter tracking rates), with
 #: the name the console summary prints.
-METRIC_NAMES = {"suc_g": "Suc.G", "pe": "PE", "ae": "AE", "suc_a": "Suc.A", "aae": "AAE", "sd": "SD",
-                "suc_t": "Suc.T", "track_g": "track.G", "track_a": "track.A"}
+METRIC_NAMES = {
+    "suc_g": "Suc.G",
+    "pe": "PE",
+    "ae": "AE",
+    "suc_a": "Suc.A",
+    "aae": "AAE",
+    "sd": "SD",
+    "suc_t": "Suc.T",
+    "track_g": "track.G",
+    "track_a": "track.A",
+}
 #: Aggregates over trials that are not means of a per-trial metric (a protocol's ``summary``).
 SUMMARY_NAMES = {"angle_slope": "slope"}
 #: Every metric a metrics.json may hold.
@@ -75,8 +84,7 @@ def opened_without_slip(opening: np.ndarray, angle: np.ndarray, base_displacemen
     """Suc.A of one trial: (T,) opening (angle − initial angle), angle, base displacement ->
     opened > 0.3 rad at the end (the part did not slip back out of the hand), the angle at the end
     ≤ 2 rad, and the base never displaced ≥ 0.4 m."""
-    return bool(opening[-1] > OPEN_THRESHOLD and angle[-1] <= MAX_ANGLE
-                and np.max(base_displacement) < SLIP_DISTANCE)
+    return bool(opening[-1] > OPEN_THRESHOLD and angle[-1] <= MAX_ANGLE and np.max(base_displacement) < SLIP_DISTANCE)
 
 
 @dataclass(frozen=True)
@@ -93,9 +101,15 @@ class TrialQuantities:
 
     def raw(self) -> dict[str, float]:
         """The per-trial CSV's raw columns."""
-        return {"final_pe": self.pe, "final_ae": self.ae, "final_aae": self.aae, "final_angle": float(self.angle[-1]),
-                "mean_displacement": float(self.displacement.mean()), "max_lift": float(self.lift.max()),
-                "max_opening": float(self.opening.max())}
+        return {
+            "final_pe": self.pe,
+            "final_ae": self.ae,
+            "final_aae": self.aae,
+            "final_angle": float(self.angle[-1]),
+            "mean_displacement": float(self.displacement.mean()),
+            "max_lift": float(self.lift.max()),
+            "max_opening": float(self.opening.max()),
+        }
 
 
 def trial_quantities(motion) -> TrialQuantities:
@@ -106,25 +120,41 @@ def trial_quantities(motion) -> TrialQuantities:
     target = np.asarray(meta["target_base_pose"], dtype=np.float64)
     angle = np.asarray(motion.object_angle, dtype=np.float64)
     return TrialQuantities(
-        lift=pose[:, 2] - init[2], opening=angle - motion.initial_angle, angle=angle,
+        lift=pose[:, 2] - init[2],
+        opening=angle - motion.initial_angle,
+        angle=angle,
         displacement=np.linalg.norm(pose[:, :3] - init[:3], axis=-1),
-        pe=float(np.linalg.norm(target[:3] - pose[-1, :3])), ae=float(geodesic_angle(pose[-1, 3:], target[3:])),
-        aae=float(abs(float(meta["target_angle"]) - angle[-1])))
+        pe=float(np.linalg.norm(target[:3] - pose[-1, :3])),
+        ae=float(geodesic_angle(pose[-1, 3:], target[3:])),
+        aae=float(abs(float(meta["target_angle"]) - angle[-1])),
+    )
 
 
 def grasp_metrics(q: TrialQuantities) -> dict[str, float]:
-    return {"suc_g": float(lifted_and_held(q.lift)), "pe": q.pe, "ae": q.ae,
-            "track_g": float(q.pe < PE_THRESHOLD and q.ae < AE_THRESHOLD)}
+    return {
+        "suc_g": float(lifted_and_held(q.lift)),
+        "pe": q.pe,
+        "ae": q.ae,
+        "track_g": float(q.pe < PE_THRESHOLD and q.ae < AE_THRESHOLD),
+    }
 
 
 def articulation_metrics(q: TrialQuantities) -> dict[str, float]:
-    return {"suc_a": float(opened_without_slip(q.opening, q.angle, q.displacement)), "aae": q.aae,
-            "sd": float(q.displacement.mean()), "track_a": float(q.aae < AAE_THRESHOLD_TRACK)}
+    return {
+        "suc_a": float(opened_without_slip(q.opening, q.angle, q.displacement)),
+        "aae": q.aae,
+        "sd": float(q.displacement.mean()),
+        "track_a": float(q.aae < AAE_THRESHOLD_TRACK),
+    }
 
 
 def dynamic_metrics(q: TrialQuantities) -> dict[str, float]:
-    return {"suc_t": float(q.pe < PE_THRESHOLD and q.ae < AE_THRESHOLD and q.aae < AAE_THRESHOLD_T),
-            "pe": q.pe, "ae": q.ae, "aae": q.aae}
+    return {
+        "suc_t": float(q.pe < PE_THRESHOLD and q.ae < AE_THRESHOLD and q.aae < AAE_THRESHOLD_T),
+        "pe": q.pe,
+        "ae": q.ae,
+        "aae": q.aae,
+    }
 
 
 def mean(values: Sequence[float]) -> float | None:
@@ -148,5 +178,6 @@ def articulation_summary(per_trial: Sequence[dict]) -> dict[str, float | None]:
 
 
 def is_finite_metrics(metrics: dict) -> bool:
-    return all(v is None or (isinstance(v, (int, float)) and math.isfinite(v))
-               for k, v in metrics.items() if k in METRIC_KEYS)
+    return all(
+        v is None or (isinstance(v, (int, float)) and math.isfinite(v)) for k, v in metrics.items() if k in METRIC_KEYS
+    )

@@ -33,8 +33,13 @@ from src.fileio import atomic_write
 FORMAT_VERSION = 1
 SIDES = ("right", "left")
 #: metadata entries every file has, and the length of the list-valued ones (None: scalar or text)
-REQUIRED_METADATA = {"protocol": None, "object": None, "initial_base_pose": 7, "target_base_pose": 7,
-                     "target_angle": None}
+REQUIRED_METADATA = {
+    "protocol": None,
+    "object": None,
+    "initial_base_pose": 7,
+    "target_base_pose": 7,
+    "target_angle": None,
+}
 
 
 class MotionFormatError(ValueError):
@@ -73,8 +78,7 @@ def motion_arrays(motion: Motion) -> dict[str, np.ndarray]:
     steps = arrays["object_angle"].shape[0]
     for side in SIDES:
         qpos = motion.hand_qpos.get(side)
-        arrays[f"hand_qpos_{side}"] = (np.zeros((steps, NUM_DOF)) if qpos is None
-                                       else np.asarray(qpos, dtype=np.float64))
+        arrays[f"hand_qpos_{side}"] = np.zeros((steps, NUM_DOF)) if qpos is None else np.asarray(qpos, dtype=np.float64)
         arrays[f"active_{side}"] = np.array(bool(motion.active.get(side, False)))
     return arrays
 
@@ -112,8 +116,9 @@ def load_motion(path: str | os.PathLike) -> Motion:
 
 def _require(arrays: dict, key: str, where: str) -> np.ndarray:
     if key not in arrays:
-        raise MotionFormatError(f"{where}: missing key {key!r} (a motion file has {sorted(_EXPECTED_KEYS)}; "
-                                "see src/eval/motion.py)")
+        raise MotionFormatError(
+            f"{where}: missing key {key!r} (a motion file has {sorted(_EXPECTED_KEYS)}; see src/eval/motion.py)"
+        )
     return np.asarray(arrays[key])
 
 
@@ -124,12 +129,20 @@ def _check_numeric(value: np.ndarray, key: str, shape: tuple, where: str) -> Non
     if not np.issubdtype(value.dtype, np.number):
         raise MotionFormatError(f"{where}: key {key!r} has dtype {value.dtype}; expected numbers")
     if not np.all(np.isfinite(value)):
-        raise MotionFormatError(f"{where}: key {key!r} contains NaN or inf (first at flat index "
-                                f"{int(np.flatnonzero(~np.isfinite(value))[0])})")
+        raise MotionFormatError(
+            f"{where}: key {key!r} contains NaN or inf (first at flat index "
+            f"{int(np.flatnonzero(~np.isfinite(value))[0])})"
+        )
 
 
-_EXPECTED_KEYS = ("object_base_pose", "object_angle", "time", "metadata",
-                  *(f"hand_qpos_{s}" for s in SIDES), *(f"active_{s}" for s in SIDES))
+_EXPECTED_KEYS = (
+    "object_base_pose",
+    "object_angle",
+    "time",
+    "metadata",
+    *(f"hand_qpos_{s}" for s in SIDES),
+    *(f"active_{s}" for s in SIDES),
+)
 
 
 def validate_arrays(arrays: dict, where: str) -> dict:
@@ -145,12 +158,16 @@ def validate_arrays(arrays: dict, where: str) -> dict:
     pose = _require(arrays, "object_base_pose", where)
     _check_numeric(pose, "object_base_pose", (steps, 7), where)
     if np.any(np.linalg.norm(pose[:, 3:], axis=-1) < 1e-6):
-        raise MotionFormatError(f"{where}: key 'object_base_pose' has a zero quaternion (columns 3:7 are qw, qx, qy, qz)")
+        raise MotionFormatError(
+            f"{where}: key 'object_base_pose' has a zero quaternion (columns 3:7 are qw, qx, qy, qz)"
+        )
     for side in SIDES:
         _check_numeric(_require(arrays, f"hand_qpos_{side}", where), f"hand_qpos_{side}", (steps, NUM_DOF), where)
         active = _require(arrays, f"active_{side}", where)
         if active.shape != () or active.dtype != np.bool_:
-            raise MotionFormatError(f"{where}: key 'active_{side}' must be a scalar bool, got {active.dtype} {active.shape}")
+            raise MotionFormatError(
+                f"{where}: key 'active_{side}' must be a scalar bool, got {active.dtype} {active.shape}"
+            )
     return parse_metadata(_require(arrays, "metadata", where), where)
 
 
@@ -168,12 +185,18 @@ def parse_metadata(raw: np.ndarray, where: str) -> dict:
         if length is not None:
             arr = np.asarray(value, dtype=float) if isinstance(value, list) else np.zeros(0)
             if arr.shape != (length,) or not np.all(np.isfinite(arr)):
-                raise MotionFormatError(f"{where}: metadata {key!r} must be a list of {length} finite numbers, got {value!r}")
+                raise MotionFormatError(
+                    f"{where}: metadata {key!r} must be a list of {length} finite numbers, got {value!r}"
+                )
     if metadata["protocol"] not in PROTOCOLS:
-        raise MotionFormatError(f"{where}: metadata 'protocol' is {metadata['protocol']!r}; expected one of "
-                                f"{list(PROTOCOLS)} (src/eval/protocols.py)")
+        raise MotionFormatError(
+            f"{where}: metadata 'protocol' is {metadata['protocol']!r}; expected one of "
+            f"{list(PROTOCOLS)} (src/eval/protocols.py)"
+        )
     if not isinstance(metadata["target_angle"], (int, float)) or not np.isfinite(metadata["target_angle"]):
-        raise MotionFormatError(f"{where}: metadata 'target_angle' must be a finite number (rad), got {metadata['target_angle']!r}")
+        raise MotionFormatError(
+            f"{where}: metadata 'target_angle' must be a finite number (rad), got {metadata['target_angle']!r}"
+        )
     return metadata
 
 

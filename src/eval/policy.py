@@ -24,8 +24,10 @@ def load_policies(cfg: DictConfig, checkpoint: Path, env) -> dict:
     """Per-hand deterministic policies (normaliser included) from a checkpoint dir."""
     group = HandGroupEnv(env, max_episode_length=int(cfg.task.episode_length))
     runner = MultiHandRunner([group], agent_train_cfg(cfg), device=str(cfg.sim.device))
-    runner.load_state_dicts({s: load_hand_state(checkpoint, s, map_location=str(cfg.sim.device)) for s in runner.sides},
-                            load_cfg={"actor": True, "critic": False, "optimizer": False, "iteration": False})
+    runner.load_state_dicts(
+        {s: load_hand_state(checkpoint, s, map_location=str(cfg.sim.device)) for s in runner.sides},
+        load_cfg={"actor": True, "critic": False, "optimizer": False, "iteration": False},
+    )
     return runner.inference_policies()
 
 

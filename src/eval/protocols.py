@@ -59,8 +59,10 @@ def register_protocol(protocol: Protocol) -> Protocol:
         raise ValueError(f"protocol {protocol.name!r} is registered twice")
     unknown = [k for k in protocol.metric_keys if k not in METRIC_NAMES]
     if unknown:
-        raise ValueError(f"protocol {protocol.name!r}: metric keys {unknown} are not metrics of src.eval.metrics "
-                         f"(known: {list(METRIC_NAMES)})")
+        raise ValueError(
+            f"protocol {protocol.name!r}: metric keys {unknown} are not metrics of src.eval.metrics "
+            f"(known: {list(METRIC_NAMES)})"
+        )
     if protocol.base not in BASE_RULES:
         raise ValueError(f"protocol {protocol.name!r}: base={protocol.base!r}; choose one of {list(BASE_RULES)}")
     PROTOCOLS[protocol.name] = protocol
@@ -124,13 +126,39 @@ def _dynamic_episode(cfg: DictConfig) -> dict:
 
     sequence = cfg.task.sequence
     if sequence is None:
-        raise ValueError("protocol=dynamic needs task.sequence (the dynamic task's: the stages of the composed sequence)")
+        raise ValueError(
+            "protocol=dynamic needs task.sequence (the dynamic task's: the stages of the composed sequence)"
+        )
     return {"sequence.compose": True, "episode_length": sum(int(sequence[f"{stage}_steps"]) for stage in SEQUENCE)}
 
 
-register_protocol(Protocol("grasp", _grasp_trials, metrics.grasp_metrics, ("suc_g", "pe", "ae", "track_g"),
-                           base="free", episode=_grasp_episode))
-register_protocol(Protocol("articulate", _articulation_trials, metrics.articulation_metrics,
-                           ("suc_a", "aae", "sd", "track_a"), base="trained", summary=metrics.articulation_summary))
-register_protocol(Protocol("dynamic", _dynamic_trials, metrics.dynamic_metrics, ("suc_t", "pe", "ae", "aae"),
-                           base="free", episode=_dynamic_episode))
+register_protocol(
+    Protocol(
+        "grasp",
+        _grasp_trials,
+        metrics.grasp_metrics,
+        ("suc_g", "pe", "ae", "track_g"),
+        base="free",
+        episode=_grasp_episode,
+    )
+)
+register_protocol(
+    Protocol(
+        "articulate",
+        _articulation_trials,
+        metrics.articulation_metrics,
+        ("suc_a", "aae", "sd", "track_a"),
+        base="trained",
+        summary=metrics.articulation_summary,
+    )
+)
+register_protocol(
+    Protocol(
+        "dynamic",
+        _dynamic_trials,
+        metrics.dynamic_metrics,
+        ("suc_t", "pe", "ae", "aae"),
+        base="free",
+        episode=_dynamic_episode,
+    )
+)

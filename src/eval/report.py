@@ -15,16 +15,31 @@ from src.eval.protocols import get_protocol, summarise, trial_metrics
 from src.fileio import atomic_write_text
 
 #: trials.csv columns before the per-trial metrics
-TRIAL_COLUMNS = ("trial", "object", "reference", "target_angle", "target_dx", "target_dy", "target_dz",
-                 "target_rx", "target_ry", "target_rz")
+TRIAL_COLUMNS = (
+    "trial",
+    "object",
+    "reference",
+    "target_angle",
+    "target_dx",
+    "target_dy",
+    "target_dz",
+    "target_rx",
+    "target_ry",
+    "target_rz",
+)
 
 
 def score_motion(index: int, motion: Motion, flags: dict | None = None, motion_file: str = "") -> dict:
     """One trials.csv row: the trial's identity, its metrics, the env's own flags."""
     meta = motion.metadata
     offset = list(meta.get("target_base_offset", [None] * 6))
-    row = {"trial": index, "object": meta["object"], "reference": meta.get("reference") or "",
-           "target_angle": float(meta["target_angle"]), **dict(zip(TRIAL_COLUMNS[4:], offset))}
+    row = {
+        "trial": index,
+        "object": meta["object"],
+        "reference": meta.get("reference") or "",
+        "target_angle": float(meta["target_angle"]),
+        **dict(zip(TRIAL_COLUMNS[4:], offset)),
+    }
     row.update(trial_metrics(motion))
     flags = flags or {}
     if flags.get("nan"):
@@ -59,10 +74,20 @@ def metrics_document(rows: Sequence[dict], protocol: str, info: dict) -> dict:
     """metrics.json: the protocol's metrics (other protocols' keys absent), ``n_trials``, the run's
     identity (``info``: method, objects, seed, ...) and the same metrics per object."""
     objects = list(dict.fromkeys(r["object"] for r in rows))
-    doc = {**summarise(rows, protocol), "n_trials": len(rows), "protocol": protocol, **info,
-           "units": "m, rad",
-           "per_object": {o: {**summarise([r for r in rows if r["object"] == o], protocol),
-                              "n_trials": sum(r["object"] == o for r in rows)} for o in objects}}
+    doc = {
+        **summarise(rows, protocol),
+        "n_trials": len(rows),
+        "protocol": protocol,
+        **info,
+        "units": "m, rad",
+        "per_object": {
+            o: {
+                **summarise([r for r in rows if r["object"] == o], protocol),
+                "n_trials": sum(r["object"] == o for r in rows),
+            }
+            for o in objects
+        },
+    }
     doc.setdefault("objects", objects)
     doc["nan_trials"] = sum(bool(r.get("nan")) for r in rows)
     if not is_finite_metrics(doc):

@@ -65,19 +65,29 @@ class Recorder:
 
     def add(self, info: dict) -> None:
         info = contract_info(info)
-        row = {"base_pos": info["base_pos"], "base_quat": info["base_quat"], "angle": info["angle"],
-               "fail": info["fail"], "success": info["success"],
-               **{f"hand_qpos_{s}": info["hand_qpos"][s] for s in self.sides}}
+        row = {
+            "base_pos": info["base_pos"],
+            "base_quat": info["base_quat"],
+            "angle": info["angle"],
+            "fail": info["fail"],
+            "success": info["success"],
+            **{f"hand_qpos_{s}": info["hand_qpos"][s] for s in self.sides},
+        }
         row = {k: torch.as_tensor(v).detach().cpu().double() for k, v in row.items()}
         if self.first is None:  # the initial pose, at reset
-            self.first = {k: torch.as_tensor(info[k]).detach().cpu().double()
-                          for k in ("base_pos_init", "base_quat_init") if k in info}
+            self.first = {
+                k: torch.as_tensor(info[k]).detach().cpu().double()
+                for k in ("base_pos_init", "base_quat_init")
+                if k in info
+            }
             self.first.setdefault("base_pos_init", row["base_pos"])
             self.first.setdefault("base_quat_init", row["base_quat"])
         self.last = {k: torch.as_tensor(info[k]).detach().cpu().double() for k in TARGET_KEYS if k in info}
         self.steps.append(row)
 
-    def motions(self, trials: Sequence[dict], protocol: str, dt: float, extra_metadata: dict) -> list[tuple[Motion, dict]]:
+    def motions(
+        self, trials: Sequence[dict], protocol: str, dt: float, extra_metadata: dict
+    ) -> list[tuple[Motion, dict]]:
         """(motion, flags) per trial: flags ``env_success`` (the env's success at the last step), ``nan``."""
         if self.first is None:
             raise ValueError("Recorder.motions() before any add(): record the reset's info first")
@@ -94,20 +104,30 @@ class Recorder:
             end = max(end, 1)
             pose = np.concatenate((stacked["base_pos"][i, :end], stacked["base_quat"][i, :end]), -1)
             metadata = {
-                "protocol": protocol, "object": trial["object"], "reference": trial.get("reference"),
+                "protocol": protocol,
+                "object": trial["object"],
+                "reference": trial.get("reference"),
                 "initial_base_pose": [*first["base_pos_init"][i].tolist(), *first["base_quat_init"][i].tolist()],
                 "target_base_pose": [*last["target_base_pos"][i].tolist(), *last["target_base_quat"][i].tolist()],
-                "target_angle": float(last["target_angle"][i]) if "target_angle" in last else float(trial["target_angle"]),
+                "target_angle": float(last["target_angle"][i])
+                if "target_angle" in last
+                else float(trial["target_angle"]),
                 "initial_angle": float(stacked["angle"][i, 0]),
                 "target_base_offset": list(trial.get("target_base_offset", [0.0] * 6)),
                 **extra_metadata,
             }
             motion = Motion(
-                hand_qpos={s: stacked[f"hand_qpos_{s}"][i, :end] if s in self.sides else np.zeros((end, NUM_DOF)) for s in SIDES},
+                hand_qpos={
+                    s: stacked[f"hand_qpos_{s}"][i, :end] if s in self.sides else np.zeros((end, NUM_DOF))
+                    for s in SIDES
+                },
                 # A hand takes part if the env has it and the trial's references use it.
                 active={s: s in self.sides and s in (trial.get("hands") or self.sides) for s in SIDES},
-                object_base_pose=pose, object_angle=stacked["angle"][i, :end], time=np.arange(end) * dt,
-                metadata=metadata)
+                object_base_pose=pose,
+                object_angle=stacked["angle"][i, :end],
+                time=np.arange(end) * dt,
+                metadata=metadata,
+            )
             out.append((motion, {"env_success": bool(stacked["success"][i, -1]), "nan": bool(broke.size)}))
         return out
 
@@ -120,8 +140,15 @@ def contract_info(info: dict) -> dict:
     return info
 
 
-def run_batch(env, trials: Sequence[dict], policy: PolicyFn, steps: int, protocol: str, seed: int,
-              extra_metadata: dict | None = None) -> list[tuple[Motion, dict]]:
+def run_batch(
+    env,
+    trials: Sequence[dict],
+    policy: PolicyFn,
+    steps: int,
+    protocol: str,
+    seed: int,
+    extra_metadata: dict | None = None,
+) -> list[tuple[Motion, dict]]:
     """K trials (padded to K) for ``steps`` control steps -> (motion, flags) of the real trials."""
     k = int(env.num_envs)
     padded = list(trials) + [trials[-1]] * (k - len(trials))
@@ -129,17 +156,26 @@ def run_batch(env, trials: Sequence[dict], policy: PolicyFn, steps: int, protoco
     recorder = Recorder(env.sides)
     recorder.add(info)
     for _ in range(steps):
-        actions = {side: policy(side, TensorDict({"policy": obs["extra"][side].float()}, batch_size=[k]))
-                   for side in env.sides}
+        actions = {
+            side: policy(side, TensorDict({"policy": obs["extra"][side].float()}, batch_size=[k])) for side in env.sides
+        }
         obs, _, _, _, info = env.step(actions)
         recorder.add(info)
     dt = float(getattr(env, "control_timestep", CONTROL_DT))
     return recorder.motions(padded, protocol, dt, extra_metadata or {})[: len(trials)]
 
 
-def run_trials(env, trials: Sequence[dict], policy: PolicyFn, steps: int, protocol: str, seed: int = 0,
-               extra_metadata: dict | None = None, on_batch: Callable[[list], None] | None = None,
-               progress: bool = True) -> list[tuple[Motion, dict]]:
+def run_trials(
+    env,
+    trials: Sequence[dict],
+    policy: PolicyFn,
+    steps: int,
+    protocol: str,
+    seed: int = 0,
+    extra_metadata: dict | None = None,
+    on_batch: Callable[[list], None] | None = None,
+    progress: bool = True,
+) -> list[tuple[Motion, dict]]:
     """All trials in batches of ``env.num_envs``; batch b resets with seed ``seed + b·K``.
 
     ``on_batch(results)`` sees each batch's (motion, flags) as it finishes (the caller scores and
@@ -150,7 +186,7 @@ def run_trials(env, trials: Sequence[dict], policy: PolicyFn, steps: int, protoc
     results = []
     bar = Progress(len(trials), label="[eval]", bar=None if progress else False)
     for b, start in enumerate(range(0, len(trials), k)):
-        batch = run_batch(env, trials[start:start + k], policy, steps, protocol, seed + b * k, extra_metadata)
+        batch = run_batch(env, trials[start : start + k], policy, steps, protocol, seed + b * k, extra_metadata)
         results += batch
         if on_batch is not None:
             on_batch(batch)

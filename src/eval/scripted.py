@@ -72,9 +72,12 @@ def scripted_action(features: torch.Tensor, gains: ScriptedGains, scales: Action
     on_moving_part = (features[:, F["mass_part"]] != features[:, F["mass_base"]])[:, 0]
     opening = on_moving_part & (target > CLOSED_TARGET)
     push = (gains.feed_forward + gains.angle_gain * error - gains.velocity_gain * angle_vel).clamp(
-        -gains.max_push, gains.max_push)
+        -gains.max_push, gains.max_push
+    )
     action = torch.zeros(n, 51, dtype=features.dtype, device=features.device)
-    action[:, :3] = torch.where(opening[:, None], push[:, None] * opening_direction_root(features), 0.0) / scales.wrist_translation
+    action[:, :3] = (
+        torch.where(opening[:, None], push[:, None] * opening_direction_root(features), 0.0) / scales.wrist_translation
+    )
     reference_fingers = features[:, F["finger_q"]] + features[:, F["finger_q_error"]]
     action[:, 6:] = torch.where(opening[:, None], 0.0, gains.squeeze * reference_fingers / scales.fingers)
     return action
@@ -82,12 +85,15 @@ def scripted_action(features: torch.Tensor, gains: ScriptedGains, scales: Action
 
 def scripted_policy(gains: ScriptedGains, scales: ActionScales):
     """A policy function for :func:`src.eval.runner.run_trials`: (side, obs TensorDict) -> (N, 51)."""
+
     def policy(side, obs_td):
         features = obs_td["policy"]
         if features.shape[-1] != F["angle_error"].stop:
-            raise ValueError(f"method=scripted reads the articulation features (I_art): the observation has "
-                             f"{features.shape[-1]} features, expected {F['angle_error'].stop}; "
-                             "set method.features.articulation=true")
+            raise ValueError(
+                f"method=scripted reads the articulation features (I_art): the observation has "
+                f"{features.shape[-1]} features, expected {F['angle_error'].stop}; "
+                "set method.features.articulation=true"
+            )
         return scripted_action(features, gains, scales)
 
     return policy

@@ -79,13 +79,16 @@ def find_checkpoint(path: str | Path) -> CheckpointSource:
         raise FileNotFoundError(
             f"checkpoint={path}: no complete checkpoint found; expected a run dir with "
             f"<phase>/{CHECKPOINT_DIR}/model_<iteration>/DONE, a phase dir with {CHECKPOINT_DIR}/model_<iteration>/DONE, "
-            "or a checkpoint dir holding <hand>.pt and DONE")
+            "or a checkpoint dir holding <hand>.pt and DONE"
+        )
     target = int(run_cfg.train.iterations) if run_cfg is not None and "train" in run_cfg else None
     finished = [(p, c) for p, c in complete if target is None or c[-1][0] >= target]
     phase, checkpoints = (finished or complete)[-1]
     if not finished:
-        print(f"[eval] no phase of {path} reached train.iterations={target}: using {phase} "
-              f"(iteration {checkpoints[-1][0]})")
+        print(
+            f"[eval] no phase of {path} reached train.iterations={target}: using {phase} "
+            f"(iteration {checkpoints[-1][0]})"
+        )
     return CheckpointSource(checkpoints[-1][1], path, phase)
 
 
@@ -171,6 +174,8 @@ def with_run_config(cfg: DictConfig, checkpoint: Path, overrides=()) -> DictConf
             value = OmegaConf.select(cfg, key, throw_on_missing=False)
             OmegaConf.update(merged, key, value, merge=False, force_add=True)
             kept.append(key)
-    print("[eval] task, hand, objects, method, reward and agent settings come from the training run's config"
-          + (f", except {kept} (command line)" if kept else ""))
+    print(
+        "[eval] task, hand, objects, method, reward and agent settings come from the training run's config"
+        + (f", except {kept} (command line)" if kept else "")
+    )
     return merged

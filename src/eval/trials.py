@@ -51,12 +51,22 @@ def _capped(references: Sequence[Reference], kind: str, max_per_object: int | No
     return out
 
 
-def articulation_trials(references: Sequence, target_angles: Sequence[float],
-                        max_per_object: int | None = None) -> list[dict]:
+def articulation_trials(
+    references: Sequence, target_angles: Sequence[float], max_per_object: int | None = None
+) -> list[dict]:
     """Every articulation reference × every target angle; the base target is its initial pose."""
-    return [{"reference_index": index, "reference": reference_label(ref, index), "object": ref.object,
-             "hands": reference_hands(ref), "target_angle": float(angle), "target_base_offset": [0.0] * 6}
-            for index, ref in _capped(references, "articulate", max_per_object) for angle in target_angles]
+    return [
+        {
+            "reference_index": index,
+            "reference": reference_label(ref, index),
+            "object": ref.object,
+            "hands": reference_hands(ref),
+            "target_angle": float(angle),
+            "target_base_offset": [0.0] * 6,
+        }
+        for index, ref in _capped(references, "articulate", max_per_object)
+        for angle in target_angles
+    ]
 
 
 def grasp_offsets(count: int, rng: np.random.Generator, target_base) -> np.ndarray:
@@ -70,16 +80,25 @@ def grasp_offsets(count: int, rng: np.random.Generator, target_base) -> np.ndarr
     return np.concatenate((pos, rot), axis=1)
 
 
-def grasp_trials(references: Sequence, poses_per_reference: int, target_base, seed: int = 0,
-                 max_per_object: int | None = None) -> list[dict]:
+def grasp_trials(
+    references: Sequence, poses_per_reference: int, target_base, seed: int = 0, max_per_object: int | None = None
+) -> list[dict]:
     """Every grasp reference × ``poses_per_reference`` target poses (``target_base``: the grasp
     task's ranges) drawn with ``seed``; target angle 0."""
     rng = np.random.default_rng(seed)
     trials = []
     for index, ref in _capped(references, "grasp", max_per_object):
         for offset in grasp_offsets(poses_per_reference, rng, target_base):
-            trials.append({"reference_index": index, "reference": reference_label(ref, index), "object": ref.object,
-                           "hands": reference_hands(ref), "target_angle": 0.0, "target_base_offset": [float(v) for v in offset]})
+            trials.append(
+                {
+                    "reference_index": index,
+                    "reference": reference_label(ref, index),
+                    "object": ref.object,
+                    "hands": reference_hands(ref),
+                    "target_angle": 0.0,
+                    "target_base_offset": [float(v) for v in offset],
+                }
+            )
     return trials
 
 
@@ -108,9 +127,15 @@ def dynamic_trials(references: Sequence, sequence, seed: int = 0, max_per_object
             # x, y, yaw, angle per pair, and its seeded trials stay those of earlier versions.
             z = rng.uniform(zlo, zhi) if zhi > zlo else zlo
             yaw = rng.uniform(-target.yaw_range, target.yaw_range)
-            trials.append({"reference_index": gi, "articulation_reference_index": ai, "object": g.object,
-                           "reference": f"{reference_label(g, gi)}+{reference_label(a, ai)}",
-                           "hands": reference_hands(g, a),
-                           "target_angle": float(rng.uniform(*sequence.target_angle_range)),
-                           "target_base_offset": [float(x), float(y), float(z), 0.0, 0.0, float(yaw)]})
+            trials.append(
+                {
+                    "reference_index": gi,
+                    "articulation_reference_index": ai,
+                    "object": g.object,
+                    "reference": f"{reference_label(g, gi)}+{reference_label(a, ai)}",
+                    "hands": reference_hands(g, a),
+                    "target_angle": float(rng.uniform(*sequence.target_angle_range)),
+                    "target_base_offset": [float(x), float(y), float(z), 0.0, 0.0, float(yaw)],
+                }
+            )
     return trials

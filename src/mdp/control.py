@@ -18,8 +18,13 @@ class ActionScales:
     fingers: float  # rad, around the current finger angles
 
 
-def wrist_target_root(wrist_pos_p: torch.Tensor, part_pos_w: torch.Tensor, part_rot_w: torch.Tensor,
-                      root_pos_w: torch.Tensor, root_rot_w: torch.Tensor) -> torch.Tensor:
+def wrist_target_root(
+    wrist_pos_p: torch.Tensor,
+    part_pos_w: torch.Tensor,
+    part_rot_w: torch.Tensor,
+    root_pos_w: torch.Tensor,
+    root_rot_w: torch.Tensor,
+) -> torch.Tensor:
     """Reference wrist position attached to the part's current pose, in the hand's root frame.
 
     wrist_pos_p (N, 3) in the part frame; part/root poses (N, 3) + (N, 3, 3) -> (N, 3).
@@ -43,8 +48,14 @@ def opening_frame_w(point_w: torch.Tensor, axis_point_w: torch.Tensor, axis_dir_
     return torch.stack((tangent, radial, axis_dir_w), -1)
 
 
-def residual_to_targets(action: torch.Tensor, q: torch.Tensor, wrist_target: torch.Tensor,
-                        lower: torch.Tensor, upper: torch.Tensor, scales: ActionScales) -> torch.Tensor:
+def residual_to_targets(
+    action: torch.Tensor,
+    q: torch.Tensor,
+    wrist_target: torch.Tensor,
+    lower: torch.Tensor,
+    upper: torch.Tensor,
+    scales: ActionScales,
+) -> torch.Tensor:
     """action (N, 51) unclipped, q (N, 51), wrist_target (N, 3) -> PD targets (N, 51) clipped to limits.
 
     Fingers and wrist rotation are residuals on ``q[:, 3:]``: the *current* joints in the paper
@@ -63,10 +74,19 @@ def residual_to_targets(action: torch.Tensor, q: torch.Tensor, wrist_target: tor
     return torch.maximum(torch.minimum(target, upper), lower)
 
 
-def synthesis_wrist_targets(wrist_pos_w: torch.Tensor, wrist_rot_w: torch.Tensor, base_pos_w: torch.Tensor,
-                            base_rot_w: torch.Tensor, target_base_pos_w: torch.Tensor, target_base_rot_w: torch.Tensor,
-                            root_pos_w: torch.Tensor, root_rot_w: torch.Tensor, wrist_q: torch.Tensor,
-                            fraction_pos: torch.Tensor, fraction_rot: torch.Tensor) -> torch.Tensor:
+def synthesis_wrist_targets(
+    wrist_pos_w: torch.Tensor,
+    wrist_rot_w: torch.Tensor,
+    base_pos_w: torch.Tensor,
+    base_rot_w: torch.Tensor,
+    target_base_pos_w: torch.Tensor,
+    target_base_rot_w: torch.Tensor,
+    root_pos_w: torch.Tensor,
+    root_rot_w: torch.Tensor,
+    wrist_q: torch.Tensor,
+    fraction_pos: torch.Tensor,
+    fraction_rot: torch.Tensor,
+) -> torch.Tensor:
     """Motion synthesis (SPEC §10): wrist PD targets (N, 6) that carry a held object toward its target pose.
 
     The hand is moved as if rigidly attached to the object: the transform that takes the base from
@@ -78,8 +98,11 @@ def synthesis_wrist_targets(wrist_pos_w: torch.Tensor, wrist_rot_w: torch.Tensor
     """
     err_rot = mat_mul(target_base_rot_w, base_rot_w.transpose(-1, -2))
     step_rot = rotvec_to_matrix(fraction_rot[:, None] * matrix_to_rotvec(err_rot))
-    wrist_pos_new = (base_pos_w + fraction_pos[:, None] * (target_base_pos_w - base_pos_w)
-                     + mat_vec(step_rot, wrist_pos_w - base_pos_w))
+    wrist_pos_new = (
+        base_pos_w
+        + fraction_pos[:, None] * (target_base_pos_w - base_pos_w)
+        + mat_vec(step_rot, wrist_pos_w - base_pos_w)
+    )
     wrist_rot_new = mat_mul(step_rot, wrist_rot_w)
     return wrist_pose_to_joints(wrist_pos_new, wrist_rot_new, root_pos_w, root_rot_w, wrist_q)
 
@@ -91,8 +114,13 @@ def minimum_jerk(t: torch.Tensor) -> torch.Tensor:
     return t * t * t * (10.0 + t * (-15.0 + 6.0 * t))
 
 
-def synthesis_profile_pose(start_pos_w: torch.Tensor, start_rot_w: torch.Tensor, target_pos_w: torch.Tensor,
-                           target_rot_w: torch.Tensor, progress: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+def synthesis_profile_pose(
+    start_pos_w: torch.Tensor,
+    start_rot_w: torch.Tensor,
+    target_pos_w: torch.Tensor,
+    target_rot_w: torch.Tensor,
+    progress: torch.Tensor,
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Where motion synthesis wants the base now (``profile`` schedule): the pose ``minimum_jerk(progress)``
     (progress (N,) = stage time / duration) of the way from its pose at the stage's start (N, 3) /
     (N, 3, 3) to the target, along the straight line and the geodesic -> (N, 3), (N, 3, 3).
@@ -108,9 +136,14 @@ def synthesis_profile_pose(start_pos_w: torch.Tensor, start_rot_w: torch.Tensor,
     return start_pos_w + s[:, None] * (target_pos_w - start_pos_w), rot
 
 
-def carried_wrist_pose(base_pos_w: torch.Tensor, base_rot_w: torch.Tensor, start_base_pos_w: torch.Tensor,
-                       start_base_rot_w: torch.Tensor, start_wrist_pos_w: torch.Tensor,
-                       start_wrist_rot_w: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+def carried_wrist_pose(
+    base_pos_w: torch.Tensor,
+    base_rot_w: torch.Tensor,
+    start_base_pos_w: torch.Tensor,
+    start_base_rot_w: torch.Tensor,
+    start_wrist_pos_w: torch.Tensor,
+    start_wrist_rot_w: torch.Tensor,
+) -> tuple[torch.Tensor, torch.Tensor]:
     """The wrist pose (N, 3) / (N, 3, 3) that keeps the wrist where it stood relative to the base at the
     stage's start (``start_*``) when the base is at ``base_*`` (e.g. a :func:`synthesis_profile_pose`).
 
@@ -121,8 +154,13 @@ def carried_wrist_pose(base_pos_w: torch.Tensor, base_rot_w: torch.Tensor, start
     return base_pos_w + mat_vec(moved, start_wrist_pos_w - start_base_pos_w), mat_mul(moved, start_wrist_rot_w)
 
 
-def wrist_pose_to_joints(wrist_pos_w: torch.Tensor, wrist_rot_w: torch.Tensor, root_pos_w: torch.Tensor,
-                         root_rot_w: torch.Tensor, wrist_q: torch.Tensor) -> torch.Tensor:
+def wrist_pose_to_joints(
+    wrist_pos_w: torch.Tensor,
+    wrist_rot_w: torch.Tensor,
+    root_pos_w: torch.Tensor,
+    root_rot_w: torch.Tensor,
+    wrist_q: torch.Tensor,
+) -> torch.Tensor:
     """A world wrist pose (N, 3) / (N, 3, 3) as the 6 wrist joints of a hand rooted at ``root_*``:
     prismatic x, y, z in the root frame, then intrinsic x-y-z angles unwrapped to the branch
     nearest the current joints ``wrist_q`` (N, ≥6) -> (N, 6)."""

@@ -36,12 +36,28 @@ ARTICULATION_FEATURE_DIM = 9
 
 
 def _layout(articulation: bool) -> dict[str, slice]:
-    sizes = [("finger_q", 45), ("finger_qd", 45), ("contact_impulse", 16), ("wrist_linvel_p", 3),
-             ("wrist_angvel_p", 3), ("part_pos_h", 3), ("part_linvel_h", 3), ("part_angvel_h", 3)]
+    sizes = [
+        ("finger_q", 45),
+        ("finger_qd", 45),
+        ("contact_impulse", 16),
+        ("wrist_linvel_p", 3),
+        ("wrist_angvel_p", 3),
+        ("part_pos_h", 3),
+        ("part_linvel_h", 3),
+        ("part_angvel_h", 3),
+    ]
     if articulation:
         sizes += [("axis_dir_h", 3), ("wrist_to_axis_h", 3), ("axis_distance", 1), ("mass_part", 1), ("mass_base", 1)]
-    sizes += [("angle", 1), ("angle_vel", 1), ("wrist_rotation_error_h", 3), ("finger_q_error", 45),
-              ("keypoint_error_h", 63), ("target_contacts", 16), ("contact_error", 16), ("angle_error", 1)]
+    sizes += [
+        ("angle", 1),
+        ("angle_vel", 1),
+        ("wrist_rotation_error_h", 3),
+        ("finger_q_error", 45),
+        ("keypoint_error_h", 63),
+        ("target_contacts", 16),
+        ("contact_error", 16),
+        ("angle_error", 1),
+    ]
     out, start = {}, 0
     for name, size in sizes:
         out[name] = slice(start, start + size)
@@ -177,8 +193,13 @@ def keypoint_error_p(hand: HandState, obj: ObjectState, goal: HandGoal) -> torch
     return goal.keypoints_p - points_to_local(hand.keypoints_w, obj.part_pos_w, obj.part_rot_w)
 
 
-def goal_features(hand: HandState, obj: ObjectState, goal: HandGoal,
-                  rot_err: torch.Tensor | None = None, kp_err_p: torch.Tensor | None = None) -> torch.Tensor:
+def goal_features(
+    hand: HandState,
+    obj: ObjectState,
+    goal: HandGoal,
+    rot_err: torch.Tensor | None = None,
+    kp_err_p: torch.Tensor | None = None,
+) -> torch.Tensor:
     """G: (N, 144) = wrist rotation + finger errors (48), keypoint errors (63), c̄ and c̄ − c (32), ω̄ − ω (1).
 
     ``rot_err`` (N, 3) and ``kp_err_p`` (N, 21, 3) may be passed when already computed (the reward
@@ -204,8 +225,14 @@ def goal_features(hand: HandState, obj: ObjectState, goal: HandGoal,
     )
 
 
-def hand_object_features(hand: HandState, obj: ObjectState, goal: HandGoal, articulation: bool = True,
-                         rot_err: torch.Tensor | None = None, kp_err_p: torch.Tensor | None = None) -> torch.Tensor:
+def hand_object_features(
+    hand: HandState,
+    obj: ObjectState,
+    goal: HandGoal,
+    articulation: bool = True,
+    rot_err: torch.Tensor | None = None,
+    kp_err_p: torch.Tensor | None = None,
+) -> torch.Tensor:
     """Φ for one hand: (N, 276), or (N, 267) with ``articulation=False`` (ablation "w/o art. features")."""
     parts = [hand_features(hand, obj.part_rot_w), object_features(hand, obj)]
     if articulation:

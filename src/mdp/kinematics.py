@@ -21,7 +21,9 @@ class HandKinematics:
 
     def __init__(self, geometry, device: torch.device | str = "cpu"):
         self.side = geometry.side
-        self.finger_offsets = torch.tensor(np.array(geometry.finger_joint_offsets), dtype=torch.float32, device=device)  # (15, 3)
+        self.finger_offsets = torch.tensor(
+            np.array(geometry.finger_joint_offsets), dtype=torch.float32, device=device
+        )  # (15, 3)
         self.tip_offsets = torch.tensor(np.array(geometry.tip_offsets), dtype=torch.float32, device=device)  # (5, 3)
         self.lower = torch.tensor(np.array(geometry.joint_lower), dtype=torch.float32, device=device)  # (51,)
         self.upper = torch.tensor(np.array(geometry.joint_upper), dtype=torch.float32, device=device)

@@ -26,8 +26,10 @@ class RewardTerm:
     def __call__(self, inputs: Mapping[str, torch.Tensor]) -> torch.Tensor:
         missing = [a for a in self.inputs if a not in inputs]
         if missing:
-            raise KeyError(f"reward term {self.name!r} needs inputs {missing}, which the step math does not provide "
-                           f"(it provides {sorted(inputs)})")
+            raise KeyError(
+                f"reward term {self.name!r} needs inputs {missing}, which the step math does not provide "
+                f"(it provides {sorted(inputs)})"
+            )
         return self.fn(**{a: inputs[a] for a in self.inputs})
 
 

@@ -34,10 +34,13 @@ def contact_fraction(target_contacts: torch.Tensor, contact_impulse: torch.Tenso
 
 
 @reward_term
-def contact_impulse(target_contacts: torch.Tensor, contact_impulse: torch.Tensor, impulse_cap: torch.Tensor) -> torch.Tensor:
+def contact_impulse(
+    target_contacts: torch.Tensor, contact_impulse: torch.Tensor, impulse_cap: torch.Tensor
+) -> torch.Tensor:
     """min(c̄ᵀ f, cap): impulse (N·s per substep) on target links, capped at λ·m_o. impulse_cap (N,) or scalar."""
-    return torch.minimum((target_contacts * contact_impulse).sum(-1),
-                         torch.as_tensor(impulse_cap, dtype=contact_impulse.dtype))
+    return torch.minimum(
+        (target_contacts * contact_impulse).sum(-1), torch.as_tensor(impulse_cap, dtype=contact_impulse.dtype)
+    )
 
 
 @reward_term

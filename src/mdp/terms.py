@@ -23,8 +23,10 @@ class RewardTerms:
     def __init__(self, weights: Mapping[str, float], clip: float | None = 10.0, where: str = "task.reward_weights"):
         unknown = sorted(set(weights) - set(REWARD_TERMS))
         if unknown:
-            raise ValueError(f"{where} has unknown terms {unknown}; known terms: {list(REWARD_TERMS)} "
-                             "(a term is a function registered with @reward_term in src/mdp/rewards.py)")
+            raise ValueError(
+                f"{where} has unknown terms {unknown}; known terms: {list(REWARD_TERMS)} "
+                "(a term is a function registered with @reward_term in src/mdp/rewards.py)"
+            )
         self.weights = {k: float(v) for k, v in weights.items()}
         self.clip = clip
 
@@ -38,7 +40,9 @@ class RewardTerms:
             out[name] = term(inputs)
         return out
 
-    def __call__(self, values: Mapping[str, torch.Tensor], mask: torch.Tensor | None = None) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    def __call__(
+        self, values: Mapping[str, torch.Tensor], mask: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """values: term name -> (N,) signed value; mask (N,) zeroes hands a reference does not use.
 
         Returns the total (N,) and ``{"reward/<term>": weighted (N,)}``. Terms absent from ``values``

@@ -102,10 +102,18 @@ def hand_rotation(f: np.ndarray, n: np.ndarray) -> np.ndarray:
     return np.stack([-f, -n, np.cross(f, n)], axis=1)
 
 
-def _approach(name, pos, rot, thumb_open="back", thumb_close="oppose", squeeze=(0.0, 0.0, 0.0),
-              flexion=CLOSE_FLEXION) -> Approach:
-    return Approach(name, "right", np.asarray(pos, float), rot, hand_pose(thumb_open),
-                    hand_pose(thumb_close, flexion), np.asarray(squeeze, float))
+def _approach(
+    name, pos, rot, thumb_open="back", thumb_close="oppose", squeeze=(0.0, 0.0, 0.0), flexion=CLOSE_FLEXION
+) -> Approach:
+    return Approach(
+        name,
+        "right",
+        np.asarray(pos, float),
+        rot,
+        hand_pose(thumb_open),
+        hand_pose(thumb_close, flexion),
+        np.asarray(squeeze, float),
+    )
 
 
 def cradle(asset: ObjectAsset, face: str, lateral: float, depth: float, tag: str, cup: bool = False) -> Approach:
@@ -143,8 +151,15 @@ def press(asset: ObjectAsset, along: float, tag: str, flat: bool = False) -> App
     centre = (lo + hi) / 2
     if flat:
         palm = np.array([centre[0] + along - 0.02, lo[1] - PALM_SIDE_CLEARANCE, hi[2] - PALM_CENTRE - 0.03])
-        return _approach(f"press_flat_{tag}", palm - f * PALM_CENTRE, rot, "back", "back",
-                         squeeze=(0.0, FLAT_PRESS_DEPTH, 0.0), flexion=FLAT_FLEXION)
+        return _approach(
+            f"press_flat_{tag}",
+            palm - f * PALM_CENTRE,
+            rot,
+            "back",
+            "back",
+            squeeze=(0.0, FLAT_PRESS_DEPTH, 0.0),
+            flexion=FLAT_FLEXION,
+        )
     palm = np.array([centre[0] + along - 0.02, lo[1] - PALM_SIDE_CLEARANCE, max(centre[2], lo[2] + 0.04)])
     return _approach(f"press_{tag}", palm - f * PALM_CENTRE, rot, squeeze=(0.0, PRESS_DEPTH, 0.0))
 
@@ -154,8 +169,15 @@ def mirror(a: Approach, y_centre: float) -> Approach:
     m = np.diag([1.0, -1.0, 1.0])
     pos = a.wrist_pos_w * np.array([1.0, -1.0, 1.0]) + np.array([0.0, 2.0 * y_centre, 0.0])
     rot = m @ a.wrist_rot_w @ np.diag([-1.0, 1.0, 1.0])
-    return Approach(a.name, "left", pos, rot, mirror_fingers(a.open_q), mirror_fingers(a.close_q),
-                    a.squeeze_w * np.array([1.0, -1.0, 1.0]))
+    return Approach(
+        a.name,
+        "left",
+        pos,
+        rot,
+        mirror_fingers(a.open_q),
+        mirror_fingers(a.close_q),
+        a.squeeze_w * np.array([1.0, -1.0, 1.0]),
+    )
 
 
 def base_size(asset: ObjectAsset) -> np.ndarray:
@@ -166,14 +188,20 @@ def base_size(asset: ObjectAsset) -> np.ndarray:
 def one_hand_approaches(asset: ObjectAsset) -> list[Approach]:
     """Right-hand candidates, in a fixed order: cradles from the front at three depths and three
     places across, and from the side at two depths."""
-    out = [cradle(asset, "front", lateral, depth, f"d{round(depth * 100)}l{i}")
-           for depth in FRONT_DEPTHS for i, lateral in enumerate(LATERALS)]
+    out = [
+        cradle(asset, "front", lateral, depth, f"d{round(depth * 100)}l{i}")
+        for depth in FRONT_DEPTHS
+        for i, lateral in enumerate(LATERALS)
+    ]
     out += [cradle(asset, "side", 0.0, depth, f"d{round(depth * 100)}") for depth in SIDE_DEPTHS]
     size = base_size(asset)
     if max(size[0], size[1]) <= NARROW:
         # Palm centre under the base's centre: the fingers' bases are then past its far side.
-        out += [cradle(asset, "front", lateral, size[0] / 2 - PALM_CENTRE + shift, f"s{j}l{i}", cup=True)
-                for j, shift in enumerate((-0.01, 0.0, 0.01)) for i, lateral in enumerate(LATERALS)]
+        out += [
+            cradle(asset, "front", lateral, size[0] / 2 - PALM_CENTRE + shift, f"s{j}l{i}", cup=True)
+            for j, shift in enumerate((-0.01, 0.0, 0.01))
+            for i, lateral in enumerate(LATERALS)
+        ]
     return out
 
 
@@ -187,6 +215,8 @@ def two_hand_approaches(asset: ObjectAsset) -> list[tuple[Approach, Approach]]:
     rights = [press(asset, along, f"a{i}") for i, along in enumerate((-0.04, -0.02, 0.0, 0.02, 0.04))]
     rights += [press(asset, along, f"a{i}", flat=True) for i, along in enumerate((-0.015, 0.0, 0.015, 0.03, 0.045))]
     # Two cradles side by side from the front: the object rests on both hands.
-    rights += [cradle(asset, "front", -max(fraction * size[1], PAIR_MIN_OFFSET), 0.02, f"pair{i}")
-               for i, fraction in enumerate((0.15, 0.25))]
+    rights += [
+        cradle(asset, "front", -max(fraction * size[1], PAIR_MIN_OFFSET), 0.02, f"pair{i}")
+        for i, fraction in enumerate((0.15, 0.25))
+    ]
     return [(r, mirror(r, c)) for r in rights]

@@ -42,9 +42,11 @@ from src.references.schema import HandReference, Reference
 
 MM = 0.001
 PARTS = ("top", "bottom")
-SEQ_LAYOUT = ("ARCTIC raw_seqs/<subject>/<seq>.mano.npy (a pickled dict: 'right'/'left' -> rot (T,3), pose (T,45), "
-              "trans (T,3), shape (10,)) next to <seq>.object.npy (float array (T,7): angle, axis-angle (3), "
-              "translation in mm (3))")
+SEQ_LAYOUT = (
+    "ARCTIC raw_seqs/<subject>/<seq>.mano.npy (a pickled dict: 'right'/'left' -> rot (T,3), pose (T,45), "
+    "trans (T,3), shape (10,)) next to <seq>.object.npy (float array (T,7): angle, axis-angle (3), "
+    "translation in mm (3))"
+)
 
 
 class SequenceFormatError(ValueError):
@@ -94,8 +96,9 @@ class ArcticSequence:
         rows = np.arange(self.num_frames) if self.frames is None else np.asarray(self.frames)
         hit = np.flatnonzero(rows == int(frame))
         if not len(hit):
-            raise ValueError(f"{self.subject}/{self.name}: frame {frame} is not among its frames "
-                             f"{int(rows[0])}..{int(rows[-1])}")
+            raise ValueError(
+                f"{self.subject}/{self.name}: frame {frame} is not among its frames {int(rows[0])}..{int(rows[-1])}"
+            )
         return int(hit[0])
 
 
@@ -103,8 +106,10 @@ def find_sequences(seqs_dir, objects) -> list[tuple[str, str, str, Path, Path]]:
     """(subject, sequence, object, mano path, object path) for the requested objects, sorted."""
     seqs_dir = Path(seqs_dir).expanduser()
     if not seqs_dir.is_dir():
-        raise SequenceFormatError(f"sequence folder {seqs_dir} not found; expected {SEQ_LAYOUT} "
-                                  "(or pass arctic.references=false to import the objects only)")
+        raise SequenceFormatError(
+            f"sequence folder {seqs_dir} not found; expected {SEQ_LAYOUT} "
+            "(or pass arctic.references=false to import the objects only)"
+        )
     found = []
     for mano in sorted(seqs_dir.glob("*/*.mano.npy")):
         seq = mano.name[: -len(".mano.npy")]
@@ -136,7 +141,9 @@ def load_sequence(subject: str, name: str, obj: str, mano_path, object_path) -> 
     try:
         raw = np.load(object_path, allow_pickle=False)
     except Exception as e:
-        raise SequenceFormatError(f"{object_path}: cannot be read as a .npy array ({e}); expected {SEQ_LAYOUT}") from None
+        raise SequenceFormatError(
+            f"{object_path}: cannot be read as a .npy array ({e}); expected {SEQ_LAYOUT}"
+        ) from None
     o = _array(raw, (None, 7), object_path, "the array")
     try:
         data = np.load(mano_path, allow_pickle=True)
@@ -253,8 +260,9 @@ class SequenceAnalysis:
     table_z: float
 
 
-def analyse_sequence(seq: ArcticSequence, surfaces: PartSurfaces, models: dict[str, ManoModel],
-                     s: ExtractionSettings) -> SequenceAnalysis:
+def analyse_sequence(
+    seq: ArcticSequence, surfaces: PartSurfaces, models: dict[str, ManoModel], s: ExtractionSettings
+) -> SequenceAnalysis:
     poses = part_poses(seq)
     contacts, joints = {}, {}
     for side, model in models.items():
@@ -265,8 +273,13 @@ def analyse_sequence(seq: ArcticSequence, surfaces: PartSurfaces, models: dict[s
     labels = label_frames(seq, contacts, s)
     rb, pb = poses["bottom"]
     rt = poses["top"][0]
-    lows = np.concatenate([np.einsum("tij,vj->tvi", rb, surfaces.low_points["bottom"]),
-                           np.einsum("tij,vj->tvi", rt, surfaces.low_points["top"])], 1)
+    lows = np.concatenate(
+        [
+            np.einsum("tij,vj->tvi", rb, surfaces.low_points["bottom"]),
+            np.einsum("tij,vj->tvi", rt, surfaces.low_points["top"]),
+        ],
+        1,
+    )
     table_z = float((lows[..., 2] + pb[:, None, 2]).min())
     return SequenceAnalysis(poses, joints, contacts, labels, table_z)
 
@@ -275,8 +288,16 @@ def _part_columns(kind: str) -> list[int]:
     return [0] if kind == "articulate" else [0, 1]
 
 
-def build_reference(seq: ArcticSequence, a: SequenceAnalysis, models: dict[str, ManoModel], s: ExtractionSettings,
-                    t: int, kind: str, segment: tuple[int, int], sides=None) -> Reference | None:
+def build_reference(
+    seq: ArcticSequence,
+    a: SequenceAnalysis,
+    models: dict[str, ManoModel],
+    s: ExtractionSettings,
+    t: int,
+    kind: str,
+    segment: tuple[int, int],
+    sides=None,
+) -> Reference | None:
     """The reference at row ``t``: its hands are ``sides`` (None: those touching the part acted on,
     and None is returned where no hand does)."""
     part_cols = _part_columns(kind)
@@ -294,25 +315,43 @@ def build_reference(seq: ArcticSequence, a: SequenceAnalysis, models: dict[str, 
         clipped[side] = int(np.sum(np.abs(q_clip - q) > 1e-9))
         wrist_w, rot_w = a.joints[side][t, 0], Rotation.from_rotvec(seq.hands[side]["rot"][t]).as_matrix()
         hands[side] = HandReference(
-            active=True, finger_q=q_clip.tolist(), wrist_pos_p=(r_p.T @ (wrist_w - p_p)).tolist(),
-            wrist_quat_p=_quat_wxyz(r_p.T @ rot_w), contacts=flags.astype(float).tolist())
+            active=True,
+            finger_q=q_clip.tolist(),
+            wrist_pos_p=(r_p.T @ (wrist_w - p_p)).tolist(),
+            wrist_quat_p=_quat_wxyz(r_p.T @ rot_w),
+            contacts=flags.astype(float).tolist(),
+        )
     if not hands:
         return None
     frame = seq.frame(t)
     suffix = "" if s.pose_source == "mocap" else f"_{s.pose_source}"
     return Reference(
-        object=seq.object, kind=kind, part=part,
-        object_pos=(pb[t] - np.array([0.0, 0.0, a.table_z])).tolist(), object_quat=_quat_wxyz(rb[t]),
-        object_angle=float(seq.angle[t]), hands=hands,
+        object=seq.object,
+        kind=kind,
+        part=part,
+        object_pos=(pb[t] - np.array([0.0, 0.0, a.table_z])).tolist(),
+        object_quat=_quat_wxyz(rb[t]),
+        object_angle=float(seq.angle[t]),
+        hands=hands,
         name=f"{seq.object}_{kind}_{'_'.join(hands)}_{seq.subject}_{seq.name}_{frame:05d}{suffix}",
-        provenance={"source": "arctic", "pose_source": s.pose_source, "image_based": bool(s.image_based),
-                    "subject": seq.subject, "sequence": seq.name, "frame": frame,
-                    "segment": [seq.frame(segment[0]), seq.frame(segment[1] - 1) + 1], "fps": s.fps,
-                    "table_z": round(a.table_z, 6), "clipped_dof": clipped})
+        provenance={
+            "source": "arctic",
+            "pose_source": s.pose_source,
+            "image_based": bool(s.image_based),
+            "subject": seq.subject,
+            "sequence": seq.name,
+            "frame": frame,
+            "segment": [seq.frame(segment[0]), seq.frame(segment[1] - 1) + 1],
+            "fps": s.fps,
+            "table_z": round(a.table_z, 6),
+            "clipped_dof": clipped,
+        },
+    )
 
 
-def extract_sequence(seq: ArcticSequence, surfaces: PartSurfaces, models: dict[str, ManoModel],
-                     s: ExtractionSettings) -> list[Reference]:
+def extract_sequence(
+    seq: ArcticSequence, surfaces: PartSurfaces, models: dict[str, ManoModel], s: ExtractionSettings
+) -> list[Reference]:
     a = analyse_sequence(seq, surfaces, models, s)
     refs = []
     for kind in ("articulate", "grasp"):

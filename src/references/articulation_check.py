@@ -71,8 +71,7 @@ def opening_direction_w(asset) -> np.ndarray:
     return rest @ np.array([0.0, 1.0, 0.0])
 
 
-def scripted_opening(sim: HandObjectSim, openers: dict[str, Approach],
-                     holder: Approach | None = None) -> OpeningResult:
+def scripted_opening(sim: HandObjectSim, openers: dict[str, Approach], holder: Approach | None = None) -> OpeningResult:
     """Place the hand(s), close the holder, then move the openers' wrists along the opening direction."""
     hands = dict(openers)
     if holder is not None:
@@ -90,9 +89,12 @@ def scripted_opening(sim: HandObjectSim, openers: dict[str, Approach],
         h = sim.hands[holder.side]
         wrist_b = relative_pose(base0, h.palm_pose())
         quat = np.asarray(wrist_b.q, dtype=np.float64)
-        record = dict(finger_q=h.recorded_fingers(), wrist_pos_b=np.asarray(wrist_b.p, dtype=np.float64),
-                      wrist_quat_b=quat if quat[0] >= 0 else -quat,
-                      contacts=summary.touching[holder.side].astype(np.float64))
+        record = dict(
+            finger_q=h.recorded_fingers(),
+            wrist_pos_b=np.asarray(wrist_b.p, dtype=np.float64),
+            wrist_quat_b=quat if quat[0] >= 0 else -quat,
+            contacts=summary.touching[holder.side].astype(np.float64),
+        )
     lifting = [sim.hands[s] for s in openers]
     targets0 = [np.array([j.get_drive_target()[0] for j in hand.joints]) for hand in lifting]
     direction = opening_direction_w(sim.asset)
@@ -154,14 +156,31 @@ def cooperative_references(sim: HandObjectSim, refs: list[Reference]) -> tuple[l
                 continue
             row["kept"] += 1
             h = result.holder
-            holding = HandReference(active=True, finger_q=h["finger_q"].tolist(), wrist_pos_p=h["wrist_pos_b"].tolist(),
-                                    wrist_quat_p=h["wrist_quat_b"].tolist(), contacts=h["contacts"].tolist(),
-                                    part="bottom")
-            kept.append(Reference(object=asset.name, kind="articulate", part="top", object_pos=list(ref.object_pos),
-                                  object_quat=list(ref.object_quat), object_angle=0.0,
-                                  hands={opener_side: ref.hands[opener_side], holder_side: holding},
-                                  name=f"{asset.name}_articulate_coop_{opener_side}_opens_{holder.name}",
-                                  provenance={"source": "simulated", "method": "cooperative_hold",
-                                              "max_angle": result.max_angle, "base_motion": result.base_motion,
-                                              "penetration": result.penetration}))
+            holding = HandReference(
+                active=True,
+                finger_q=h["finger_q"].tolist(),
+                wrist_pos_p=h["wrist_pos_b"].tolist(),
+                wrist_quat_p=h["wrist_quat_b"].tolist(),
+                contacts=h["contacts"].tolist(),
+                part="bottom",
+            )
+            kept.append(
+                Reference(
+                    object=asset.name,
+                    kind="articulate",
+                    part="top",
+                    object_pos=list(ref.object_pos),
+                    object_quat=list(ref.object_quat),
+                    object_angle=0.0,
+                    hands={opener_side: ref.hands[opener_side], holder_side: holding},
+                    name=f"{asset.name}_articulate_coop_{opener_side}_opens_{holder.name}",
+                    provenance={
+                        "source": "simulated",
+                        "method": "cooperative_hold",
+                        "max_angle": result.max_angle,
+                        "base_motion": result.base_motion,
+                        "penetration": result.penetration,
+                    },
+                )
+            )
     return kept, list(counts.values())

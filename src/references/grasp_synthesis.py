@@ -167,9 +167,15 @@ def run_trial(sim: HandObjectSim, approaches: dict[str, Approach]) -> TrialResul
     centre_h1 = relative_pose(palm1, base1).to_transformation_matrix() @ np.append(centre_b, 1.0)
     hand_rise = float(palm1.p[2] - palm0.p[2])
     rise = float(base1.p[2] - base0.p[2])
-    m = dict(rise=rise, hand_rise=hand_rise, slip=float(np.linalg.norm(centre_h1[:3] - centre_h0[:3])),
-             slip_angle=rotation_angle(slip),
-             penetration=deepest, links=int(sum(c.sum() for c in result.contacts.values())), angle=sim.angle())
+    m = dict(
+        rise=rise,
+        hand_rise=hand_rise,
+        slip=float(np.linalg.norm(centre_h1[:3] - centre_h0[:3])),
+        slip_angle=rotation_angle(slip),
+        penetration=deepest,
+        links=int(sum(c.sum() for c in result.contacts.values())),
+        angle=sim.angle(),
+    )
     result.metrics = m
     few = [s for s, c in result.contacts.items() if c.sum() < MIN_CONTACT_LINKS]
     if deepest > MAX_PENETRATION:
@@ -197,19 +203,37 @@ def candidates(asset) -> list[tuple[str, dict[str, Approach]]]:
 
 
 def grasp_reference(asset, label: str, approaches: dict[str, Approach], result: TrialResult) -> Reference:
-    hands = {side: HandReference(active=True, finger_q=result.finger_q[side].tolist(),
-                                 wrist_pos_p=result.wrist_pos_b[side].tolist(),
-                                 wrist_quat_p=result.wrist_quat_b[side].tolist(),
-                                 contacts=result.contacts[side].tolist())
-             for side in approaches}
+    hands = {
+        side: HandReference(
+            active=True,
+            finger_q=result.finger_q[side].tolist(),
+            wrist_pos_p=result.wrist_pos_b[side].tolist(),
+            wrist_quat_p=result.wrist_quat_b[side].tolist(),
+            contacts=result.contacts[side].tolist(),
+        )
+        for side in approaches
+    }
     approach = next(iter(approaches.values())).name
     m = result.metrics
-    return Reference(object=asset.name, kind="grasp", part="bottom", object_pos=[0.0, 0.0, asset.rest_z],
-                     object_quat=list(asset.rest_quat_wxyz), object_angle=0.0, hands=hands,
-                     name=f"{asset.name}_grasp_{label}_{approach}",
-                     provenance={"source": "simulated", "method": "grasp_lift_hold", "approach": approach,
-                                 "rise": m["rise"], "slip": m["slip"], "slip_angle": m["slip_angle"],
-                                 "penetration": m["penetration"]})
+    return Reference(
+        object=asset.name,
+        kind="grasp",
+        part="bottom",
+        object_pos=[0.0, 0.0, asset.rest_z],
+        object_quat=list(asset.rest_quat_wxyz),
+        object_angle=0.0,
+        hands=hands,
+        name=f"{asset.name}_grasp_{label}_{approach}",
+        provenance={
+            "source": "simulated",
+            "method": "grasp_lift_hold",
+            "approach": approach,
+            "rise": m["rise"],
+            "slip": m["slip"],
+            "slip_angle": m["slip_angle"],
+            "penetration": m["penetration"],
+        },
+    )
 
 
 def grasp_references(sim: HandObjectSim) -> tuple[list[Reference], list[dict]]:

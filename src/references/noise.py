@@ -48,8 +48,10 @@ class NoisePreset:
     def __post_init__(self):
         where = f"noise preset {self.name!r}"
         if len(self.finger_joint_std) != NUM_FINGER_JOINTS:
-            raise ValueError(f"{where}: finger_joint_std needs {NUM_FINGER_JOINTS} values (MANO finger joints), "
-                             f"got {len(self.finger_joint_std)}")
+            raise ValueError(
+                f"{where}: finger_joint_std needs {NUM_FINGER_JOINTS} values (MANO finger joints), "
+                f"got {len(self.finger_joint_std)}"
+            )
         values = [*self.finger_joint_std, self.wrist_pos_std, self.wrist_rot_std]
         if not all(isinstance(v, (int, float)) and math.isfinite(v) and v >= 0 for v in values):
             raise ValueError(f"{where}: finger_joint_std, wrist_pos_std and wrist_rot_std must be finite and >= 0")
@@ -67,7 +69,9 @@ PRESETS: dict[str, NoisePreset] = {
         name="arcticnet_sf",
         source="assumed (not measured): order of magnitude of monocular MANO regressors; see src/references/noise.py",
         finger_joint_std=(0.20, 0.25, 0.30) * 4 + (0.25, 0.30, 0.35),
-        wrist_pos_std=0.02, wrist_rot_std=0.15),
+        wrist_pos_std=0.02,
+        wrist_rot_std=0.15,
+    ),
 }
 FIELDS = ("finger_joint_std", "wrist_pos_std", "wrist_rot_std")
 
@@ -81,14 +85,20 @@ def resolve_preset(spec) -> NoisePreset:
     if path.suffix == ".json" and path.is_file():
         try:
             data = json.loads(path.read_text())
-            return NoisePreset(name=path.stem, source=str(path), finger_joint_std=tuple(float(v) for v in
-                               data["finger_joint_std"]), wrist_pos_std=float(data["wrist_pos_std"]),
-                               wrist_rot_std=float(data["wrist_rot_std"]))
+            return NoisePreset(
+                name=path.stem,
+                source=str(path),
+                finger_joint_std=tuple(float(v) for v in data["finger_joint_std"]),
+                wrist_pos_std=float(data["wrist_pos_std"]),
+                wrist_rot_std=float(data["wrist_rot_std"]),
+            )
         except (KeyError, TypeError, ValueError, json.JSONDecodeError) as e:
             raise ValueError(f"references.noise={spec}: the file needs numeric {list(FIELDS)} ({e})") from None
-    raise ValueError(f"references.noise={spec!r} is unknown: choose a preset {sorted(PRESETS)}, or the path of a "
-                     f"JSON file with {list(FIELDS)} (python -m src.prepare arctic.predictions=<dir> writes "
-                     "arctic/predictions/errors.json)")
+    raise ValueError(
+        f"references.noise={spec!r} is unknown: choose a preset {sorted(PRESETS)}, or the path of a "
+        f"JSON file with {list(FIELDS)} (python -m src.prepare arctic.predictions=<dir> writes "
+        "arctic/predictions/errors.json)"
+    )
 
 
 def _seed(seed: int, preset: NoisePreset, name: str) -> int:
@@ -118,8 +128,12 @@ def perturb(ref: Reference, preset: NoisePreset, seed: int = 0) -> Reference:
         x, y, z, w = rot.as_quat()
         quat = [w, x, y, z] if w >= 0 else [-w, -x, -y, -z]
         hands[side] = replace(hand, finger_q=q.tolist(), wrist_pos_p=pos.tolist(), wrist_quat_p=quat)
-    provenance = {**ref.provenance, "pose_source": f"noise:{preset.name}", "twin": ref.name,
-                  "noise": {"preset": preset.name, "seed": int(seed), "source": preset.source}}
+    provenance = {
+        **ref.provenance,
+        "pose_source": f"noise:{preset.name}",
+        "twin": ref.name,
+        "noise": {"preset": preset.name, "seed": int(seed), "source": preset.source},
+    }
     return replace(ref, hands=hands, name=f"{ref.name}_noise_{preset.name}", provenance=provenance)
 
 
@@ -139,8 +153,10 @@ def noisy_reference_dir(sources: dict, split: str, preset_spec, seed: int = 0, c
     digest = hashlib.sha256(json.dumps([asdict(preset), int(seed), split]).encode())
     for name, path in sources.items():
         if not path.is_file():
-            raise FileNotFoundError(f"references.noise={preset_spec}: reference file {path} does not exist "
-                                    "(objects.reference_dir / objects.reference_split)")
+            raise FileNotFoundError(
+                f"references.noise={preset_spec}: reference file {path} does not exist "
+                "(objects.reference_dir / objects.reference_split)"
+            )
         digest.update(name.encode() + path.read_bytes())
     out = Path(cache or default_cache()) / f"{preset.name}-{digest.hexdigest()[:16]}"
     for name, path in sources.items():
@@ -148,6 +164,16 @@ def noisy_reference_dir(sources: dict, split: str, preset_spec, seed: int = 0, c
         if not target.is_file():
             save_references(target, [perturb(r, preset, seed) for r in load_references(path)])
     if not (out / "noise.json").is_file():  # what the folder holds, for whoever finds it
-        atomic_write_text(out / "noise.json", json.dumps({"preset": asdict(preset), "seed": int(seed), "split": split,
-                                                          "sources": {n: str(p) for n, p in sources.items()}}, indent=1))
+        atomic_write_text(
+            out / "noise.json",
+            json.dumps(
+                {
+                    "preset": asdict(preset),
+                    "seed": int(seed),
+                    "split": split,
+                    "sources": {n: str(p) for n, p in sources.items()},
+                },
+                indent=1,
+            ),
+        )
     return out

@@ -56,14 +56,22 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from src.assets.mano_hand import ManoModel
-from src.references.arctic import (ArcticSequence, ExtractionSettings, PartSurfaces, analyse_sequence,
-                                   build_reference, extract_sequence)
+from src.references.arctic import (
+    ArcticSequence,
+    ExtractionSettings,
+    PartSurfaces,
+    analyse_sequence,
+    build_reference,
+    extract_sequence,
+)
 from src.references.schema import Reference
 
 SIDES = {"r": "right", "l": "left"}
-LAYOUT = ("ARCTIC's prediction folders <subject>_<sequence>_<view>/ as scripts_method/extract_predicts.py "
-          "--extraction_mode eval_pose (or vis_pose) writes them: preds/pred.mano.{pose,beta,cam_t}.{r,l}.pt, "
-          "preds/pred.object.{rot,radian,cam_t}.pt, meta_info/meta_info.imgname.pt (docs/arctic_mano.md)")
+LAYOUT = (
+    "ARCTIC's prediction folders <subject>_<sequence>_<view>/ as scripts_method/extract_predicts.py "
+    "--extraction_mode eval_pose (or vis_pose) writes them: preds/pred.mano.{pose,beta,cam_t}.{r,l}.pt, "
+    "preds/pred.object.{rot,radian,cam_t}.pt, meta_info/meta_info.imgname.pt (docs/arctic_mano.md)"
+)
 FOLDER = re.compile(r"^(s\d+)_(.+)_(\d+)$")
 
 
@@ -107,8 +115,9 @@ def find_prediction_folders(root) -> list[Path]:
     if (root / "preds").is_dir() and FOLDER.match(root.name):
         found = [root]
     if not found:
-        raise PredictionFormatError(f"arctic.predictions={root}: no <subject>_<sequence>_<view>/preds/ folder "
-                                    f"under it; expected {LAYOUT}")
+        raise PredictionFormatError(
+            f"arctic.predictions={root}: no <subject>_<sequence>_<view>/preds/ folder under it; expected {LAYOUT}"
+        )
     return found
 
 
@@ -161,10 +170,17 @@ def load_predictions(folder) -> ImagePredictions:
         raise PredictionFormatError(f"{path}: key {key} must be a non-empty list of image paths")
     for name in images:
         parts = Path(name).parts[-4:]
-        if len(parts) < 4 or parts[0] != subject or parts[1] != sequence or parts[2] != str(view) \
-                or not Path(name).stem.isdigit():
-            raise PredictionFormatError(f"{path}: key {key} has {name!r}, not an image "
-                                        f".../{subject}/{sequence}/{view}/<number>.jpg of this folder")
+        if (
+            len(parts) < 4
+            or parts[0] != subject
+            or parts[1] != sequence
+            or parts[2] != str(view)
+            or not Path(name).stem.isdigit()
+        ):
+            raise PredictionFormatError(
+                f"{path}: key {key} has {name!r}, not an image "
+                f".../{subject}/{sequence}/{view}/<number>.jpg of this folder"
+            )
     n = len(images)
     frames = [int(Path(s).stem) for s in images]
     if len(set(frames)) != n:
@@ -191,13 +207,19 @@ def load_predictions(folder) -> ImagePredictions:
     order = np.argsort(frames)  # std_interface sorts by image name; keep frame order whatever wrote them
     pick = lambda a: a[order]  # noqa: E731
     return ImagePredictions(
-        subject, sequence, view, folder, [images[i] for i in order],
-        {s: pick(v) for s, v in rotmats.items()}, {s: pick(v) for s, v in betas.items()},
+        subject,
+        sequence,
+        view,
+        folder,
+        [images[i] for i in order],
+        {s: pick(v) for s, v in rotmats.items()},
+        {s: pick(v) for s, v in betas.items()},
         {s: pick(v) for s, v in cam_t.items()},
         pick(read("pred.object.rot", [(None, 3)])),
         pick(read("pred.object.radian", [(None,), (None, 1)]).reshape(n)),
         pick(read("pred.object.cam_t", [(None, 3)])),
-        None if intrinsics is None else pick(intrinsics))
+        None if intrinsics is None else pick(intrinsics),
+    )
 
 
 # --- cameras ---------------------------------------------------------------------------------------
@@ -208,8 +230,10 @@ class CameraError(ValueError):
 def read_misc(arctic_root) -> dict:
     path = Path(arctic_root) / "meta" / "misc.json"
     if not path.is_file():
-        raise CameraError(f"{path} not found: image-based references need ARCTIC's camera parameters "
-                          "(meta/misc.json: world2cam, ioi_offset per subject)")
+        raise CameraError(
+            f"{path} not found: image-based references need ARCTIC's camera parameters "
+            "(meta/misc.json: world2cam, ioi_offset per subject)"
+        )
     return json.loads(path.read_text())
 
 
@@ -240,7 +264,9 @@ def world_to_camera(misc: dict, seqs_dir, subject: str, sequence: str, view: int
     try:
         w2c = np.asarray(misc[subject]["world2cam"][view - 1], np.float64)
     except (KeyError, IndexError, TypeError):
-        raise CameraError(f"meta/misc.json: {subject}.world2cam has no camera {view} (views 1-8 are allocentric)") from None
+        raise CameraError(
+            f"meta/misc.json: {subject}.world2cam has no camera {view} (views 1-8 are allocentric)"
+        ) from None
     if w2c.shape != (4, 4):
         raise CameraError(f"meta/misc.json: {subject}.world2cam[{view - 1}] has shape {w2c.shape}, expected (4, 4)")
     return np.tile(w2c, (len(frames), 1, 1))
@@ -253,8 +279,9 @@ def _runs_of_consecutive(frames: np.ndarray) -> list[slice]:
     return [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
 
 
-def to_world_sequences(pred: ImagePredictions, frames: np.ndarray, world2cam: np.ndarray,
-                       models: dict[str, ManoModel]) -> list[ArcticSequence]:
+def to_world_sequences(
+    pred: ImagePredictions, frames: np.ndarray, world2cam: np.ndarray, models: dict[str, ManoModel]
+) -> list[ArcticSequence]:
     """The predictions as world-frame sequences in the raw-sequence layout, one per run of
     consecutive frames (the heuristics need neighbouring frames for speeds)."""
     rc, tc = world2cam[:, :3, :3], world2cam[:, :3, 3]
@@ -266,23 +293,46 @@ def to_world_sequences(pred: ImagePredictions, frames: np.ndarray, world2cam: np
         betas = pred.hand_betas[side]
         shape = betas.mean(axis=0)  # the raw layout has one shape per sequence
         root_cam = np.array([model.joints(b)[0] for b in betas]) + pred.hand_cam_t[side]
-        hands[side] = {"rot": Rotation.from_matrix(rc_t @ rot_cam[:, 0]).as_rotvec(),
-                       "pose": Rotation.from_matrix(rot_cam[:, 1:].reshape(-1, 3, 3)).as_rotvec().reshape(-1, 45),
-                       "trans": to_w(root_cam) - model.joints(shape)[0], "shape": shape}
+        hands[side] = {
+            "rot": Rotation.from_matrix(rc_t @ rot_cam[:, 0]).as_rotvec(),
+            "pose": Rotation.from_matrix(rot_cam[:, 1:].reshape(-1, 3, 3)).as_rotvec().reshape(-1, 45),
+            "trans": to_w(root_cam) - model.joints(shape)[0],
+            "shape": shape,
+        }
     base_rot = Rotation.from_matrix(rc_t @ Rotation.from_rotvec(pred.object_rotvec).as_matrix()).as_rotvec()
     base_pos = to_w(pred.object_cam_t)
     out = []
     for piece in _runs_of_consecutive(frames):
-        out.append(ArcticSequence(
-            pred.subject, pred.sequence, pred.object, pred.object_angle[piece], base_rot[piece], base_pos[piece],
-            {s: {**{k: v[piece] for k, v in h.items() if k != "shape"}, "shape": h["shape"]} for s, h in hands.items()},
-            frames=frames[piece]))
+        out.append(
+            ArcticSequence(
+                pred.subject,
+                pred.sequence,
+                pred.object,
+                pred.object_angle[piece],
+                base_rot[piece],
+                base_pos[piece],
+                {
+                    s: {**{k: v[piece] for k, v in h.items() if k != "shape"}, "shape": h["shape"]}
+                    for s, h in hands.items()
+                },
+                frames=frames[piece],
+            )
+        )
     return out
 
 
-def write_predictions(out_dir, seq: ArcticSequence, models: dict[str, ManoModel], world2cam: np.ndarray, view: int,
-                      ioi_offset: int, frames=None, image_dir: str = "./data/arctic_data/data/images",
-                      dtype: str = "float16", pad_rows: int = 0) -> Path:
+def write_predictions(
+    out_dir,
+    seq: ArcticSequence,
+    models: dict[str, ManoModel],
+    world2cam: np.ndarray,
+    view: int,
+    ioi_offset: int,
+    frames=None,
+    image_dir: str = "./data/arctic_data/data/images",
+    dtype: str = "float16",
+    pad_rows: int = 0,
+) -> Path:
     """Write ``seq`` (world frame) at raw ``frames`` as ARCTIC's prediction files of camera ``view``
     (``world2cam`` (4, 4) or (T, 4, 4)): the inverse of :func:`load_predictions` +
     :func:`to_world_sequences`. For tests, and for estimators of other origins brought into ARCTIC's
@@ -304,7 +354,9 @@ def write_predictions(out_dir, seq: ArcticSequence, models: dict[str, ManoModel]
         keys[f"pred.mano.pose.{short}"] = np.concatenate([rot[:, None], fingers], 1)
         keys[f"pred.mano.beta.{short}"] = np.tile(h["shape"], (len(rows), 1))
         keys[f"pred.mano.cam_t.{short}"] = to_c(h["trans"][rows] + j0) - j0
-    keys["pred.object.rot"] = Rotation.from_matrix(rc @ Rotation.from_rotvec(seq.base_rotvec[rows]).as_matrix()).as_rotvec()
+    keys["pred.object.rot"] = Rotation.from_matrix(
+        rc @ Rotation.from_rotvec(seq.base_rotvec[rows]).as_matrix()
+    ).as_rotvec()
     keys["pred.object.radian"] = seq.angle[rows]
     keys["pred.object.cam_t"] = to_c(seq.base_pos[rows])
     for key, value in keys.items():
@@ -328,29 +380,40 @@ class PredictionReferences:
     mocap: list[Reference]
 
 
-def twin_reference(image_ref: Reference, mocap: ArcticSequence, analysis, models, settings: ExtractionSettings) -> Reference:
+def twin_reference(
+    image_ref: Reference, mocap: ArcticSequence, analysis, models, settings: ExtractionSettings
+) -> Reference:
     """The motion-capture reference at ``image_ref``'s frame, with its kind, part and hands."""
     p = image_ref.provenance
     t = mocap.row(int(p["frame"]))
     segment = (mocap.row(p["segment"][0]), mocap.row(p["segment"][1] - 1) + 1)
     mocap_settings = ExtractionSettings(**{**settings.__dict__, "image_based": False})
-    twin = build_reference(mocap, analysis, models, mocap_settings, t, image_ref.kind, segment,
-                           sides=image_ref.active_sides)
+    twin = build_reference(
+        mocap, analysis, models, mocap_settings, t, image_ref.kind, segment, sides=image_ref.active_sides
+    )
     if twin is None:
         raise RuntimeError(f"{image_ref.name}: no mocap twin at frame {p['frame']}")  # sides given: unreachable
     return twin
 
 
-def references_from_predictions(pred: ImagePredictions, mocap: ArcticSequence, misc: dict, seqs_dir,
-                                surfaces: PartSurfaces, models: dict[str, ManoModel],
-                                settings: ExtractionSettings, mocap_analysis=None) -> PredictionReferences:
+def references_from_predictions(
+    pred: ImagePredictions,
+    mocap: ArcticSequence,
+    misc: dict,
+    seqs_dir,
+    surfaces: PartSurfaces,
+    models: dict[str, ManoModel],
+    settings: ExtractionSettings,
+    mocap_analysis=None,
+) -> PredictionReferences:
     """Image-based references of one prediction folder (the motion-capture heuristics on the
     predictions in the world frame) and, pair by pair, their twins from ``mocap``."""
     frames = pred.frames(ioi_offset(misc, pred.subject))
     if frames.min() < 0 or frames.max() >= mocap.num_frames:
         raise PredictionFormatError(
             f"{pred.folder / 'meta_info' / 'meta_info.imgname.pt'}: key meta_info.imgname reaches frames "
-            f"{int(frames.min())}..{int(frames.max())} (image - ioi_offset), the sequence has 0..{mocap.num_frames - 1}")
+            f"{int(frames.min())}..{int(frames.max())} (image - ioi_offset), the sequence has 0..{mocap.num_frames - 1}"
+        )
     w2c = world_to_camera(misc, seqs_dir, pred.subject, pred.sequence, pred.view, frames)
     image_settings = ExtractionSettings(**{**settings.__dict__, "image_based": True})
     analysis = mocap_analysis or analyse_sequence(mocap, surfaces, models, settings)
@@ -386,6 +449,9 @@ def pose_errors(pairs: list[tuple[Reference, Reference]]) -> dict:
     if not dq:
         raise ValueError("pose_errors: no pairs of references with hands")
     dq, dp, dr = np.array(dq), np.array(dp), np.array(dr)
-    return {"finger_joint_std": np.sqrt((dq**2).mean(axis=(0, 2))).round(6).tolist(),
-            "wrist_pos_std": round(float(np.sqrt((dp**2).mean())), 6),
-            "wrist_rot_std": round(float(np.sqrt((dr**2).mean())), 6), "hands": int(len(dq))}
+    return {
+        "finger_joint_std": np.sqrt((dq**2).mean(axis=(0, 2))).round(6).tolist(),
+        "wrist_pos_std": round(float(np.sqrt((dp**2).mean())), 6),
+        "wrist_rot_std": round(float(np.sqrt((dr**2).mean())), 6),
+        "hands": int(len(dq)),
+    }

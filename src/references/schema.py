@@ -139,7 +139,9 @@ def _hand_from_dict(d: dict, where: str) -> HandReference:
     except KeyError as e:
         raise ReferenceFormatError(f"{where} is missing the field {e.args[0]!r}") from None
     except TypeError:
-        raise ReferenceFormatError(f"{where} must be an object with active, finger_q, wrist_pos_p, wrist_quat_p, contacts") from None
+        raise ReferenceFormatError(
+            f"{where} must be an object with active, finger_q, wrist_pos_p, wrist_quat_p, contacts"
+        ) from None
 
 
 def reference_from_dict(d: dict, where: str = "reference") -> Reference:
@@ -175,13 +177,13 @@ def load_references(path: str | os.PathLike) -> list[Reference]:
         )
     data = read_json(path, ReferenceFormatError)
     if not isinstance(data, dict) or data.get("schema") != SCHEMA_NAME:
-        raise ReferenceFormatError(f"{path}: expected a JSON object with \"schema\": \"{SCHEMA_NAME}\"")
+        raise ReferenceFormatError(f'{path}: expected a JSON object with "schema": "{SCHEMA_NAME}"')
     version = data.get("version")
     if type(version) is not int or version != SCHEMA_VERSION:
         raise ReferenceFormatError(f"{path}: schema version {version!r} is not supported (expected {SCHEMA_VERSION})")
     refs = data.get("references")
     if not isinstance(refs, list) or not refs:
-        raise ReferenceFormatError(f"{path}: \"references\" must be a non-empty list")
+        raise ReferenceFormatError(f'{path}: "references" must be a non-empty list')
     return [reference_from_dict(r, f"{path.name}: references[{i}]") for i, r in enumerate(refs)]
 
 

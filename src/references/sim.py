@@ -59,13 +59,22 @@ def _configure_physx(settings: SimSettings) -> None:
     # Global PhysX settings are read when a scene is created; set them every time so a test that
     # changes friction does not leak into the next scene.
     physx.set_shape_config(contact_offset=0.02, rest_offset=0.0)
-    physx.set_body_config(solver_position_iterations=settings.solver_position_iterations,
-                          solver_velocity_iterations=1, sleep_threshold=0.005)
-    physx.set_scene_config(gravity=np.array([0.0, 0.0, -9.81]), bounce_threshold=2.0, enable_pcm=True,
-                           enable_tgs=True, enable_ccd=False, enable_enhanced_determinism=False,
-                           enable_friction_every_iteration=True, cpu_workers=0)
-    physx.set_default_material(static_friction=settings.friction, dynamic_friction=settings.friction,
-                               restitution=0.0)
+    physx.set_body_config(
+        solver_position_iterations=settings.solver_position_iterations,
+        solver_velocity_iterations=1,
+        sleep_threshold=0.005,
+    )
+    physx.set_scene_config(
+        gravity=np.array([0.0, 0.0, -9.81]),
+        bounce_threshold=2.0,
+        enable_pcm=True,
+        enable_tgs=True,
+        enable_ccd=False,
+        enable_enhanced_determinism=False,
+        enable_friction_every_iteration=True,
+        cpu_workers=0,
+    )
+    physx.set_default_material(static_friction=settings.friction, dynamic_friction=settings.friction, restitution=0.0)
 
 
 def _add_group_bits(shapes, bits: int) -> None:
@@ -130,8 +139,9 @@ class _Hand:
 class HandObjectSim:
     """Table, one articulated object (free or fixed base) and hands for ``sides``."""
 
-    def __init__(self, asset: ObjectAsset, sides=("right",), fix_base: bool = False,
-                 settings: SimSettings = SimSettings()):
+    def __init__(
+        self, asset: ObjectAsset, sides=("right",), fix_base: bool = False, settings: SimSettings = SimSettings()
+    ):
         _configure_physx(settings)
         self.settings, self.asset = settings, asset
         self.scene = sapien.Scene([physx.PhysxCpuSystem()])  # no renderer: runs on any machine
@@ -140,8 +150,9 @@ class HandObjectSim:
         table.add_box_collision(half_size=TABLE_HALF_SIZE)
         table.initial_pose = sapien.Pose(p=[0.0, 0.0, -TABLE_HALF_SIZE[2]])
         table_actor = table.build_static(name="table")
-        _add_group_bits(table_actor.find_component_by_type(physx.PhysxRigidStaticComponent).get_collision_shapes(),
-                        TABLE_BIT)
+        _add_group_bits(
+            table_actor.find_component_by_type(physx.PhysxRigidStaticComponent).get_collision_shapes(), TABLE_BIT
+        )
         loader = self.scene.create_urdf_loader()
         loader.fix_root_link = fix_base
         builder = loader.parse(str(asset.urdf_path))[0][0]

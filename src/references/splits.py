@@ -21,8 +21,14 @@ TRAIN_FRACTION = 0.65
 
 def _key(ref: Reference) -> tuple:
     p = ref.provenance
-    return (ref.object, ref.kind, str(p.get("subject", "")), str(p.get("sequence", "")),
-            int(p.get("frame", -1)), ref.name)
+    return (
+        ref.object,
+        ref.kind,
+        str(p.get("subject", "")),
+        str(p.get("sequence", "")),
+        int(p.get("frame", -1)),
+        ref.name,
+    )
 
 
 def _group_seed(seed: int, *stratum: str) -> int:
@@ -48,9 +54,12 @@ def procedural_stratum(ref: Reference) -> tuple[str, ...]:
     return (ref.object, ref.kind, sides + ("/coop" if holders else ""))
 
 
-def split_references(refs: list[Reference], train_fraction: float = TRAIN_FRACTION, seed: int = 0,
-                     strata: Callable[[Reference], tuple[str, ...]] = object_kind_stratum
-                     ) -> tuple[list[Reference], list[Reference]]:
+def split_references(
+    refs: list[Reference],
+    train_fraction: float = TRAIN_FRACTION,
+    seed: int = 0,
+    strata: Callable[[Reference], tuple[str, ...]] = object_kind_stratum,
+) -> tuple[list[Reference], list[Reference]]:
     if not 0.0 < train_fraction <= 1.0:
         raise ValueError(f"train_fraction must be in (0, 1], got {train_fraction}")
     groups: dict[tuple[str, ...], list[Reference]] = {}

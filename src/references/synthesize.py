@@ -95,9 +95,12 @@ def articulation_hand(asset: ObjectAsset, side: str, z_centre: float, hand_lengt
     shift_z = z_centre - hand_mid_z
     # The longest finger reaches just short of the base front; shorter ones end nearer the edge.
     shift_x = base_front - TIP_BASE_CLEARANCE - max(kp_p[tip_index[f], 0] for f in LIFT_FINGERS)
-    under = [f for f in LIFT_FINGERS
-             if kp_p[tip_index[f], 0] + shift_x > lip["x"] + TIP_MIN_UNDER
-             and zlo + 0.004 < kp_p[tip_index[f], 2] + shift_z < zhi - 0.004]
+    under = [
+        f
+        for f in LIFT_FINGERS
+        if kp_p[tip_index[f], 0] + shift_x > lip["x"] + TIP_MIN_UNDER
+        and zlo + 0.004 < kp_p[tip_index[f], 2] + shift_z < zhi - 0.004
+    ]
     if not under:
         under = [min(LIFT_FINGERS, key=lambda f: abs(kp_p[tip_index[f], 2] + shift_z - (zlo + zhi) / 2))]
     # Highest point of each distal capsule: its end sphere (centre r behind the tip) or the joint end.
@@ -113,8 +116,13 @@ def articulation_hand(asset: ObjectAsset, side: str, z_centre: float, hand_lengt
     for f in under:
         contacts[CONTACT_INDEX[f"{f}3"]] = 1.0
     quat = matrix_to_quat(torch.as_tensor(rot, dtype=torch.float64))[None][0].tolist()
-    return HandReference(active=True, finger_q=finger_q.tolist(), wrist_pos_p=wrist.tolist(),
-                         wrist_quat_p=quat, contacts=contacts.tolist())
+    return HandReference(
+        active=True,
+        finger_q=finger_q.tolist(),
+        wrist_pos_p=wrist.tolist(),
+        wrist_quat_p=quat,
+        contacts=contacts.tolist(),
+    )
 
 
 def lip_positions(asset: ObjectAsset) -> list[float]:
@@ -131,21 +139,33 @@ def articulation_references(asset: ObjectAsset, hand_length: float = 0.19) -> li
     lip = lip_geometry(asset)
     zlo, zhi = lip["z_range"]
     centre, width = (zlo + zhi) / 2, zhi - zlo
-    base = dict(object=asset.name, kind="articulate", part="top", object_pos=[0.0, 0.0, asset.rest_z],
-                object_quat=list(asset.rest_quat_wxyz), object_angle=0.0)
+    base = dict(
+        object=asset.name,
+        kind="articulate",
+        part="top",
+        object_pos=[0.0, 0.0, asset.rest_z],
+        object_quat=list(asset.rest_quat_wxyz),
+        object_angle=0.0,
+    )
     provenance = {"source": "synthesized", "method": "fingertip_lift"}
     refs = []
     for side in ("right", "left"):
         for i, z in enumerate(lip_positions(asset)):
             hand = articulation_hand(asset, side, z, hand_length)
-            refs.append(Reference(**base, hands={side: hand}, name=f"{asset.name}_articulate_{side}_z{i}",
-                                  provenance=dict(provenance)))
+            refs.append(
+                Reference(
+                    **base, hands={side: hand}, name=f"{asset.name}_articulate_{side}_z{i}", provenance=dict(provenance)
+                )
+            )
     if width >= 0.2:
         for i, fraction in enumerate((0.25, 0.2)):
-            hands = {"right": articulation_hand(asset, "right", centre + width * fraction, hand_length),
-                     "left": articulation_hand(asset, "left", centre - width * fraction, hand_length)}
-            refs.append(Reference(**base, hands=hands, name=f"{asset.name}_articulate_both_w{i}",
-                                  provenance=dict(provenance)))
+            hands = {
+                "right": articulation_hand(asset, "right", centre + width * fraction, hand_length),
+                "left": articulation_hand(asset, "left", centre - width * fraction, hand_length),
+            }
+            refs.append(
+                Reference(**base, hands=hands, name=f"{asset.name}_articulate_both_w{i}", provenance=dict(provenance))
+            )
     return refs
 
 
@@ -184,8 +204,10 @@ def format_rates(name: str, rates: list[dict]) -> str:
     lines = []
     for row in rates:
         rate = row["kept"] / row["tried"] if row["tried"] else 0.0
-        lines.append(f"[references] {name:16s} {row['kind']:12s} {row['hands']:12s} "
-                     f"kept {row['kept']:2d}/{row['tried']:2d} ({rate:4.0%})")
+        lines.append(
+            f"[references] {name:16s} {row['kind']:12s} {row['hands']:12s} "
+            f"kept {row['kept']:2d}/{row['tried']:2d} ({rate:4.0%})"
+        )
     return "\n".join(lines)
 
 
@@ -204,8 +226,11 @@ def synthesize_all(out_dir: Path, objects=PROCEDURAL_OBJECTS, hand_length: float
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="assets/references/procedural",
-                        help="root folder; files go to <out>/train/<object>.json and <out>/test/<object>.json")
+    parser.add_argument(
+        "--out",
+        default="assets/references/procedural",
+        help="root folder; files go to <out>/train/<object>.json and <out>/test/<object>.json",
+    )
     parser.add_argument("--only", action="append", choices=PROCEDURAL_OBJECTS, help="object name (repeatable)")
     args = parser.parse_args(argv)
     synthesize_all(Path(args.out), args.only or PROCEDURAL_OBJECTS)

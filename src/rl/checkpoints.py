@@ -91,17 +91,23 @@ def load_hand_state(checkpoint_dir: Path, side: str, map_location: str | torch.d
     path = Path(checkpoint_dir) / f"{side}.pt"
     if not path.is_file():
         available = sorted(p.stem for p in Path(checkpoint_dir).glob("*.pt"))
-        raise CheckpointError(f"checkpoint {checkpoint_dir} has no policy for the {side} hand (has: {available}); "
-                              "evaluate or resume with the hands it was trained with (task.hands)")
+        raise CheckpointError(
+            f"checkpoint {checkpoint_dir} has no policy for the {side} hand (has: {available}); "
+            "evaluate or resume with the hands it was trained with (task.hands)"
+        )
     try:
         state = torch.load(path, map_location=map_location, weights_only=False)
     except Exception as e:  # a truncated or foreign file raises one of many types
-        raise CheckpointError(f"{path}: cannot be read as a checkpoint ({type(e).__name__}: {e}); "
-                              "delete its model_<iteration> folder to fall back to the one before") from None
+        raise CheckpointError(
+            f"{path}: cannot be read as a checkpoint ({type(e).__name__}: {e}); "
+            "delete its model_<iteration> folder to fall back to the one before"
+        ) from None
     missing = [k for k in REQUIRED_KEYS if not isinstance(state, dict) or k not in state]
     if missing:
-        raise CheckpointError(f"{path}: not an rsl-rl policy checkpoint (missing {missing}); "
-                              "pass a checkpoint written by python -m src.train")
+        raise CheckpointError(
+            f"{path}: not an rsl-rl policy checkpoint (missing {missing}); "
+            "pass a checkpoint written by python -m src.train"
+        )
     return state
 
 
@@ -109,8 +115,11 @@ def checkpoint_hands(checkpoint_dir: Path) -> list[str]:
     """The hands a complete checkpoint holds (its DONE record; the .pt files where that has none)."""
     from src.fileio import read_json
 
-    done = read_json(Path(checkpoint_dir) / "DONE", CheckpointError,
-                     "delete that folder (an interrupted save) or pass another checkpoint")
+    done = read_json(
+        Path(checkpoint_dir) / "DONE",
+        CheckpointError,
+        "delete that folder (an interrupted save) or pass another checkpoint",
+    )
     hands = done.get("hands") if isinstance(done, dict) else None
     return list(hands) if hands else sorted(p.stem for p in Path(checkpoint_dir).glob("*.pt"))
 

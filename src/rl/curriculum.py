@@ -26,8 +26,10 @@ class Phase:
 
 
 def phases_from_config(cfg: DictConfig) -> list[Phase]:
-    phases = [Phase(str(p.name), bool(p.fix_base), bool(p.shared_env), bool(p.init_from_previous))
-              for p in cfg.curriculum.phases]
+    phases = [
+        Phase(str(p.name), bool(p.fix_base), bool(p.shared_env), bool(p.init_from_previous))
+        for p in cfg.curriculum.phases
+    ]
     if not phases:
         raise ValueError(f"curriculum={cfg.curriculum.name} has no phases")
     first = phases[0]
@@ -56,4 +58,6 @@ def init_source(cfg: DictConfig, phases: list[Phase], index: int, run_dir: Path)
             return resolve_checkpoint(candidate)
         except FileNotFoundError:
             continue
-    raise FileNotFoundError(f"train.init_from={src}: no complete phase-1 checkpoint found there (looked in {src}/phase1 and {src})")
+    raise FileNotFoundError(
+        f"train.init_from={src}: no complete phase-1 checkpoint found there (looked in {src}/phase1 and {src})"
+    )

@@ -76,8 +76,10 @@ class DistInfo:
         if d.type != "cuda":
             raise ValueError(f"sim.device={device!r}: multi-process training supports cpu and cuda devices")
         if d.index is not None and d.index != self.local_rank:
-            raise ValueError(f"sim.device={device!r} on local rank {self.local_rank}: pass sim.device=cuda to give "
-                             "each process its own GPU (cuda:LOCAL_RANK); NCCL needs one GPU per process")
+            raise ValueError(
+                f"sim.device={device!r} on local rank {self.local_rank}: pass sim.device=cuda to give "
+                "each process its own GPU (cuda:LOCAL_RANK); NCCL needs one GPU per process"
+            )
         return f"cuda:{self.local_rank}"
 
     def sim_backend(self, backend: str) -> str:
@@ -88,8 +90,10 @@ class DistInfo:
         if name not in GPU_SIM_BACKENDS:
             return backend
         if index and int(index) != self.local_rank:
-            raise ValueError(f"sim.backend={backend!r} on local rank {self.local_rank}: pass sim.backend={name} "
-                             "to simulate on each process's own GPU")
+            raise ValueError(
+                f"sim.backend={backend!r} on local rank {self.local_rank}: pass sim.backend={name} "
+                "to simulate on each process's own GPU"
+            )
         return f"{name}:{self.local_rank}"
 
 
@@ -141,8 +145,10 @@ def setup(device: str, info: DistInfo | None = None) -> DistInfo:
     local = info.device(device)
     if torch.device(local).type == "cuda":
         if info.local_rank >= torch.cuda.device_count():
-            raise ValueError(f"local rank {info.local_rank} has no GPU: {torch.cuda.device_count()} visible; "
-                             "use --nproc_per_node <= the number of GPUs")
+            raise ValueError(
+                f"local rank {info.local_rank} has no GPU: {torch.cuda.device_count()} visible; "
+                "use --nproc_per_node <= the number of GPUs"
+            )
         torch.cuda.set_device(local)  # before the first NCCL call: it binds the communicator's GPU
     if not dist.is_initialized():
         dist.init_process_group(backend=process_group_backend(local), rank=info.rank, world_size=info.world_size)

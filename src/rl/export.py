@@ -20,9 +20,15 @@ def export_policies(policies: dict[str, torch.nn.Module], out_dir: Path, onnx: b
             try:
                 onnx_model = policy.as_onnx(verbose=False).to("cpu").eval()
                 path = out_dir / f"policy_{side}.onnx"
-                torch.onnx.export(onnx_model, onnx_model.get_dummy_inputs(), str(path), export_params=True,
-                                  opset_version=18, input_names=onnx_model.input_names,
-                                  output_names=onnx_model.output_names)
+                torch.onnx.export(
+                    onnx_model,
+                    onnx_model.get_dummy_inputs(),
+                    str(path),
+                    export_params=True,
+                    opset_version=18,
+                    input_names=onnx_model.input_names,
+                    output_names=onnx_model.output_names,
+                )
                 written.append(path)
             except Exception as e:  # ONNX tooling is optional at run time; TorchScript is always written
                 print(f"[export] ONNX export of the {side} policy skipped: {e}")

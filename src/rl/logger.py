@@ -55,8 +55,12 @@ def csv_text(header: list[str], rows: list[dict]) -> str:
 
 
 #: Episode metrics shown on the console line when the task logs them: (info key, label, unit).
-CONSOLE_METRICS = (("max_opening", "open", "rad"), ("angle_error", "aerr", ""), ("max_lift", "lift", "m"),
-                   ("both_hands", "both", ""))
+CONSOLE_METRICS = (
+    ("max_opening", "open", "rad"),
+    ("angle_error", "aerr", ""),
+    ("max_lift", "lift", "m"),
+    ("both_hands", "both", ""),
+)
 
 
 class RunLogger:
@@ -67,9 +71,17 @@ class RunLogger:
     the run is long (see :func:`src.progress.start_notice`).
     """
 
-    def __init__(self, run_dir: Path, backend: str = "tensorboard", prefix: str = "", total: int | None = None,
-                 log_interval: int = 1, wandb_cfg: dict | None = None, start_iteration: int = 0,
-                 hint: str | None = None):
+    def __init__(
+        self,
+        run_dir: Path,
+        backend: str = "tensorboard",
+        prefix: str = "",
+        total: int | None = None,
+        log_interval: int = 1,
+        wandb_cfg: dict | None = None,
+        start_iteration: int = 0,
+        hint: str | None = None,
+    ):
         self.run_dir = Path(run_dir)
         self.prefix = prefix
         self.total = total
@@ -90,16 +102,17 @@ class RunLogger:
             # ones a killed run logged past the checkpoint this run resumes from.
             self.writer = SummaryWriter(log_dir=str(self.run_dir / "tensorboard" / prefix), purge_step=purge_step)
         elif backend == "wandb":
-            import wandb
-
             from dataclasses import asdict
+
+            import wandb
 
             from src.config.schema import LoggerConfig
 
             cfg = {**asdict(LoggerConfig(name="wandb")), **(wandb_cfg or {})}  # the schema's project and mode
             os.environ.setdefault("WANDB_MODE", str(cfg["mode"]))
-            self._wandb = wandb.init(project=cfg["project"], dir=str(self.run_dir),
-                                     name=f"{self.run_dir.name}-{prefix}", reinit=True)
+            self._wandb = wandb.init(
+                project=cfg["project"], dir=str(self.run_dir), name=f"{self.run_dir.name}-{prefix}", reinit=True
+            )
         elif backend != "none":
             raise ValueError(f"logger.name={backend!r} is unknown; choose none, tensorboard or wandb")
 
@@ -140,14 +153,17 @@ class RunLogger:
             self._noticed = True
             left = self.total - iteration
             if left * self.progress.seconds_per_unit() >= NOTICE_FROM_S:
-                self.progress.write(start_notice(self.prefix or "train", left, self.progress.seconds_per_unit(),
-                                                 hint=self.hint))
+                self.progress.write(
+                    start_notice(self.prefix or "train", left, self.progress.seconds_per_unit(), hint=self.hint)
+                )
 
     def format_line(self, iteration: int, stats: dict) -> str:
         total = f"/{self.total}" if self.total else ""
-        parts = [f"[{self.prefix}] it {iteration}{total}",
-                 f"{stats.get('perf/env_steps_per_s', 0):.0f} steps/s",
-                 f"collect {stats.get('time/collect_s', 0):.1f}s learn {stats.get('time/learn_s', 0):.2f}s"]
+        parts = [
+            f"[{self.prefix}] it {iteration}{total}",
+            f"{stats.get('perf/env_steps_per_s', 0):.0f} steps/s",
+            f"collect {stats.get('time/collect_s', 0):.1f}s learn {stats.get('time/learn_s', 0):.2f}s",
+        ]
         sides = sorted({k.split("/")[0] for k in stats if k.startswith(("right/", "left/"))})
         for s in sides:
             line = f"{s}: r {stats.get(f'{s}/reward', float('nan')):+.3f}"

@@ -68,9 +68,15 @@ def set_action_std(actor: torch.nn.Module, std_by_group: dict[str, float]) -> No
 
 
 class MultiHandRunner:
-    def __init__(self, groups: Sequence[HandGroupEnv], train_cfg: dict, device: str = "cpu",
-                 actor_output_gain: float | None = None, multi_gpu_cfg: dict | None = None,
-                 action_std: dict[str, float] | None = None):
+    def __init__(
+        self,
+        groups: Sequence[HandGroupEnv],
+        train_cfg: dict,
+        device: str = "cpu",
+        actor_output_gain: float | None = None,
+        multi_gpu_cfg: dict | None = None,
+        action_std: dict[str, float] | None = None,
+    ):
         self.groups = list(groups)
         self.cfg = train_cfg
         self.device = device
@@ -114,10 +120,14 @@ class MultiHandRunner:
                 for _ in range(self.num_steps_per_env):
                     for group in self.groups:
                         actions = {s: self.learners[s].act(obs[s]) for s in group.sides}
-                        next_obs, rewards, dones, extras = group.step({s: a.to(group.device) for s, a in actions.items()})
+                        next_obs, rewards, dones, extras = group.step(
+                            {s: a.to(group.device) for s, a in actions.items()}
+                        )
                         for s in group.sides:
                             obs[s] = next_obs[s].to(self.device)
-                            self.learners[s].process_env_step(obs[s], rewards[s].to(self.device), dones.to(self.device), extras[s])
+                            self.learners[s].process_env_step(
+                                obs[s], rewards[s].to(self.device), dones.to(self.device), extras[s]
+                            )
                             # Kept as tensors: a .item() per term per step would sync the GPU every step.
                             logs[s]["reward"].append(rewards[s].mean())
                             for k, v in extras[s]["log"].items():
@@ -131,13 +141,19 @@ class MultiHandRunner:
             steps = self.num_steps_per_env * sum(g.num_envs for g in self.groups) * self.world_size
             self.total_steps += steps
             self.iteration += 1
-            stats = {"time/collect_s": t1 - t0, "time/learn_s": t2 - t1, "perf/env_steps_per_s": steps / max(t1 - t0, 1e-9),
-                     "total_steps": self.total_steps,
-                     # Envs reset so far because their simulation failed (NaN or exploded); training goes on.
-                     "faults/resets": float(sum(g.fault_resets for g in self.groups))}
+            stats = {
+                "time/collect_s": t1 - t0,
+                "time/learn_s": t2 - t1,
+                "perf/env_steps_per_s": steps / max(t1 - t0, 1e-9),
+                "total_steps": self.total_steps,
+                # Envs reset so far because their simulation failed (NaN or exploded); training goes on.
+                "faults/resets": float(sum(g.fault_resets for g in self.groups)),
+            }
             for s in self.sides:
                 for k, values in logs[s].items():
-                    stats[f"{s}/{k}"] = float(torch.stack([torch.as_tensor(v, dtype=torch.float32) for v in values]).mean())
+                    stats[f"{s}/{k}"] = float(
+                        torch.stack([torch.as_tensor(v, dtype=torch.float32) for v in values]).mean()
+                    )
                 for k, v in losses[s].items():
                     stats[f"{s}/loss/{k}"] = float(v)
                 stats[f"{s}/policy/std"] = float(self.learners[s].get_policy().output_std.detach().mean())

@@ -34,8 +34,10 @@ class HandGroupEnv:
         self._obs = self._to_td(obs)
 
     def _to_td(self, obs) -> dict[str, TensorDict]:
-        return {s: TensorDict({"policy": obs["extra"][s].float()}, batch_size=[self.num_envs], device=self.device)
-                for s in self.sides}
+        return {
+            s: TensorDict({"policy": obs["extra"][s].float()}, batch_size=[self.num_envs], device=self.device)
+            for s in self.sides
+        }
 
     def get_observations(self) -> dict[str, TensorDict]:
         return self._obs

@@ -23,7 +23,17 @@ def run_command(module: str, *args: str) -> None:
 def pd_ik_motion(protocol: str, work: Path, extra: Sequence[str] = ()) -> Path:
     """One PD+IK trial of ``protocol`` on the box (right hand) saved as a motion file."""
     out = work / f"pd_ik_{protocol}"
-    run_command("src.evaluate", "method=pd_ik", f"protocol={protocol}", "task.hands=[right]", "objects.names=[box]",
-                "eval.max_references=1", "eval.target_angles=[1.0]", "eval.grasp_poses=1", "eval.save_motions=true",
-                *extra, f"hydra.run.dir={out}")
+    run_command(
+        "src.evaluate",
+        "method=pd_ik",
+        f"protocol={protocol}",
+        "task.hands=[right]",
+        "objects.names=[box]",
+        "eval.max_references=1",
+        "eval.target_angles=[1.0]",
+        "eval.grasp_poses=1",
+        "eval.save_motions=true",
+        *extra,
+        f"hydra.run.dir={out}",
+    )
     return sorted((out / "motions").glob("*.npz"))[0]

@@ -66,9 +66,13 @@ def plot_curves(run_dir: str | Path, out: str | Path, dpi: int = 80) -> Path:
             if f"{side}/episode/success" in data:
                 axes[1].plot(*finite(it, data[f"{side}/episode/success"]), lw=1.2, marker=".", label=tag)
             if f"{side}/episode/max_opening" in data:
-                axes[2].plot(*finite(it, data[f"{side}/episode/max_opening"]), lw=1.2, marker=".", label=f"{tag}: max opening")
+                axes[2].plot(
+                    *finite(it, data[f"{side}/episode/max_opening"]), lw=1.2, marker=".", label=f"{tag}: max opening"
+                )
             if f"{side}/episode/angle_error" in data:
-                axes[2].plot(*finite(it, data[f"{side}/episode/angle_error"]), lw=1.2, ls="--", label=f"{tag}: final angle error")
+                axes[2].plot(
+                    *finite(it, data[f"{side}/episode/angle_error"]), lw=1.2, ls="--", label=f"{tag}: final angle error"
+                )
         offset = float(np.nanmax(it))
     for ax, name, unit in zip(axes, PANELS, ("reward per step", "fraction of episodes", "rad")):
         ax.set_title(name, fontsize=10)

@@ -41,8 +41,13 @@ from src.eval.motion import Motion, load_motion, motion_files
 Z_UP_TO_Y_UP = (-float(np.sqrt(0.5)), 0.0, 0.0, float(np.sqrt(0.5)))
 #: base colours (linear RGBA) where neither the URDF nor the mesh file gives one; the table is see-through
 #: (hands pass through it, and start below it: src.envs.scene)
-DEFAULT_COLOURS = {"hand": (0.87, 0.66, 0.53, 1.0), "top": (0.35, 0.42, 0.55, 1.0), "bottom": (0.72, 0.56, 0.38, 1.0),
-                   "table": (0.85, 0.85, 0.82, 0.6), "target": (0.10, 0.75, 0.30, 1.0)}
+DEFAULT_COLOURS = {
+    "hand": (0.87, 0.66, 0.53, 1.0),
+    "top": (0.35, 0.42, 0.55, 1.0),
+    "bottom": (0.72, 0.56, 0.38, 1.0),
+    "table": (0.85, 0.85, 0.82, 0.6),
+    "target": (0.10, 0.75, 0.30, 1.0),
+}
 #: faces meeting at more than this angle (rad) get separate normals (a box's edges stay sharp)
 SMOOTH_ANGLE = np.radians(30.0)
 #: edges of the target ghosts: where faces meet at more than this angle (rad), and open borders
@@ -122,8 +127,12 @@ def smooth_part(mesh, matrix: np.ndarray, colour: tuple) -> Part:
     mesh = mesh.copy()
     mesh.apply_transform(matrix)
     shaded = trimesh.graph.smooth_shade(mesh, angle=SMOOTH_ANGLE)
-    return Part(np.asarray(shaded.vertices, dtype=np.float32), np.asarray(shaded.vertex_normals, dtype=np.float32),
-                np.asarray(shaded.faces, dtype=np.uint32), colour)
+    return Part(
+        np.asarray(shaded.vertices, dtype=np.float32),
+        np.asarray(shaded.vertex_normals, dtype=np.float32),
+        np.asarray(shaded.faces, dtype=np.uint32),
+        colour,
+    )
 
 
 def urdf_visuals(urdf: str | Path, default_colour: tuple) -> dict[str, list[Part]]:
@@ -157,8 +166,9 @@ def _urdf_visuals(urdf: Path, mtime_ns: int, default_colour: tuple) -> dict[str,
             if material is not None:
                 rgba = material.find("color")
                 colour = tuple(_floats(rgba.get("rgba"), 4)) if rgba is not None else named.get(material.get("name"))
-            parts.append(smooth_part(mesh, _origin_matrix(visual.find("origin")), colour or _mesh_colour(mesh)
-                                     or default_colour))
+            parts.append(
+                smooth_part(mesh, _origin_matrix(visual.find("origin")), colour or _mesh_colour(mesh) or default_colour)
+            )
         if parts:
             out[link.get("name")] = parts
     return out
@@ -185,9 +195,18 @@ class GltfBuilder:
     """A glTF 2.0 document and its one binary buffer, written as a ``.glb``."""
 
     def __init__(self):
-        self.doc = {"asset": {"version": "2.0", "generator": "artigrasp-ms src.viz.export"}, "scene": 0,
-                    "scenes": [], "nodes": [], "meshes": [], "materials": [], "accessors": [], "bufferViews": [],
-                    "buffers": [], "animations": []}
+        self.doc = {
+            "asset": {"version": "2.0", "generator": "artigrasp-ms src.viz.export"},
+            "scene": 0,
+            "scenes": [],
+            "nodes": [],
+            "meshes": [],
+            "materials": [],
+            "accessors": [],
+            "bufferViews": [],
+            "buffers": [],
+            "animations": [],
+        }
         self.data = bytearray()
         self._materials: dict[tuple, int] = {}
 
@@ -205,8 +224,12 @@ class GltfBuilder:
             view["target"] = target
         self.data += array.tobytes()
         rows = array.reshape(array.shape[0], -1)
-        accessor = {"bufferView": self.add("bufferViews", view), "componentType": component, "count": int(rows.shape[0]),
-                    "type": kind}
+        accessor = {
+            "bufferView": self.add("bufferViews", view),
+            "componentType": component,
+            "count": int(rows.shape[0]),
+            "type": kind,
+        }
         if bounds:
             accessor["min"] = rows.min(0).tolist()
             accessor["max"] = rows.max(0).tolist()
@@ -215,8 +238,14 @@ class GltfBuilder:
     def material(self, colour: Sequence[float], name: str, unlit: bool = False) -> int:
         key = (tuple(round(float(c), 4) for c in colour), unlit)
         if key not in self._materials:
-            item = {"name": name, "pbrMetallicRoughness": {"baseColorFactor": list(key[0]), "metallicFactor": 0.0,
-                                                           "roughnessFactor": 0.8}}
+            item = {
+                "name": name,
+                "pbrMetallicRoughness": {
+                    "baseColorFactor": list(key[0]),
+                    "metallicFactor": 0.0,
+                    "roughnessFactor": 0.8,
+                },
+            }
             if key[0][3] < 1.0:
                 item["alphaMode"] = "BLEND"
             if unlit:
@@ -228,17 +257,26 @@ class GltfBuilder:
     def triangle_mesh(self, parts: Sequence[Part], name: str) -> int:
         primitives = []
         for part in parts:
-            primitives.append({
-                "attributes": {"POSITION": self.accessor(part.vertices, "VEC3", ARRAY_BUFFER, bounds=True),
-                               "NORMAL": self.accessor(part.normals, "VEC3", ARRAY_BUFFER)},
-                "indices": self.accessor(part.faces.reshape(-1).astype(np.uint32), "SCALAR", ELEMENT_ARRAY_BUFFER),
-                "material": self.material(part.colour, f"{name} material"), "mode": TRIANGLES})
+            primitives.append(
+                {
+                    "attributes": {
+                        "POSITION": self.accessor(part.vertices, "VEC3", ARRAY_BUFFER, bounds=True),
+                        "NORMAL": self.accessor(part.normals, "VEC3", ARRAY_BUFFER),
+                    },
+                    "indices": self.accessor(part.faces.reshape(-1).astype(np.uint32), "SCALAR", ELEMENT_ARRAY_BUFFER),
+                    "material": self.material(part.colour, f"{name} material"),
+                    "mode": TRIANGLES,
+                }
+            )
         return self.add("meshes", {"name": name, "primitives": primitives})
 
     def line_mesh(self, vertices: np.ndarray, edges: np.ndarray, colour: Sequence[float], name: str) -> int:
-        primitive = {"attributes": {"POSITION": self.accessor(vertices, "VEC3", ARRAY_BUFFER, bounds=True)},
-                     "indices": self.accessor(edges.reshape(-1), "SCALAR", ELEMENT_ARRAY_BUFFER),
-                     "material": self.material(colour, f"{name} material", unlit=True), "mode": LINES}
+        primitive = {
+            "attributes": {"POSITION": self.accessor(vertices, "VEC3", ARRAY_BUFFER, bounds=True)},
+            "indices": self.accessor(edges.reshape(-1), "SCALAR", ELEMENT_ARRAY_BUFFER),
+            "material": self.material(colour, f"{name} material", unlit=True),
+            "mode": LINES,
+        }
         return self.add("meshes", {"name": name, "primitives": [primitive]})
 
     def glb(self) -> bytes:
@@ -338,8 +376,12 @@ def motion_tracks(env, motion: Motion, hand_links: Sequence[str]) -> tuple[dict[
     for index, segment in enumerate(segments):
         roots = prepare_segment(env, segment)
         name = segment["object"]
-        hands = [(link.name, link._objs[0]) for side in env.sides for link in env.hand_agents[side].robot.links
-                 if link.name in hand_links]
+        hands = [
+            (link.name, link._objs[0])
+            for side in env.sides
+            for link in env.hand_agents[side].robot.links
+            if link.name in hand_links
+        ]
         object_links = [(f"{name}/{link.name}", link.name, link._objs[0]) for link in env.obj.links]
         first, count = int(segment["start_step"]), int(segment["steps"])
         target = segment_target(motion, index, segments)
@@ -348,8 +390,10 @@ def motion_tracks(env, motion: Motion, hand_links: Sequence[str]) -> tuple[dict[
             pose, angle = target
             env.obj.set_root_pose(sapien.Pose(p=pose[:3], q=pose[3:7]))
             env.obj.set_qpos(torch.tensor([[angle]]))
-            ghosts = [(f"{name}/target_{'base' if part == 'bottom' else 'angle'}", part, component.entity_pose)
-                      for node, part, component in object_links]
+            ghosts = [
+                (f"{name}/target_{'base' if part == 'bottom' else 'angle'}", part, component.entity_pose)
+                for node, part, component in object_links
+            ]
         for step in range(first, first + count):
             apply_frame(env, motion, step, roots)
             for link_name, component in hands:
@@ -374,11 +418,25 @@ def scene_extras(motion: Motion, source: str) -> dict:
 
     meta = motion.metadata
     dt = float(np.median(np.diff(motion.time))) if motion.num_steps > 1 else 0.01
-    segments = [{"object": s["object"], "start_step": int(s["start_step"]), "steps": int(s["steps"]),
-                 **({"stage_steps": s["stage_steps"]} if s.get("stage_steps") else {})} for s in motion_segments(motion)]
-    return {"source": source, "protocol": meta.get("protocol"), "method": meta.get("method"), "dt": dt,
-            "steps": motion.num_steps, "duration": float(motion.time[-1] - motion.time[0]), "segments": segments,
-            "camera": {"eye": y_up(RENDER_EYE_W), "target": y_up(TARGET_W)}}
+    segments = [
+        {
+            "object": s["object"],
+            "start_step": int(s["start_step"]),
+            "steps": int(s["steps"]),
+            **({"stage_steps": s["stage_steps"]} if s.get("stage_steps") else {}),
+        }
+        for s in motion_segments(motion)
+    ]
+    return {
+        "source": source,
+        "protocol": meta.get("protocol"),
+        "method": meta.get("method"),
+        "dt": dt,
+        "steps": motion.num_steps,
+        "duration": float(motion.time[-1] - motion.time[0]),
+        "segments": segments,
+        "camera": {"eye": y_up(RENDER_EYE_W), "target": y_up(TARGET_W)},
+    }
 
 
 def build_glb(env, motion: Motion, source: str = "") -> bytes:
@@ -390,20 +448,26 @@ def build_glb(env, motion: Motion, source: str = "") -> bytes:
         hand_visuals.update(urdf_visuals(env.hand_urdfs[side], DEFAULT_COLOURS["hand"]))
     # the links of the joint chain without a visual (its intermediate frames) have nothing to draw
     tracks, kinds = motion_tracks(env, motion, set(hand_visuals))
-    object_visuals = {name: urdf_visuals(env.assets[name].urdf_path, DEFAULT_COLOURS["bottom"])
-                      for name in dict.fromkeys(n.partition("/")[0] for n, k in kinds.items() if k != "hand")}
+    object_visuals = {
+        name: urdf_visuals(env.assets[name].urdf_path, DEFAULT_COLOURS["bottom"])
+        for name in dict.fromkeys(n.partition("/")[0] for n, k in kinds.items() if k != "hand")
+    }
 
     gltf = GltfBuilder()
     children = []
     table = gltf.triangle_mesh([smooth_part(_box(TABLE_HALF_SIZE), np.eye(4), DEFAULT_COLOURS["table"])], "table")
     table_pose = env.table._objs[0].pose
-    children.append(gltf.add("nodes", {"name": "table", "mesh": table, "translation": [float(v) for v in table_pose.p]}))
+    children.append(
+        gltf.add("nodes", {"name": "table", "mesh": table, "translation": [float(v) for v in table_pose.p]})
+    )
     times = (np.asarray(motion.time, dtype=np.float64) - float(motion.time[0])).astype(np.float32)
     time_accessor = gltf.accessor(times, "SCALAR", bounds=True)
     channels, samplers = [], []
 
     def animate(node: int, path: str, values: np.ndarray, interpolation: str = "LINEAR") -> None:
-        output = gltf.accessor(values.astype(np.float32), {"translation": "VEC3", "rotation": "VEC4", "scale": "VEC3"}[path])
+        output = gltf.accessor(
+            values.astype(np.float32), {"translation": "VEC3", "rotation": "VEC4", "scale": "VEC3"}[path]
+        )
         samplers.append({"input": time_accessor, "output": output, "interpolation": interpolation})
         channels.append({"sampler": len(samplers) - 1, "target": {"node": node, "path": path}})
 
@@ -424,14 +488,21 @@ def build_glb(env, motion: Motion, source: str = "") -> bytes:
                 mesh = gltf.triangle_mesh(parts, name)
         if mesh is None:
             continue  # an object link without a visual
-        node = {"name": name, "mesh": mesh, "translation": track.position[0].tolist(),
-                "rotation": track.rotation[0].tolist()}
+        node = {
+            "name": name,
+            "mesh": mesh,
+            "translation": track.position[0].tolist(),
+            "rotation": track.rotation[0].tolist(),
+        }
         if not track.shown.all():
             node["scale"] = [0.0, 0.0, 0.0] if not track.shown[0] else [1.0, 1.0, 1.0]
         index = gltf.add("nodes", node)
         children.append(index)
-        moving = kind in ("hand", "top", "bottom") or np.ptp(track.position, axis=0).max() > 0 \
+        moving = (
+            kind in ("hand", "top", "bottom")
+            or np.ptp(track.position, axis=0).max() > 0
             or np.ptp(track.rotation, axis=0).max() > 0
+        )
         if moving:  # every link is animated; a target ghost only where its segments' targets differ
             animate(index, "translation", track.position)
             animate(index, "rotation", track.rotation)
@@ -493,8 +564,11 @@ def export_trials(cfg, paths: Sequence[str | Path]) -> list[Path]:
         print(f"[eval] no .glb files for the saved motions: {e}", flush=True)
         return []
     if written:
-        print(f"[eval] {len(written)} .glb files for the browser viewer beside the motion files "
-              f"(python -m src.viz.serve {written[0].parents[1]})", flush=True)
+        print(
+            f"[eval] {len(written)} .glb files for the browser viewer beside the motion files "
+            f"(python -m src.viz.serve {written[0].parents[1]})",
+            flush=True,
+        )
     return written
 
 
@@ -524,8 +598,14 @@ def write_examples(out: str | Path) -> list[Path]:
         cfg = compose("generate", ["task.hands=[right]"])
         written = [export_motion(cfg, load_motion(trial), out / "articulate_box.glb", "articulate_box.npz")]
         run = work / "sequence"
-        run_command("src.generate", "generate.objects=[box]", "task.hands=[right]", "generate.keyframes=0",
-                    "generate.video=false", f"hydra.run.dir={run}")
+        run_command(
+            "src.generate",
+            "generate.objects=[box]",
+            "task.hands=[right]",
+            "generate.keyframes=0",
+            "generate.video=false",
+            f"hydra.run.dir={run}",
+        )
         written.append(Path(shutil.copyfile(run / "chain.glb", out / "sequence_box.glb")))
         summary = json.loads((run / "sequence.json").read_text())
         keep = {k: v for k, v in summary.items() if k not in ("pictures", "viewer")}  # paths of a temporary run dir
@@ -534,9 +614,11 @@ def write_examples(out: str | Path) -> list[Path]:
 
 
 # --- the command line ------------------------------------------------------------------------------
-USAGE = ("usage: python -m src.viz.export motion=<file.npz or folder> [out=<file.glb or folder>] "
-         "[Hydra overrides of the generate config, e.g. objects.reference_dir=<dir>]; "
-         "python -m src.viz.export examples=<folder> (the docs' examples)")
+USAGE = (
+    "usage: python -m src.viz.export motion=<file.npz or folder> [out=<file.glb or folder>] "
+    "[Hydra overrides of the generate config, e.g. objects.reference_dir=<dir>]; "
+    "python -m src.viz.export examples=<folder> (the docs' examples)"
+)
 
 
 def parse_args(argv: Sequence[str]) -> dict:
@@ -568,8 +650,10 @@ def run(argv: Sequence[str]) -> list[Path]:
         return write_examples(args["examples"])
     motion, out = args["motion"], args["out"]
     if not Path(motion).expanduser().exists():
-        raise FileNotFoundError(f"motion={motion}: no such file or folder; pass a motion file (.npz) written by "
-                                "src.generate or by src.evaluate eval.save_motions=true, or a folder of them")
+        raise FileNotFoundError(
+            f"motion={motion}: no such file or folder; pass a motion file (.npz) written by "
+            "src.generate or by src.evaluate eval.save_motions=true, or a folder of them"
+        )
     try:
         files = motion_files(Path(motion).expanduser())
     except FileNotFoundError:
@@ -580,6 +664,8 @@ def run(argv: Sequence[str]) -> list[Path]:
     if out and out.endswith(".glb"):
         return [export_motion(cfg, load_motion(files[0]), out, files[0].name)]
     return export_motion_files(cfg, files, out)
+
+
 def main(argv: Sequence[str] | None = None) -> list[Path]:
     from src.cli import full_error, report
 

@@ -34,9 +34,19 @@ from src.viz.motion_figures import motion_keyframes
 REPO = Path(__file__).resolve().parents[2]
 FIGURES = ("home", "hand", "objects", "references", "features", "rewards", "curriculum", "tasks")
 #: (start, size, label) of the feature blocks, src/mdp/features.py's layout (articulation features on)
-FEATURE_BLOCKS = ((0, 45, "q"), (45, 45, "q̇"), (90, 16, "contacts"), (106, 6, "wrist vel."), (112, 9, "part"),
-                  (121, 9, "I_art"), (130, 2, "ω, ω̇"), (132, 48, "pose error"), (180, 63, "keypoint error"),
-                  (243, 32, "target contacts"), (275, 1, "ω̄−ω"))
+FEATURE_BLOCKS = (
+    (0, 45, "q"),
+    (45, 45, "q̇"),
+    (90, 16, "contacts"),
+    (106, 6, "wrist vel."),
+    (112, 9, "part"),
+    (121, 9, "I_art"),
+    (130, 2, "ω, ω̇"),
+    (132, 48, "pose error"),
+    (180, 63, "keypoint error"),
+    (243, 32, "target contacts"),
+    (275, 1, "ω̄−ω"),
+)
 
 
 def small_png(path: Path, colours: int = 96) -> Path:
@@ -62,8 +72,13 @@ def hand_figure(out: Path) -> Path:
     env = make_env(cfg, ["right", "left"], fix_base=True, num_envs=1)  # the grasp references: the most flexed
     env.reset(seed=0)
     # each hand's fingers as in the most flexed reference that uses it
-    fingers = {side: max((r.hands[side].finger_q for r in env.bank.references if side in r.active_sides),
-                         key=lambda q: float(np.abs(q).sum())) for side in ("right", "left")}
+    fingers = {
+        side: max(
+            (r.hands[side].finger_q for r in env.bank.references if side in r.active_sides),
+            key=lambda q: float(np.abs(q).sum()),
+        )
+        for side in ("right", "left")
+    }
     panels = []
     for curl in (0.0, 1.0):
         for side, z in (("right", 0.31), ("left", 0.19)):  # one above the other, palms facing the viewer
@@ -126,8 +141,13 @@ def features_figure(features: np.ndarray, dt: float, out: Path) -> Path:
     span = features.max(0) - features.min(0)
     scaled = (features - features.min(0)) / np.where(span > 1e-9, span, 1.0)
     fig, ax = plt.subplots(figsize=(8.0, 3.2), dpi=80)
-    ax.imshow(scaled.T, aspect="auto", cmap="viridis", extent=(0, len(features) * dt, features.shape[1], 0),
-              interpolation="nearest")
+    ax.imshow(
+        scaled.T,
+        aspect="auto",
+        cmap="viridis",
+        extent=(0, len(features) * dt, features.shape[1], 0),
+        interpolation="nearest",
+    )
     for start, size, label in FEATURE_BLOCKS:
         ax.axhline(start, color="w", lw=0.6)
         ax.text(len(features) * dt * 1.01, start + size / 2, label, fontsize=7, va="center")
@@ -155,9 +175,17 @@ def rewards_figure(terms: dict, dt: float, out: Path) -> Path:
 def curriculum_figure(work: Path, out: Path, iterations: int = 30) -> Path:
     """Training curves of a short phase 1 -> phase 2 run (the CPU-scale preset)."""
     run = work / "curriculum_run"
-    run_command("src.train", "experiment=quickstart", "curriculum=full", f"train.iterations={iterations}",
-                "train.save_interval=1000", "eval.after_train=false", "train.export=false", "logger=none",
-                f"hydra.run.dir={run}")
+    run_command(
+        "src.train",
+        "experiment=quickstart",
+        "curriculum=full",
+        f"train.iterations={iterations}",
+        "train.save_interval=1000",
+        "eval.after_train=false",
+        "train.export=false",
+        "logger=none",
+        f"hydra.run.dir={run}",
+    )
     path = plot_curves(run, out / "curriculum.png")
     return small_png(path)
 
@@ -165,8 +193,14 @@ def curriculum_figure(work: Path, out: Path, iterations: int = 30) -> Path:
 def tasks_figure(work: Path, out: Path) -> Path:
     """The dynamic task's composed sequence on the box (PD+IK), one frame per stage."""
     run = work / "sequence"
-    run_command("src.generate", "generate.objects=[box]", "task.hands=[right]", "generate.keyframes=0",
-                "generate.video=false", f"hydra.run.dir={run}")
+    run_command(
+        "src.generate",
+        "generate.objects=[box]",
+        "task.hands=[right]",
+        "generate.keyframes=0",
+        "generate.video=false",
+        f"hydra.run.dir={run}",
+    )
     motion = load_motion(run / "chain.npz")
     cfg = compose("generate", ["task.hands=[right]"])
     return small_png(motion_keyframes(cfg, motion, out / "tasks.png", count=6))
@@ -195,8 +229,13 @@ def make_all(out: Path, which: Sequence[str] | None = None) -> list[Path]:
                     apply_frame(env, motion, min(step, motion.num_steps - 1), roots)
                     frames.append(scene_meshes(env))
                     env.close()
-                made.append(small_png(keyframe_figure(frames, ["articulation reference (lid)", "grasp reference (base)"],
-                                                      out / "references.png")))
+                made.append(
+                    small_png(
+                        keyframe_figure(
+                            frames, ["articulation reference (lid)", "grasp reference (base)"], out / "references.png"
+                        )
+                    )
+                )
         if "hand" in want:
             made.append(hand_figure(out))
         if "objects" in want:
@@ -217,8 +256,12 @@ def make_all(out: Path, which: Sequence[str] | None = None) -> list[Path]:
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m src.viz.figures", description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", default=str(REPO / "docs" / "img"), help="folder for the PNGs (default docs/img)")
-    parser.add_argument("--only", nargs="*", default=None, help="some of: home hand objects references features "
-                        "rewards curriculum tasks")
+    parser.add_argument(
+        "--only",
+        nargs="*",
+        default=None,
+        help="some of: home hand objects references features rewards curriculum tasks",
+    )
     args = parser.parse_args(argv)
     for path in make_all(Path(args.out), args.only):
         print(f"[figures] {path} ({path.stat().st_size // 1024} KB)")

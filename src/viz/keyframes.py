@@ -21,7 +21,12 @@ from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 from src.envs.cameras import RENDER_EYE_W, TARGET_W
 from src.viz.geometry import Mesh
 
-COLOURS = {"hand": (0.93, 0.72, 0.58), "top": (0.30, 0.55, 0.85), "bottom": (0.55, 0.62, 0.70), "table": (0.85, 0.85, 0.82)}
+COLOURS = {
+    "hand": (0.93, 0.72, 0.58),
+    "top": (0.30, 0.55, 0.85),
+    "bottom": (0.55, 0.62, 0.70),
+    "table": (0.85, 0.85, 0.82),
+}
 LIGHT_W = np.array([0.4, -0.3, 0.85]) / np.linalg.norm([0.4, -0.3, 0.85])
 #: half width (m) of the cube around TARGET_W that a panel shows
 VIEW_HALF = 0.24
@@ -66,8 +71,15 @@ def draw_meshes(ax, meshes: Sequence[Mesh], centre=TARGET_W, half: float = VIEW_
     ax.set_axis_off()
 
 
-def keyframe_figure(frames: Sequence[Sequence[Mesh]], titles: Sequence[str], path: str | Path, title: str = "",
-                    panel_inches: float = 2.6, dpi: int = 90, centres: Sequence | None = None) -> Path:
+def keyframe_figure(
+    frames: Sequence[Sequence[Mesh]],
+    titles: Sequence[str],
+    path: str | Path,
+    title: str = "",
+    panel_inches: float = 2.6,
+    dpi: int = 90,
+    centres: Sequence | None = None,
+) -> Path:
     """Save the panels side by side as one PNG (frames: per panel the meshes of one state;
     ``centres``: per panel the point the view is centred on, default the table's middle)."""
     fig = plt.figure(figsize=(panel_inches * len(frames), panel_inches + (0.35 if title else 0.1)), dpi=dpi)

@@ -28,7 +28,7 @@ def replay_env(cfg: DictConfig, motion: Motion, render_mode: str | None = None):
 
 
 def stage_label(motion: Motion, step: int, segment: dict) -> str:
-    """"t = 1.20 s", with the composed sequence's stage where the segment lists them."""
+    """ "t = 1.20 s", with the composed sequence's stage where the segment lists them."""
     label = f"t = {float(motion.time[step] - motion.time[0]):.2f} s"
     offset = step - int(segment["start_step"]) - 1  # step 0 is the state at reset
     for stage, count in (segment.get("stage_steps") or {}).items():

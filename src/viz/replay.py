@@ -44,13 +44,18 @@ def hand_root_poses(env, meta: dict) -> dict[str, np.ndarray]:
     for key, field in (("reference_index", "reference"), ("articulation_reference_index", "articulation_reference")):
         if meta.get(field) is not None:
             if meta[field] not in names:
-                raise ValueError(f"motion metadata {field}={meta[field]!r} is not among the env's references "
-                                 f"({env.bank.files}); pass the reference dir the motion was made with "
-                                 "(objects.reference_dir=...)")
+                raise ValueError(
+                    f"motion metadata {field}={meta[field]!r} is not among the env's references "
+                    f"({env.bank.files}); pass the reference dir the motion was made with "
+                    "(objects.reference_dir=...)"
+                )
             options[key] = torch.tensor([names.index(meta[field])])
     env.reset(seed=0, options=options)
-    return {s: torch.cat((p.p[0], p.q[0])).cpu().numpy()
-            for s in env.sides for p in [env.hand_agents[s].robot.get_root_pose()]}
+    return {
+        s: torch.cat((p.p[0], p.q[0])).cpu().numpy()
+        for s in env.sides
+        for p in [env.hand_agents[s].robot.get_root_pose()]
+    }
 
 
 def prepare_segment(env, segment: dict) -> dict[str, np.ndarray]:

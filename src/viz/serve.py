@@ -52,8 +52,10 @@ def sources_digest(folder: Path = VIEWER_DIR) -> str:
 def _npm(args: list[str], folder: Path, timeout: float) -> None:
     npm = shutil.which("npm")
     if npm is None:
-        raise ViewerBuildError("the 3D viewer's JavaScript (web/viewer/) is bundled from the npm registry: install "
-                               "Node.js and npm (Debian: apt-get install npm), then run the command again")
+        raise ViewerBuildError(
+            "the 3D viewer's JavaScript (web/viewer/) is bundled from the npm registry: install "
+            "Node.js and npm (Debian: apt-get install npm), then run the command again"
+        )
     try:
         done = subprocess.run([npm, *args], cwd=folder, capture_output=True, text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
@@ -134,15 +136,20 @@ def viewer_page(base: Path, glb: Path, multiple: bool) -> str:
     sequence = sequence_for(glb)
     seq_url = "/files/" + urllib.parse.quote(sequence.relative_to(base).as_posix()) if sequence else None
     back = '<p><a href="/">all motions</a></p>\n' if multiple else ""
-    body = (f"{back}{viewer_markup('/files/' + urllib.parse.quote(rel), seq_url)}\n"
-            f"<p>Drag to orbit, scroll to zoom, right-drag to pan. File: <code>{html.escape(str(glb))}</code></p>\n"
-            '<script type="module" src="/viewer.js"></script>')
+    body = (
+        f"{back}{viewer_markup('/files/' + urllib.parse.quote(rel), seq_url)}\n"
+        f"<p>Drag to orbit, scroll to zoom, right-drag to pan. File: <code>{html.escape(str(glb))}</code></p>\n"
+        '<script type="module" src="/viewer.js"></script>'
+    )
     return PAGE.format(title=html.escape(rel), body=body)
 
 
 def index_page(base: Path, files: list[Path]) -> str:
-    items = "\n".join(f'<li><a href="/view/{urllib.parse.quote(p.relative_to(base).as_posix())}">'
-                      f"{html.escape(p.relative_to(base).as_posix())}</a> ({p.stat().st_size // 1024} KB)</li>" for p in files)
+    items = "\n".join(
+        f'<li><a href="/view/{urllib.parse.quote(p.relative_to(base).as_posix())}">'
+        f"{html.escape(p.relative_to(base).as_posix())}</a> ({p.stat().st_size // 1024} KB)</li>"
+        for p in files
+    )
     return PAGE.format(title=html.escape(str(base)), body=f"<ul>\n{items}\n</ul>")
 
 
@@ -184,7 +191,9 @@ def make_handler(root: Path, bundle: Path):
                 return self.page(viewer_page(base, files[path[6:]], len(glbs) > 1))
             if path.startswith("/files/") and path[7:] in files:
                 file = files[path[7:]]
-                return self.send(200, file.read_bytes(), "model/gltf-binary" if file.suffix == ".glb" else "application/json")
+                return self.send(
+                    200, file.read_bytes(), "model/gltf-binary" if file.suffix == ".glb" else "application/json"
+                )
             self.send(404, b"not found", "text/plain; charset=utf-8")
 
     return Handler
@@ -194,10 +203,12 @@ def make_server(target: str | Path, port: int = 0, host: str = "127.0.0.1"):
     """An HTTP server (not yet serving) for ``target`` -> (server, its URL)."""
     root = Path(target).expanduser()
     if not root.exists():
-        raise FileNotFoundError(f"{target}: no such file or folder; pass a .glb (python -m src.viz.export "
-                                "motion=<file.npz> writes one) or a run dir holding some")
+        raise FileNotFoundError(
+            f"{target}: no such file or folder; pass a .glb (python -m src.viz.export "
+            "motion=<file.npz> writes one) or a run dir holding some"
+        )
     if root.is_file() and root.suffix != ".glb":
-        hint = (f"; export it first: python -m src.viz.export motion={target}" if root.suffix == ".npz" else "")
+        hint = f"; export it first: python -m src.viz.export motion={target}" if root.suffix == ".npz" else ""
         raise ValueError(f"{target}: not a .glb file{hint}")
     if root.is_dir() and not glb_files(root):
         npz = next(root.rglob("*.npz"), None)

@@ -35,7 +35,7 @@ def running_mean(x: np.ndarray, y: np.ndarray, window: int = WINDOW) -> tuple[np
     if len(y) == 0:
         return x, y
     k = min(window, len(y))
-    return x[k - 1:], np.convolve(y, np.ones(k) / k, mode="valid")
+    return x[k - 1 :], np.convolve(y, np.ones(k) / k, mode="valid")
 
 
 def episode_curves(run_dir: str | Path, side: str = "right") -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -55,8 +55,9 @@ def trial_angles(eval_dir: str | Path) -> tuple[np.ndarray, np.ndarray]:
     """(target angles, final angles) of an articulation evaluation's trials."""
     path = Path(eval_dir) / "trials.csv"
     if not path.is_file():
-        raise FileNotFoundError(f"{eval_dir}: no trials.csv; pass an evaluation run dir (python -m src.evaluate "
-                                "protocol=articulate ...)")
+        raise FileNotFoundError(
+            f"{eval_dir}: no trials.csv; pass an evaluation run dir (python -m src.evaluate protocol=articulate ...)"
+        )
     with open(path, newline="") as f:
         rows = list(csv.DictReader(f))
     if not rows or "final_angle" not in rows[0]:
@@ -64,8 +65,13 @@ def trial_angles(eval_dir: str | Path) -> tuple[np.ndarray, np.ndarray]:
     return np.array([float(r["target_angle"]) for r in rows]), np.array([float(r["final_angle"]) for r in rows])
 
 
-def plot_tracking(curves: Sequence[str | Path], scatters: Sequence[str | Path], out: str | Path,
-                  labels: Sequence[str] | None = None, side: str = "right") -> Path:
+def plot_tracking(
+    curves: Sequence[str | Path],
+    scatters: Sequence[str | Path],
+    out: str | Path,
+    labels: Sequence[str] | None = None,
+    side: str = "right",
+) -> Path:
     dirs = [*curves, *scatters]
     if not dirs:
         raise ValueError("give training run dirs (--curves) and/or articulation evaluation dirs (--scatter)")
@@ -81,12 +87,13 @@ def plot_tracking(curves: Sequence[str | Path], scatters: Sequence[str | Path], 
             axes[0].plot(*c["angle_error"], label=label)
             axes[1].plot(*c["success"], label=label)
         axes[0].set(xlabel="transitions", ylabel="final |ω̄ − ω| (rad)", title="training episodes: angle error")
-        axes[1].set(xlabel="transitions", ylabel="opened > 0.3 rad", title="training episodes: success",
-                    ylim=(-0.05, 1.05))
+        axes[1].set(
+            xlabel="transitions", ylabel="opened > 0.3 rad", title="training episodes: success", ylim=(-0.05, 1.05)
+        )
         axes[0].legend(fontsize=7)
     if scatters:
         ax = axes[-1]
-        for run, label in zip(scatters, labels[len(curves):]):
+        for run, label in zip(scatters, labels[len(curves) :]):
             ax.scatter(*trial_angles(run), s=12, label=label)
         ax.plot([0.4, 1.6], [0.4, 1.6], "k--", lw=0.8, label="final = target")
         ax.set(xlabel="target angle ω̄ (rad)", ylabel="final angle (rad)", title="evaluation: tracking")

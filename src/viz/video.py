@@ -60,8 +60,12 @@ def render_motion(cfg: DictConfig, motion: Motion, path: str | Path, fps: float 
     finally:
         env.close()
     tmp.replace(path)
-    return {"path": str(path), "frames": len(steps), "size": list(shape[:2]) if shape else None,
-            "seconds": len(steps) / fps}
+    return {
+        "path": str(path),
+        "frames": len(steps),
+        "size": list(shape[:2]) if shape else None,
+        "seconds": len(steps) / fps,
+    }
 
 
 def render_available() -> tuple[bool, str]:
@@ -72,8 +76,14 @@ def render_available() -> tuple[bool, str]:
     from src.envs.cameras import RenderUnavailableError
 
     try:
-        env = gym.make("ArtiGrasp-Articulate-v1", hands=("right",), objects=("box",), num_envs=1,
-                       sim_backend="physx_cpu", render_mode="rgb_array").unwrapped
+        env = gym.make(
+            "ArtiGrasp-Articulate-v1",
+            hands=("right",),
+            objects=("box",),
+            num_envs=1,
+            sim_backend="physx_cpu",
+            render_mode="rgb_array",
+        ).unwrapped
     except RenderUnavailableError as e:
         return False, str(e)
     env.close()
