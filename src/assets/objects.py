@@ -175,6 +175,21 @@ def _specs() -> dict[str, ObjectSpec]:
 
 SPECS: dict[str, ObjectSpec] = _specs()
 
+# The opening angles (rad) each mechanism is held at under the scripted controller (method=scripted,
+# right hand, the test references: docs/references.md): the articulation targets are kept in them
+# (src/assets/articulation_range.py). A task setting, not geometry: outside source_hash.
+ARTICULATION_RANGES: dict[str, tuple[float, float]] = {
+    "box": (0.5, 1.5),
+    "espressomachine": (0.5, 0.9),  # the lever slips off the fingertips at 0.89
+    "ketchup": (0.5, 1.5),  # reached everywhere, 0.09 past the target (the light cap keeps moving)
+    "laptop": (0.5, 1.5),
+    "microwave": (0.5, 0.75),  # the door slips off the fingertips at 0.75
+    "mixer": (0.5, 1.3),  # from 1.4 the lid falls open: a fingertip lift cannot pull it back
+    "notebook": (0.9, 1.2),  # below 0.9 the cover overshoots to about 0.9; from 1.25 it falls open
+    "waffleiron": (0.5, 1.3),  # as the mixer
+}
+assert tuple(ARTICULATION_RANGES) == PROCEDURAL_OBJECTS, "range table and registry disagree"
+
 
 # --------------------------------------------------------------------------- meshes
 
@@ -410,6 +425,7 @@ def build_object(name: str, out_dir: str | Path = DEFAULT_OUT, cache_dir: str | 
         "urdf": urdf.name,
         "masses": {"top": spec.mass_top, "bottom": spec.mass_bottom},
         "limits": [float(spec.limits[0]), float(spec.limits[1])],
+        "articulation_range": [float(v) for v in ARTICULATION_RANGES[name]],
         "damping": spec.damping,
         "part_kind": spec.part_kind,
         "rest_pose": {"q": q, "z": z},

@@ -20,8 +20,17 @@ PROCEDURAL_OBJECTS = ("box", "espressomachine", "ketchup", "laptop", "microwave"
 # objects whose part is not a hinged lid/door we model (capsule machine,
 # phone, scissors), but converted ARCTIC data may provide them.
 ARCTIC_OBJECTS = (
-    "box", "capsulemachine", "espressomachine", "ketchup", "laptop", "microwave",
-    "mixer", "notebook", "phone", "scissors", "waffleiron",
+    "box",
+    "capsulemachine",
+    "espressomachine",
+    "ketchup",
+    "laptop",
+    "microwave",
+    "mixer",
+    "notebook",
+    "phone",
+    "scissors",
+    "waffleiron",
 )
 SOURCES = {"procedural": PROCEDURAL_OBJECTS, "arctic": ARCTIC_OBJECTS}
 REGENERATE_CMD = "python -m src.assets.objects"
@@ -82,7 +91,31 @@ def validate_meta(meta: object, path: Path | str = "meta.json") -> dict:
             raise MalformedMetaError(f"{path}: key {key!r} must have {n} entries")
     if meta["part_kind"] not in ("lid", "door"):
         raise MalformedMetaError(f"{path}: key 'part_kind' must be 'lid' or 'door', got {meta['part_kind']!r}")
+    _validate_articulation_range(meta, path)
     return meta
+
+
+def _validate_articulation_range(meta: dict, path: Path | str) -> None:
+    """``articulation_range`` (optional): [lower, upper] rad inside ``limits``, lower < upper."""
+    value = meta.get("articulation_range")
+    if value is None:
+        return
+    key = "articulation_range"
+    if (
+        not isinstance(value, list)
+        or len(value) != 2
+        or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+    ):
+        raise MalformedMetaError(f"{path}: key {key!r} must be [lower, upper] in rad, got {value!r}")
+    lo, hi = (float(v) for v in value)
+    if not lo < hi:
+        raise MalformedMetaError(f"{path}: key {key!r} must have lower < upper, got {value!r}")
+    limit_lo, limit_hi = (float(v) for v in meta["limits"])
+    if lo < limit_lo or hi > limit_hi:
+        raise MalformedMetaError(
+            f"{path}: key {key!r} {value!r} lies outside the joint's 'limits' {meta['limits']!r}; "
+            "choose a range inside them"
+        )
 
 
 @dataclass(frozen=True)
@@ -107,6 +140,14 @@ class ObjectAsset:
     def limits(self) -> tuple[float, float]:
         lo, hi = self.meta["limits"]
         return float(lo), float(hi)
+
+    @property
+    def articulation_range(self) -> tuple[float, float] | None:
+        """The opening angles (rad) its mechanism reaches under the scripted controller, which the
+        articulation targets are kept in (``src.assets.articulation_range``); None: not measured,
+        the task's range as it is."""
+        value = self.meta.get("articulation_range")
+        return None if value is None else (float(value[0]), float(value[1]))
 
     @property
     def rest_quat_wxyz(self) -> tuple[float, float, float, float]:

@@ -285,6 +285,10 @@ class ObjectsConfig:
     reference_dir: str | None = None  # <dir>/<reference_split>/<object>.json; null: assets/references/<source>
     reference_split: str = opt("train", choices=("train", "test"))  # train | test (held-out references)
     friction: float = opt(1.0, at_least=0)  # static and dynamic friction of every contact
+    # true: an object's articulation targets are kept inside the range its meta.json's
+    # articulation_range says its mechanism reaches (src/assets/articulation_range.py);
+    # false: every object takes the task's one range, as in the paper
+    per_object_range: bool = True
 
 
 @dataclass

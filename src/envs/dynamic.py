@@ -27,6 +27,7 @@ import torch
 from mani_skill.utils.registration import register_env
 
 from src.config.schema import DynamicTask
+from src.envs.articulation_targets import ObjectRangeTargets
 from src.envs.episodes import approach_pose
 from src.envs.hand_object import HandObjectEnv
 from src.envs.stages import Stage, interpolate_pose
@@ -40,7 +41,7 @@ GRASP, LIFT, RELOCATE, RELEASE, TRANSIT, ARTICULATE = range(len(SEQUENCE))
 
 
 @register_env("ArtiGrasp-Dynamic-v1", max_episode_steps=DynamicTask.episode_length)
-class DynamicEnv(HandObjectEnv):
+class DynamicEnv(ObjectRangeTargets, HandObjectEnv):
     task_name = "dynamic"
     episode_metrics = (
         "success",
@@ -90,7 +91,8 @@ class DynamicEnv(HandObjectEnv):
         angle = self._option(options, "target_angle", b)
         if angle is None:
             lo, hi = self.cfg.task.sequence.target_angle_range
-            angle = lo + (hi - lo) * self._uniform(b)
+            drawn = lo + (hi - lo) * self._uniform(b)
+            angle = self._in_object_range(drawn, (lo, hi), self.env_object_index[env_idx])
         offset = self._option(options, "target_base_offset", b, 6)
         if offset is None and self._option(options, "target_base_pose", b, 7) is None:
             offset = self._sequence_offset(b)

@@ -15,6 +15,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf, open_dict
 
+from src.assets.articulation_range import object_ranges
 from src.config.compose import option_config
 from src.envs.factory import make_batched_env
 from src.envs.references import reference_source
@@ -163,6 +164,13 @@ def evaluate(
         "reference_source": reference_source(pose_sources),
         "n_references": n_references,
         "episode_steps": steps,
+        # The ranges the articulation targets were kept in (null per object: the task's as they are).
+        "articulation_ranges": {
+            name: None if r is None else list(r)
+            for name, r in object_ranges(
+                cfg.objects.names, str(cfg.objects.source), bool(cfg.objects.get("per_object_range", True))
+            ).items()
+        },
     }
     doc = write_results(out_dir, rows, protocol, info)
     print(summary_line(doc) + f" -> {out_dir / 'metrics.json'}", flush=True)

@@ -103,12 +103,30 @@ def _grasp_trials(cfg: DictConfig, references: Sequence, seed: int) -> list[dict
     return trials.grasp_trials(references, cfg.eval.grasp_poses, cfg.task.target_base, seed, cfg.eval.max_references)
 
 
+def _object_ranges(cfg: DictConfig, references: Sequence) -> dict:
+    """object -> its articulation range (``objects.per_object_range``; a run config saved before
+    the key existed reads the default, true)."""
+    from src.assets.articulation_range import object_ranges  # reads meta.json files
+
+    per_object = bool(cfg.objects.get("per_object_range", True))
+    return object_ranges((r.object for r in references), str(cfg.objects.source), per_object)
+
+
 def _articulation_trials(cfg: DictConfig, references: Sequence, seed: int) -> list[dict]:
-    return trials.articulation_trials(references, list(cfg.eval.target_angles), cfg.eval.max_references)
+    from src.assets.articulation_range import describe_clipping
+
+    angles, ranges = list(cfg.eval.target_angles), _object_ranges(cfg, references)
+    for name, object_range in ranges.items():
+        line = describe_clipping(name, angles, object_range)
+        if line:
+            print(f"[eval] {line}", flush=True)
+    return trials.articulation_trials(references, angles, cfg.eval.max_references, ranges)
 
 
 def _dynamic_trials(cfg: DictConfig, references: Sequence, seed: int) -> list[dict]:
-    return trials.dynamic_trials(references, cfg.task.sequence, seed, cfg.eval.max_references)
+    return trials.dynamic_trials(
+        references, cfg.task.sequence, seed, cfg.eval.max_references, _object_ranges(cfg, references)
+    )
 
 
 def _grasp_episode(cfg: DictConfig) -> dict:

@@ -10,14 +10,19 @@ trial's ``reference_index`` is the reference's position in the list it was drawn
 ``bank.references``). The numbers a protocol draws from are the config's (SPEC §10 by default):
 ``eval.target_angles``, ``eval.grasp_poses`` and ``task.target_base`` of the grasp task,
 ``task.sequence.target_base`` and ``task.sequence.target_angle_range`` of the dynamic task.
+``object_ranges`` (object -> its articulation range, or None) keeps each object's target angles
+inside what its mechanism reaches (:mod:`src.assets.articulation_range`); without it, or for an
+object it maps to None, the config's angles are used as they are.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Protocol
 
 import numpy as np
+
+from src.assets.articulation_range import Range, clip_angle, clip_range, map_draw
 
 
 class Reference(Protocol):
@@ -52,16 +57,23 @@ def _capped(references: Sequence[Reference], kind: str, max_per_object: int | No
 
 
 def articulation_trials(
-    references: Sequence, target_angles: Sequence[float], max_per_object: int | None = None
+    references: Sequence,
+    target_angles: Sequence[float],
+    max_per_object: int | None = None,
+    object_ranges: Mapping[str, Range] | None = None,
 ) -> list[dict]:
-    """Every articulation reference × every target angle; the base target is its initial pose."""
+    """Every articulation reference × every target angle; the base target is its initial pose.
+
+    An angle outside the reference's object range is replaced by the nearest angle inside it: the
+    trial count stays, so every object weighs the same in the protocol's means."""
+    ranges = object_ranges or {}
     return [
         {
             "reference_index": index,
             "reference": reference_label(ref, index),
             "object": ref.object,
             "hands": reference_hands(ref),
-            "target_angle": float(angle),
+            "target_angle": clip_angle(float(angle), ranges.get(ref.object)),
             "target_base_offset": [0.0] * 6,
         }
         for index, ref in _capped(references, "articulate", max_per_object)
@@ -102,17 +114,25 @@ def grasp_trials(
     return trials
 
 
-def dynamic_trials(references: Sequence, sequence, seed: int = 0, max_per_object: int | None = None) -> list[dict]:
+def dynamic_trials(
+    references: Sequence,
+    sequence,
+    seed: int = 0,
+    max_per_object: int | None = None,
+    object_ranges: Mapping[str, Range] | None = None,
+) -> list[dict]:
     """Every grasp reference × every articulation reference of the same object.
 
     Each pair gets a relocation target x, y (and z) ~ U(``sequence.target_base.position_range``) m,
     yaw ~ U(−r, r) rad about the world z axis (rotation vector (0, 0, yaw)), r =
-    ``sequence.target_base.yaw_range``, and ω̄ ~ U(``sequence.target_angle_range``): the dynamic
-    task's composed sequence (by default SPEC §10's: back on the table, yaw only).
+    ``sequence.target_base.yaw_range``, and ω̄ ~ U(``sequence.target_angle_range`` clipped into the
+    object's range): the dynamic task's composed sequence (by default SPEC §10's: back on the
+    table, yaw only).
     ``reference_index`` (the grasp) and ``articulation_reference_index`` index ``references``: the
     dynamic env's reset options.
     """
     rng = np.random.default_rng(seed)
+    ranges = object_ranges or {}
     target = sequence.target_base
     (xlo, xhi), (ylo, yhi), (zlo, zhi) = target.position_range
     grasps = _capped(references, "grasp", max_per_object)
@@ -127,6 +147,13 @@ def dynamic_trials(references: Sequence, sequence, seed: int = 0, max_per_object
             # x, y, yaw, angle per pair, and its seeded trials stay those of earlier versions.
             z = rng.uniform(zlo, zhi) if zhi > zlo else zlo
             yaw = rng.uniform(-target.yaw_range, target.yaw_range)
+            # The same draw as without ranges, moved into the object's: the other targets keep their seed.
+            low, high = (float(v) for v in sequence.target_angle_range)
+            angle_range = (low, high)
+            angle = float(rng.uniform(low, high))
+            clipped = clip_range(angle_range, ranges.get(g.object))
+            if clipped != angle_range:
+                angle = map_draw(angle, angle_range, *clipped)
             trials.append(
                 {
                     "reference_index": gi,
@@ -134,7 +161,7 @@ def dynamic_trials(references: Sequence, sequence, seed: int = 0, max_per_object
                     "object": g.object,
                     "reference": f"{reference_label(g, gi)}+{reference_label(a, ai)}",
                     "hands": reference_hands(g, a),
-                    "target_angle": float(rng.uniform(*sequence.target_angle_range)),
+                    "target_angle": float(angle),
                     "target_base_offset": [float(x), float(y), float(z), 0.0, 0.0, float(yaw)],
                 }
             )
