@@ -27,8 +27,14 @@ from src.tables import build_tables, collect, to_markdown  # noqa: E402
 
 #: table -> (the src.tables title, the sweep commands: entry point and sweep file)
 TABLES = {
-    "table1": ("Table I: grasping and articulation", [("src.train", "table1"), ("src.evaluate", "table1_pd_ik")]),
-    "table2": ("Table II: dynamic grasping and articulation", [("src.train", "table2")]),
+    "table1": (
+        "Table I: grasping and articulation",
+        [("src.train", "table1"), ("src.evaluate", "table1_pd_ik"), ("src.evaluate", "table1_scripted")],
+    ),
+    "table2": (
+        "Table II: dynamic grasping and articulation",
+        [("src.train", "table2"), ("src.evaluate", "table2_scripted")],
+    ),
     "table5": ("Table V: ablations", [("src.train", "table5_ablations")]),
 }
 

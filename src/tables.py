@@ -37,7 +37,7 @@ PROTOCOL_COLUMNS = {
     "dynamic": ("suc_t", "pe", "ae", "aae"),
 }
 HEADERS = {"suc_g": "Suc.G", "pe": "PE", "ae": "AE", "suc_a": "Suc.A", "aae": "AAE", "sd": "SD", "suc_t": "Suc.T"}
-METHOD_NAMES = {"pd_ik": "PD+IK", "dgrasp": "D-Grasp", "artigrasp": "ArtiGrasp"}
+METHOD_NAMES = {"pd_ik": "PD+IK", "dgrasp": "D-Grasp", "artigrasp": "ArtiGrasp", "scripted": "Scripted"}
 #: The curriculum phases trained to their end, in order (metrics.json's ``curriculum_completed``).
 FULL_CURRICULUM = ("phase1", "phase2")
 GRASP_AND_ARTICULATE = ("grasp", "articulate")
@@ -67,6 +67,9 @@ class PaperRow:
     name: str
     numbers: dict[str, float]
     setting: Setting
+    # False: a row of ours the paper does not have (the scripted controller's upper bound): no
+    # "paper" line, only ours where files of its setting exist.
+    published: bool = True
 
 
 @dataclass(frozen=True)
@@ -132,6 +135,20 @@ TABLE_I = PaperTable(
                 protocols=GRASP_AND_ARTICULATE,
             ),
         ),
+        PaperRow(
+            "Scripted",
+            {},
+            Setting(
+                method="scripted",
+                ablation=None,
+                curriculum=(),
+                split="test",
+                base="free",
+                actions="none",
+                protocols=GRASP_AND_ARTICULATE,
+            ),
+            published=False,
+        ),
     ),
 )
 TABLE_II = PaperTable(
@@ -162,6 +179,20 @@ TABLE_II = PaperTable(
                 actions="deterministic",
                 protocols=("dynamic",),
             ),
+        ),
+        PaperRow(
+            "Scripted",
+            {},
+            Setting(
+                method="scripted",
+                ablation=None,
+                curriculum=(),
+                split="test",
+                base="free",
+                actions="none",
+                protocols=("dynamic",),
+            ),
+            published=False,
         ),
     ),
 )
@@ -411,9 +442,8 @@ def other_label(setting: dict, table: PaperTable, row: PaperRow) -> tuple[str, l
             else METHOD_NAMES.get(setting["method"], str(setting["method"]))
         )
         return name, [FIELDS[f].describe(v) for f, v in setting.items() if f != "method" and v != theirs[f]]
-    shared = {
-        f: row_setting(table.rows[0])[f] for f in FIELDS if len({repr(row_setting(r)[f]) for r in table.rows}) == 1
-    }
+    published = [r for r in table.rows if r.published]  # what the paper's own rows share
+    shared = {f: row_setting(published[0])[f] for f in FIELDS if len({repr(row_setting(r)[f]) for r in published}) == 1}
     differing = [FIELDS[f].describe(v) for f, v in setting.items() if f in shared and f != "method" and v != shared[f]]
     return METHOD_NAMES.get(setting["method"], str(setting["method"])), ["not in the paper's table", *differing]
 
@@ -452,7 +482,10 @@ class TableLayout:
         return ["run", *self.table.metric_columns, "trials", "seeds"]
 
     def setting_note(self) -> str:
-        return "; ".join(f"{r.name} — {describe_setting(row_setting(r))}" for r in self.table.rows)
+        return "; ".join(
+            f"{r.name} — {describe_setting(row_setting(r))}" + ("" if r.published else " (ours only, not in the paper)")
+            for r in self.table.rows
+        )
 
 
 def build_tables(entries: Sequence[dict], tables: Sequence[PaperTable] = PAPER_TABLES) -> dict[str, TableLayout]:
@@ -489,16 +522,17 @@ def build_tables(entries: Sequence[dict], tables: Sequence[PaperTable] = PAPER_T
                         "paths": sorted(d["_path"] for d in mine),
                     }
                 )
-            rows.append(
-                {
-                    "model": paper.name,
-                    "source": "paper",
-                    "setting": described,
-                    **paper.numbers,
-                    "trials": "",
-                    "seeds": "",
-                }
-            )
+            if paper.published:
+                rows.append(
+                    {
+                        "model": paper.name,
+                        "source": "paper",
+                        "setting": described,
+                        **paper.numbers,
+                        "trials": "",
+                        "seeds": "",
+                    }
+                )
         order = {r.name: i for i, r in enumerate(table.rows)}
         other_rows = []
         for group in others[table.title].values():

@@ -3,7 +3,8 @@
 # runs the grasp and the articulation protocols on its final policies:
 #   <job dir>/eval_grasp/metrics.json and <job dir>/eval_articulate/metrics.json.
 #   python -m src.train -m --config-dir sweeps --config-name table1 [scale=smoke|cpu|paper]
-# The PD+IK row has no policy to train: sweeps/table1_pd_ik.yaml. Then
+# The PD+IK and scripted rows have no policy to train: sweeps/table1_pd_ik.yaml,
+# sweeps/table1_scripted.yaml. Then
 #   python -m src.tables multirun/table1/<scale> --out multirun/table1/<scale>/tables
 # Add eval.protocols=[grasp,articulate,dynamic] to get Table II from the same runs.
 defaults:

@@ -21,6 +21,8 @@ FILES = {
     "table5_ablations": ("train", ["grasp", "articulate"]),
     "seeds": ("train", None),
     "table1_pd_ik": ("evaluate", None),
+    "table1_scripted": ("evaluate", None),
+    "table2_scripted": ("evaluate", None),
 }
 
 
@@ -30,7 +32,7 @@ def test_every_sweep_composes_at_every_scale(name, scale):
     cfg = compose(name, [f"scale={scale}"], str(SWEEPS))
     assert cfg.scale_name == scale and cfg.eval.after_train
     assert list(cfg.eval.get("protocols") or []) == list(FILES[name][1] or [])
-    if name.startswith("table") and name != "table1_pd_ik":
+    if name.startswith("table"):
         assert cfg.task.name == "dynamic"  # the unified policy, scored by each protocol
     if scale == "paper":
         assert cfg.sim.backend == "physx_cuda" and list(cfg.task.hands) == ["right", "left"]
@@ -104,6 +106,8 @@ def test_every_sweep_runs_at_smoke_scale_into_the_tables(tmp_path):
     )
     run_sweep("train", "table1", tmp_path)
     run_sweep("evaluate", "table1_pd_ik", tmp_path)
+    run_sweep("evaluate", "table1_scripted", tmp_path)
+    run_sweep("evaluate", "table2_scripted", tmp_path)
     run_sweep("train", "table2", tmp_path, *(["hydra/launcher=local"] if joblib else []))  # two jobs at once
     run_sweep("train", "table5_ablations", tmp_path)
     run_sweep("train", "seeds", tmp_path)
@@ -112,15 +116,21 @@ def test_every_sweep_runs_at_smoke_scale_into_the_tables(tmp_path):
             doc = json.loads((tmp_path / "table1" / job / f"eval_{protocol}" / "metrics.json").read_text())
             assert doc["protocol"] == protocol and doc["n_trials"] == 1
     assert (tmp_path / "seeds" / "scale=smoke,seed=0" / "metrics.json").is_file()
-    tables = build_tables(collect([tmp_path / d for d in ("table1", "table1_pd_ik", "table2", "table5_ablations")]))
+    sweeps = ("table1", "table1_pd_ik", "table1_scripted", "table2", "table2_scripted", "table5_ablations")
+    tables = build_tables(collect([tmp_path / d for d in sweeps]))
     # The jobs score the references they trained on (the train split): never the paper's setting,
     # so every row is under "other settings", named by that and by anything else that differs.
     assert not [r for t in tables.values() for r in t.rows if r["source"] == "ours"]
     other = {title.split(":")[0]: {r["run"]: r for r in t.other_rows} for title, t in tables.items()}
-    assert list(other["Table I"]) == ["PD+IK — train split", "D-Grasp — train split", "ArtiGrasp — train split"]
+    assert list(other["Table I"]) == [
+        "PD+IK — train split",
+        "D-Grasp — train split",
+        "ArtiGrasp — train split",
+        "Scripted — train split",
+    ]
     for row in other["Table I"].values():
         assert row["suc_g"] is not None and row["suc_a"] is not None  # both protocols ran for every row
-    assert list(other["Table II"]) == ["D-Grasp — train split", "ArtiGrasp — train split"]
+    assert list(other["Table II"]) == ["D-Grasp — train split", "ArtiGrasp — train split", "Scripted — train split"]
     assert all(r["suc_t"] is not None for r in other["Table II"].values())
     # w/o cooperation ends in phase 1, so its articulation trials keep that phase's fixed base.
     assert list(other["Table V"]) == [

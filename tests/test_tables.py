@@ -285,3 +285,23 @@ def test_no_metrics_is_an_error_that_says_what_to_run(tmp_path):
     with pytest.raises(FileNotFoundError, match="python -m src.evaluate"):
         write_tables([tmp_path], tmp_path / "out")
     assert "Table I" in to_latex(build_tables([]))  # the paper's rows alone still render
+
+
+def test_the_scripted_upper_bound_is_a_row_of_ours_alone_in_tables_i_and_ii(tmp_path):
+    scripted = dict(method="scripted", curriculum_completed=[], phase=None, actions="none")
+    for protocol in ("grasp", "articulate", "dynamic"):
+        put(tmp_path, "scripted_test", protocol, **scripted)
+    put(tmp_path, "scripted_train", "grasp", **scripted, reference_split="train")
+    tables = layout(tmp_path)
+    for title, protocol_key in (
+        ("Table I: grasping and articulation", "suc_a"),
+        ("Table II: dynamic grasping and articulation", "suc_t"),
+    ):
+        rows = [r for r in tables[title].rows if r["model"] == "Scripted"]
+        # Ours only: the paper has no scripted row, so there is no "paper" line to stand beside.
+        assert [r["source"] for r in rows] == ["ours"] and rows[0][protocol_key] is not None
+        assert "Scripted — no training, test split, free base, no policy (ours only" in tables[title].setting_note()
+    assert other_runs(tables)["Table I: grasping and articulation"] == ["Scripted — train split"]
+    # A paper table without scripted files shows no scripted line at all.
+    empty = layout(put(tmp_path / "none", "a", "grasp").parent.parent)
+    assert not [r for r in empty["Table I: grasping and articulation"].rows if r["model"] == "Scripted"]
