@@ -154,3 +154,29 @@ def test_training_draws_each_objects_targets_inside_its_range():
     # The same variates: each ranged draw is the paper's draw moved onto the object's range.
     np.testing.assert_allclose(ranged, [lo + (t - 0.5) * (hi - lo) for t in paper], atol=1e-5)
     assert max(paper) > hi
+
+
+def test_the_composed_sequence_draws_its_articulation_target_inside_the_objects_range():
+    import gymnasium as gym
+
+    import src.envs  # noqa: F401
+
+    lo, hi = clip_range(DynamicTask().sequence.target_angle_range, object_asset("notebook").articulation_range)
+    assert lo == hi == 0.9  # the notebook's range starts above the sequence's U(0.5, 0.6): its lower end
+    finals = {}
+    for per_object in (True, False):
+        env = gym.make(
+            "ArtiGrasp-Dynamic-v1",
+            hands=("right",),
+            objects=("notebook",),
+            num_envs=1,
+            sim_backend="physx_cpu",
+            per_object_range=per_object,
+            cfg={"task": {"sequence": {"compose": True}}},
+        ).unwrapped
+        try:
+            env.reset(seed=0)
+            finals[per_object] = float(env.final_target_angle[0])
+        finally:
+            env.close()
+    assert finals[True] == pytest.approx(0.9) and 0.5 <= finals[False] <= 0.6
