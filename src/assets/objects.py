@@ -176,17 +176,17 @@ def _specs() -> dict[str, ObjectSpec]:
 SPECS: dict[str, ObjectSpec] = _specs()
 
 # The opening angles (rad) each mechanism is held at under the scripted controller (method=scripted,
-# right hand, the test references: docs/references.md): the articulation targets are kept in them
+# right hand, the test and train references: docs/references.md): the articulation targets are kept in them
 # (src/assets/articulation_range.py). A task setting, not geometry: outside source_hash.
 ARTICULATION_RANGES: dict[str, tuple[float, float]] = {
     "box": (0.5, 1.5),
     "espressomachine": (0.5, 0.9),  # the lever slips off the fingertips at 0.89
-    "ketchup": (0.5, 1.5),  # reached everywhere, 0.09 past the target (the light cap keeps moving)
+    "ketchup": (0.5, 1.4),  # one train reference stalls at 1.33; the others overshoot by up to 0.09
     "laptop": (0.5, 1.5),
     "microwave": (0.5, 0.75),  # the door slips off the fingertips at 0.75
-    "mixer": (0.5, 1.3),  # from 1.4 the lid falls open: a fingertip lift cannot pull it back
+    "mixer": (0.5, 1.3),  # from 1.4 the lid falls open (one train reference stalls at 1.07: its grasp)
     "notebook": (0.9, 1.2),  # below 0.9 the cover overshoots to about 0.9; from 1.25 it falls open
-    "waffleiron": (0.5, 1.3),  # as the mixer
+    "waffleiron": (0.5, 1.25),  # from 1.3 the lid falls open on one train reference, from 1.4 on all
 }
 assert tuple(ARTICULATION_RANGES) == PROCEDURAL_OBJECTS, "range table and registry disagree"
 
