@@ -11,17 +11,30 @@ resets it with ``s + i``), so worker 0 reproduces a plain in-process env reset w
 Objects are dealt round-robin (:func:`assign_objects`); a worker with several objects cycles
 through them by reconfiguring at every reset, as ``HandObjectEnv`` does on its own.
 
-Only numpy arrays and plain Python values cross the pipes: torch tensors would be sent through
-shared-memory file descriptors, which costs more than copying a few hundred floats.
+Steps go through shared memory: after the first step (sent through the pipes, as pickled numpy
+trees) the parent lays the step result out once (:class:`StepLayout`: every array of the result
+tree gets a fixed slot per worker) in one shared-memory segment that also holds the actions. From
+then on the parent writes the actions there and sends each worker one byte; the worker steps,
+writes its result into its slots and answers one byte. The parent copies the segment once and
+returns views of that copy, so a step's results never change when the next step runs. Resets,
+attribute reads and anything that does not fit the layout (actions of another shape, a result with
+another key) keep the pickled path. Pickling a one-hand result tree costs ~220 µs for a round trip
+(~3.8 kB, 45 arrays); the shared-memory path copies the same bytes with no serialisation.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
+import pickle
+import secrets
 import signal
+import time
 import traceback
+import warnings
 import weakref
 from collections.abc import Sequence
+from multiprocessing import shared_memory
 
 import numpy as np
 import torch
@@ -32,6 +45,20 @@ from src.config.schema import ObjectsConfig
 CLOSE_TIMEOUT_S = 5.0
 #: While waiting for a reply, how often to check that the worker is still alive (s).
 POLL_S = 0.5
+#: The signals of a shared-memory step (parent -> worker, worker -> parent). A pickle never
+#: equals them (pickles start with the protocol byte 0x80), so both share the pipe with commands.
+STEP, DONE = b"s", b"d"
+#: Byte alignment of every slot region in the shared segment (one cache line).
+ALIGN = 64
+#: Prefix of this module's shared-memory segments (their /dev/shm names): <prefix><pid>_<random>.
+SHM_PREFIX = "hand_env_"
+#: Parts of one batched step the parent times (seconds, summed over steps): preparing and sending
+#: the actions, waiting until every worker has answered, decoding the answers (unpickling, or
+#: copying the shared segment), and batching them into (K, ...) tensors.
+PARENT_PARTS = ("send", "wait", "decode", "batch")
+#: Parts each worker times: reading the actions, its env's step, encoding and sending the result,
+#: and idling between its answer and the next command.
+WORKER_PARTS = ("decode", "env_step", "encode", "idle")
 
 
 def assign_objects(objects: Sequence[str], num_workers: int) -> list[list[str]]:
@@ -68,6 +95,186 @@ def _batch(trees: list):
     return list(trees)
 
 
+class _Slot:
+    """Stands for leaf ``j`` of a :class:`StepLayout`'s skeleton."""
+
+    __slots__ = ("j",)
+
+    def __init__(self, j: int):
+        self.j = j
+
+    def __reduce__(self):
+        return (_Slot, (self.j,))
+
+
+class _NotShareable(Exception):
+    """A result tree holds something other than dicts of numeric arrays and scalars."""
+
+
+def _flatten(tree, path: tuple, leaves: list, spec: list):
+    """The tree with each array or scalar replaced by a _Slot; appends the leaves and their
+    (path, shape, dtype) in the tree's own order (that order is part of the layout)."""
+    if isinstance(tree, dict):
+        return {k: _flatten(v, (*path, k), leaves, spec) for k, v in tree.items()}
+    if isinstance(tree, np.ndarray):
+        leaf = tree
+    elif isinstance(tree, (bool, int, float, np.generic)):
+        leaf = np.asarray(tree)  # as _batch stacks scalars: np.asarray of the K values
+    else:
+        raise _NotShareable(f"{'/'.join(map(str, path))} is a {type(tree).__name__}")
+    if leaf.dtype.kind not in "biuf":
+        raise _NotShareable(f"{'/'.join(map(str, path))} has dtype {leaf.dtype}")
+    spec.append((path, leaf.shape, leaf.dtype.str))
+    leaves.append(leaf)
+    return _Slot(len(leaves) - 1)
+
+
+def _fill(skeleton, arrays: list):
+    if isinstance(skeleton, _Slot):
+        return arrays[skeleton.j]
+    if isinstance(skeleton, dict):
+        return {k: _fill(v, arrays) for k, v in skeleton.items()}
+    return tuple(_fill(v, arrays) for v in skeleton)
+
+
+class StepLayout:
+    """Where each array of a step result (obs, reward, terminated, truncated, info) lives in one
+    shared buffer of all K workers, and how the parent reads it back as batched tensors.
+
+    Leaf-major: worker i's copy of leaf j is at ``offsets[j] + i * nbytes[j]``, so the K copies of a
+    leaf are one contiguous (K, ...) array, exactly what :func:`_batch` makes of them: a worker's
+    (1, ...) arrays concatenated, anything else (scalars, other shapes) stacked. The actions come
+    first: one (K, 51) float32 block per side.
+    """
+
+    def __init__(self, result: tuple, sides: Sequence[str], num_workers: int, action_dim: int = 51):
+        leaves: list = []
+        spec: list = []
+        self.skeleton = tuple(_flatten(part, (p,), leaves, spec) for p, part in enumerate(result))
+        self.spec = tuple(spec)
+        self.num_workers = k = int(num_workers)
+        self.sides = tuple(sides)
+        self.action_shape = (k, int(action_dim))
+        offset = 0
+        self.action_offsets = {}
+        for s in self.sides:
+            self.action_offsets[s] = offset
+            offset = _aligned(offset + k * action_dim * 4)
+        self.shapes = [leaf.shape for leaf in leaves]
+        self.dtypes = [leaf.dtype for leaf in leaves]
+        self.leaf_nbytes = [leaf.nbytes for leaf in leaves]
+        self.batched_shapes = [(k, *s[1:]) if len(s) >= 1 and s[0] == 1 else (k, *s) for s in self.shapes]
+        self.results_offset = offset
+        self.offsets = []
+        for n in self.leaf_nbytes:
+            self.offsets.append(offset)
+            offset = _aligned(offset + k * n)
+        self.nbytes = max(offset, 1)
+
+    @classmethod
+    def of(cls, results: list, sides: Sequence[str]) -> StepLayout | None:
+        """The layout of K workers' step results, or None where they cannot share one (a leaf that
+        is not a numeric array, or workers whose trees differ)."""
+        try:
+            layout = cls(results[0], sides, len(results))
+        except _NotShareable:
+            return None
+        return layout if all(layout.matches(r) for r in results[1:]) else None
+
+    def matches(self, result: tuple) -> bool:
+        try:
+            leaves, spec = self._leaves(result)
+        except _NotShareable:
+            return False
+        return spec == self.spec
+
+    def _leaves(self, result: tuple) -> tuple[list, tuple]:
+        leaves: list = []
+        spec: list = []
+        for p, part in enumerate(result):
+            _flatten(part, (p,), leaves, spec)
+        return leaves, tuple(spec)
+
+    # --------------------------------------------------------------- views of the segment
+    def action_views(self, buf) -> dict[str, np.ndarray]:
+        return {
+            s: np.ndarray(self.action_shape, np.float32, buffer=buf, offset=o) for s, o in self.action_offsets.items()
+        }
+
+    def results_view(self, buf) -> np.ndarray:
+        return np.ndarray((self.nbytes - self.results_offset,), np.uint8, buffer=buf, offset=self.results_offset)
+
+    def worker_slots(self, buf, i: int) -> list[np.ndarray]:
+        """Worker i's slot of every leaf, in its own (worker) shape."""
+        return [
+            np.ndarray(shape, dtype, buffer=buf, offset=o + i * n)
+            for shape, dtype, o, n in zip(self.shapes, self.dtypes, self.offsets, self.leaf_nbytes)
+        ]
+
+    # --------------------------------------------------------------- worker side
+    def write(self, slots: list[np.ndarray], result: tuple) -> bool:
+        """Copy a worker's result into its slots; False (nothing written) if it does not fit."""
+        try:
+            leaves, spec = self._leaves(result)
+        except _NotShareable:
+            return False
+        if spec != self.spec:
+            return False
+        for slot, leaf in zip(slots, leaves):
+            slot[...] = leaf
+        return True
+
+    # --------------------------------------------------------------- parent side
+    def read(self, results: np.ndarray) -> tuple:
+        """The batched (obs, reward, terminated, truncated, info) as tensors over ``results``, a
+        private copy of the segment's result bytes (so nothing aliases the shared segment)."""
+        base = self.results_offset
+        arrays = [
+            torch.from_numpy(results[o - base : o - base + self.num_workers * n].view(dtype).reshape(shape))
+            for o, n, dtype, shape in zip(self.offsets, self.leaf_nbytes, self.dtypes, self.batched_shapes)
+        ]
+        return _fill(self.skeleton, arrays)
+
+    def read_worker(self, results: np.ndarray, i: int) -> tuple:
+        """Worker i's own result tree (numpy, its shapes) over a copy of the result bytes."""
+        base = self.results_offset
+        arrays = [
+            results[o - base + i * n : o - base + (i + 1) * n].view(dtype).reshape(shape)
+            for o, n, dtype, shape in zip(self.offsets, self.leaf_nbytes, self.dtypes, self.shapes)
+        ]
+        return _fill(self.skeleton, arrays)
+
+
+def _aligned(n: int) -> int:
+    return -(-n // ALIGN) * ALIGN
+
+
+class _Segment:
+    """The parent's shared segment and its views; release() unmaps and unlinks it (idempotent)."""
+
+    def __init__(self, layout: StepLayout):
+        name = f"{SHM_PREFIX}{os.getpid()}_{secrets.token_hex(4)}"
+        self.shm = shared_memory.SharedMemory(name=name, create=True, size=layout.nbytes)
+        self.name = self.shm.name
+        self.layout = layout
+        self.actions = layout.action_views(self.shm.buf)
+        self.results = layout.results_view(self.shm.buf)
+
+    def release(self) -> None:
+        if self.shm is None:
+            return
+        shm, self.shm = self.shm, None
+        self.actions, self.results = {}, None  # drop the views, or close() finds exported buffers
+        try:
+            shm.unlink()
+        except FileNotFoundError:
+            pass
+        try:
+            shm.close()
+        except BufferError:  # a view still held somewhere (a traceback's frame): the mapping goes with the process
+            pass
+
+
 #: Reset options that may hold one row per env (see HandObjectEnv._initialize_episode).
 PER_ENV_OPTIONS = (
     "reference_index",
@@ -87,6 +294,30 @@ def _worker_options(options: dict, i: int, num_workers: int) -> dict:
         if isinstance(value, np.ndarray) and value.ndim == per_env_ndim and value.shape[0] == num_workers:
             out[key] = value[i : i + 1]
     return out
+
+
+class _WorkerSegment:
+    """A worker's mapping of the parent's segment: the action blocks and its own result slots."""
+
+    def __init__(self, name: str, layout: StepLayout, index: int):
+        # The workers share the parent's resource tracker (spawn and forkserver children do), so
+        # attaching registers the name it already tracks; only the parent unlinks it.
+        self.shm = shared_memory.SharedMemory(name=name)
+        self.layout, self.index = layout, index
+        self.actions = layout.action_views(self.shm.buf)
+        self.slots = layout.worker_slots(self.shm.buf, index)
+
+    def read_actions(self) -> dict[str, torch.Tensor]:
+        # A copy: the env may keep its action (a last-action term) while the parent writes the next.
+        i = self.index
+        return {s: torch.from_numpy(a[i : i + 1].copy()) for s, a in self.actions.items()}
+
+    def close(self) -> None:
+        self.actions, self.slots = {}, []
+        try:
+            self.shm.close()
+        except BufferError:
+            pass
 
 
 def _worker(index: int, conn, env_id: str, kwargs: dict, seed: int) -> None:
@@ -118,20 +349,55 @@ def _worker(index: int, conn, env_id: str, kwargs: dict, seed: int) -> None:
         conn.send(("error", (f"{type(exc).__name__}: {exc}", traceback.format_exc())))
         conn.close()
         return
+    segment: _WorkerSegment | None = None
+    seconds = dict.fromkeys(WORKER_PARTS, 0.0)
+    clock = time.perf_counter
     while True:
+        t0 = clock()
         try:
-            cmd, arg = conn.recv()
+            message = conn.recv_bytes()
         except (EOFError, OSError, KeyboardInterrupt):
             break  # the parent is gone
+        t1 = clock()
+        seconds["idle"] += t1 - t0
         try:
+            if message == STEP:
+                actions = segment.read_actions()
+                t2 = clock()
+                out = _to_numpy(env.step(actions))
+                t3 = clock()
+                if segment.layout.write(segment.slots, out):
+                    conn.send_bytes(DONE)
+                else:  # this result does not fit the layout: it goes through the pipe
+                    conn.send(("ok", out))
+                seconds["decode"] += t2 - t1
+                seconds["env_step"] += t3 - t2
+                seconds["encode"] += clock() - t3
+                continue
+            cmd, arg = pickle.loads(message)
             if cmd == "step":
-                out = env.step({s: torch.from_numpy(a) for s, a in arg.items()})
+                actions = {s: torch.from_numpy(a) for s, a in arg.items()}
+                t2 = clock()
+                out = env.step(actions)
+                t3 = clock()
                 conn.send(("ok", _to_numpy(out)))
+                seconds["decode"] += t2 - t1
+                seconds["env_step"] += t3 - t2
+                seconds["encode"] += clock() - t3
             elif cmd == "reset":
                 seed_i, options = arg
                 conn.send(("ok", _to_numpy(env.reset(seed=seed_i, options=options))))
+            elif cmd == "attach":
+                if segment is not None:
+                    segment.close()
+                segment = None
+                if arg is not None:
+                    segment = _WorkerSegment(*arg, index)
+                conn.send(("ok", None))
             elif cmd == "get_attr":
                 conn.send(("ok", _to_numpy(getattr(env, arg))))
+            elif cmd == "seconds":
+                conn.send(("ok", dict(seconds)))
             elif cmd == "close":
                 break
             else:
@@ -142,13 +408,16 @@ def _worker(index: int, conn, env_id: str, kwargs: dict, seed: int) -> None:
             except (BrokenPipeError, OSError):
                 break
     try:
+        if segment is not None:
+            segment.close()
         env.close()
     finally:
         conn.close()
 
 
-def _shutdown(procs: list, conns: list) -> None:
-    """Stop every worker: ask, then terminate, then kill. Also run by the GC finalizer and at exit."""
+def _shutdown(procs: list, conns: list, segments: list) -> None:
+    """Stop every worker: ask, then terminate, then kill; then unlink the shared segment. Also run
+    by the GC finalizer and at exit."""
     for conn, proc in zip(conns, procs):
         if proc.is_alive():
             try:
@@ -165,8 +434,11 @@ def _shutdown(procs: list, conns: list) -> None:
             proc.join()
     for conn in conns:
         conn.close()
+    for segment in segments:
+        segment.release()
     procs.clear()
     conns.clear()
+    segments.clear()
 
 
 class ParallelHandObjectEnv:
@@ -176,6 +448,13 @@ class ParallelHandObjectEnv:
     gets them with ``num_envs=1`` and its own objects (``worker_objects``, by default
     :func:`assign_objects`). Errors in a worker, or a worker that died, raise ``RuntimeError``
     naming the worker; the env is closed then, since the other workers are mid-command.
+    ``shared_memory=False`` keeps every step on the pickled pipe path (for comparison, or where
+    /dev/shm is unusable; a segment that cannot be created falls back to it with a warning).
+
+    Results are fresh tensors each step (copied out of the shared segment), so callers may keep
+    them across steps. ``pipe_seconds`` (parent) and :attr:`worker_seconds` time the parts of a
+    step (:data:`PARENT_PARTS`, :data:`WORKER_PARTS`); ``shared_steps`` counts the steps whose
+    results came through shared memory.
     """
 
     def __init__(
@@ -186,6 +465,7 @@ class ParallelHandObjectEnv:
         seed: int = 0,
         worker_objects: Sequence[Sequence[str]] | None = None,
         start_method: str | None = None,
+        shared_memory: bool = True,
     ):
         if num_workers < 1:
             raise ValueError(f"num_workers must be >= 1, got {num_workers}")
@@ -211,9 +491,13 @@ class ParallelHandObjectEnv:
             ctx.set_forkserver_preload(["torch"])
         self._procs: list = []
         self._conns: list = []
+        self._segments: list[_Segment] = []  # the shared segment, once the first step has laid it out
         self._closed = False
+        self._use_shared_memory = bool(shared_memory)
+        self.pipe_seconds = dict.fromkeys(PARENT_PARTS, 0.0)
+        self.shared_steps = 0
         # Holds the lists, not self, so a forgotten env is still shut down when collected.
-        self._finalizer = weakref.finalize(self, _shutdown, self._procs, self._conns)
+        self._finalizer = weakref.finalize(self, _shutdown, self._procs, self._conns, self._segments)
         try:
             for i in range(self.num_workers):
                 parent, child = ctx.Pipe()
@@ -236,7 +520,10 @@ class ParallelHandObjectEnv:
         self._sim_steps_per_control = meta[0]["sim_steps_per_control"]
         self.object_names = list(dict.fromkeys(n for m in meta for n in m["object_names"]))
         self.episode_metrics = meta[0]["episode_metrics"]
-        self._last_obs: list = [None] * self.num_workers
+        # Each worker's latest observation tree (numpy, its own shapes), for partial resets; after
+        # a shared-memory step: None, and the step's result bytes in self._last_results.
+        self._last_obs: list | None = [None] * self.num_workers
+        self._last_results: np.ndarray | None = None
 
     # ------------------------------------------------------------------ plumbing
     @property
@@ -247,38 +534,60 @@ class ParallelHandObjectEnv:
     def pids(self) -> list[int]:
         return [p.pid for p in self._procs]
 
+    @property
+    def shared_memory_name(self) -> str | None:
+        """The /dev/shm name of the step segment (None before the first step or on the pipe path)."""
+        return self._segments[0].name if self._segments else None
+
     def _fail(self, i: int, cmd: str, what: str, detail: str = "") -> RuntimeError:
         objects = self.worker_objects[i] if i < len(self.worker_objects) else "?"
         self.close()
         msg = f"parallel env worker {i} (objects {objects}) failed during '{cmd}': {what}"
         return RuntimeError(msg + (f"\n--- worker {i} traceback ---\n{detail}" if detail else ""))
 
-    def _send(self, i: int, cmd: str, arg=None) -> None:
+    def _check_open(self) -> None:
         if self._closed:
             raise RuntimeError("the parallel env is closed")
+
+    def _send(self, i: int, cmd: str, arg=None) -> None:
+        self._check_open()
         try:
             self._conns[i].send((cmd, arg))
         except (BrokenPipeError, OSError):
             self._procs[i].join(1.0)
             raise self._fail(i, cmd, f"died (exit code {self._procs[i].exitcode})") from None
 
-    def _recv(self, i: int, cmd: str):
+    def _signal(self, i: int) -> None:
+        try:
+            self._conns[i].send_bytes(STEP)
+        except (BrokenPipeError, OSError):
+            self._procs[i].join(1.0)
+            raise self._fail(i, "step", f"died (exit code {self._procs[i].exitcode})") from None
+
+    def _recv_bytes(self, i: int, cmd: str) -> bytes:
+        """Worker i's next message, as bytes: DONE or a pickled (status, payload)."""
         conn, proc = self._conns[i], self._procs[i]
         try:
             while not conn.poll(POLL_S):
                 if not proc.is_alive():
                     raise self._fail(i, cmd, f"died (exit code {proc.exitcode})")
-            status, payload = conn.recv()
+            return conn.recv_bytes()
         except (EOFError, ConnectionResetError):
             proc.join(1.0)
             raise self._fail(i, cmd, f"died (exit code {proc.exitcode})") from None
         except KeyboardInterrupt:
             self.close()  # the other replies are still in flight: the pipes are out of step now
             raise
+
+    def _decode(self, i: int, cmd: str, message: bytes):
+        status, payload = pickle.loads(message)
         if status == "error":
-            message, tb = payload
-            raise self._fail(i, cmd, message, tb)
+            error, tb = payload
+            raise self._fail(i, cmd, error, tb)
         return payload
+
+    def _recv(self, i: int, cmd: str):
+        return self._decode(i, cmd, self._recv_bytes(i, cmd))
 
     def _broadcast(self, cmd: str, args: list, idx: Sequence[int]) -> list:
         for i, a in zip(idx, args):
@@ -291,6 +600,12 @@ class ParallelHandObjectEnv:
         return self._broadcast("get_attr", [name] * self.num_workers, idx)
 
     @property
+    def worker_seconds(self) -> list[dict[str, float]]:
+        """Each worker's time in the parts of its steps (:data:`WORKER_PARTS`), summed over steps."""
+        idx = range(self.num_workers)
+        return self._broadcast("seconds", [None] * self.num_workers, idx)
+
+    @property
     def stage_seconds(self) -> dict[str, float]:
         """Each worker's ``HandObjectEnv.stage_seconds``, summed over workers."""
         per_worker = self.get_attr("stage_seconds")
@@ -300,6 +615,21 @@ class ParallelHandObjectEnv:
     def sim_seconds(self) -> float:
         """Wall time inside PhysX substeps, summed over workers (each HandObjectEnv counts its own)."""
         return self.stage_seconds["physics"]
+
+    def _lay_out(self, replies: list) -> None:
+        """After the first piped step: one segment for actions and results, mapped by every worker."""
+        layout = StepLayout.of(replies, self.sides)
+        if layout is None:
+            self._use_shared_memory = False  # results with non-array leaves: the pipes carry them
+            return
+        try:
+            segment = _Segment(layout)
+        except OSError as exc:
+            warnings.warn(f"parallel env: no shared memory ({exc}); steps go through the pipes", stacklevel=3)
+            self._use_shared_memory = False
+            return
+        self._segments.append(segment)
+        self._broadcast("attach", [(segment.name, layout)] * self.num_workers, range(self.num_workers))
 
     # ------------------------------------------------------------------ gym API
     def reset(self, seed: int | Sequence[int] | None = None, options: dict | None = None):
@@ -330,17 +660,27 @@ class ParallelHandObjectEnv:
         replies = self._broadcast(
             "reset", [(s, _worker_options(options, i, self.num_workers)) for s, i in zip(seeds, idx)], idx
         )
+        last_obs = self._worker_obs()
         for i, (obs, _) in zip(idx, replies):
-            self._last_obs[i] = obs
-        if any(o is None for o in self._last_obs):
+            last_obs[i] = obs
+        if any(o is None for o in last_obs):
             raise RuntimeError("the first reset of a parallel env must reset all workers")
         info = _batch([info for _, info in replies])
         info["env_idx"] = torch.as_tensor(idx)
-        return _batch(self._last_obs), info
+        return _batch(last_obs), info
+
+    def _worker_obs(self) -> list:
+        if self._last_obs is None:  # the last step came through shared memory
+            layout = self._segments[0].layout
+            self._last_obs = [layout.read_worker(self._last_results, i)[0] for i in range(self.num_workers)]
+            self._last_results = None
+        return self._last_obs
 
     def step(self, actions):
         """actions: {side: (K, 51)} (or one (K, 51·H) tensor in ``sides`` order) -> batched
         (obs, reward, terminated, truncated, info)."""
+        clock, seconds = time.perf_counter, self.pipe_seconds
+        t0 = clock()
         if not isinstance(actions, dict):
             flat = np.asarray(_to_numpy(actions), dtype=np.float32).reshape(self.num_workers, -1)
             actions = {s: flat[:, 51 * j : 51 * (j + 1)] for j, s in enumerate(self.sides)}
@@ -348,12 +688,43 @@ class ParallelHandObjectEnv:
         for s, a in arrays.items():
             if a.ndim < 1 or a.shape[0] != self.num_workers:
                 raise ValueError(f"actions[{s!r}] has shape {a.shape}; expected ({self.num_workers}, 51)")
-        per_worker = [{s: a[i : i + 1] for s, a in arrays.items()} for i in range(self.num_workers)]
-        replies = self._broadcast("step", per_worker, range(self.num_workers))
-        for i, reply in enumerate(replies):
-            self._last_obs[i] = reply[0]
-        obs, reward, terminated, truncated, info = (_batch([r[k] for r in replies]) for k in range(5))
-        return obs, reward, terminated, truncated, info
+        self._check_open()
+        k = self.num_workers
+        segment = self._segments[0] if self._segments else None
+        if segment is not None and all(a.shape == segment.layout.action_shape for a in arrays.values()):
+            for s, a in arrays.items():
+                segment.actions[s][...] = a
+            for i in range(k):
+                self._signal(i)
+        else:  # the first step, the pipe path, or actions the workers must reject themselves
+            for i in range(k):
+                self._send(i, "step", {s: a[i : i + 1] for s, a in arrays.items()})
+        t1 = clock()
+        messages = [self._recv_bytes(i, "step") for i in range(k)]
+        t2 = clock()
+        if all(m == DONE for m in messages):
+            results = segment.results.copy()  # one copy: the tensors returned view it, not the segment
+            t3 = clock()
+            out = segment.layout.read(results)
+            self._last_obs, self._last_results = None, results
+            self.shared_steps += 1
+        else:
+            results = segment.results.copy() if segment is not None else None
+            replies = [
+                segment.layout.read_worker(results, i) if m == DONE else self._decode(i, "step", m)
+                for i, m in enumerate(messages)
+            ]
+            t3 = clock()
+            self._last_obs = [r[0] for r in replies]
+            out = tuple(_batch([r[p] for r in replies]) for p in range(5))
+        t4 = clock()
+        seconds["send"] += t1 - t0
+        seconds["wait"] += t2 - t1
+        seconds["decode"] += t3 - t2
+        seconds["batch"] += t4 - t3
+        if segment is None and self._use_shared_memory:
+            self._lay_out(replies)
+        return out
 
     def close(self) -> None:
         if self._closed:
