@@ -35,6 +35,7 @@ import warnings
 import weakref
 from collections.abc import Sequence
 from multiprocessing import shared_memory
+from multiprocessing.reduction import ForkingPickler
 
 import numpy as np
 import torch
@@ -56,9 +57,9 @@ SHM_PREFIX = "hand_env_"
 #: the actions, waiting until every worker has answered, decoding the answers (unpickling, or
 #: copying the shared segment), and batching them into (K, ...) tensors.
 PARENT_PARTS = ("send", "wait", "decode", "batch")
-#: Parts each worker times: reading the actions, its env's step, encoding and sending the result,
-#: and idling between its answer and the next command.
-WORKER_PARTS = ("decode", "env_step", "encode", "idle")
+#: Parts each worker times: reading the actions, its env's step, encoding the result (pickling,
+#: or writing its slots), sending the reply, and idling between its reply and the next command.
+WORKER_PARTS = ("decode", "env_step", "encode", "send", "idle")
 
 
 def assign_objects(objects: Sequence[str], num_workers: int) -> list[list[str]]:
@@ -160,11 +161,11 @@ class StepLayout:
         for s in self.sides:
             self.action_offsets[s] = offset
             offset = _aligned(offset + k * action_dim * 4)
+        self.results_offset = offset
         self.shapes = [leaf.shape for leaf in leaves]
         self.dtypes = [leaf.dtype for leaf in leaves]
         self.leaf_nbytes = [leaf.nbytes for leaf in leaves]
         self.batched_shapes = [(k, *s[1:]) if len(s) >= 1 and s[0] == 1 else (k, *s) for s in self.shapes]
-        self.results_offset = offset
         self.offsets = []
         for n in self.leaf_nbytes:
             self.offsets.append(offset)
@@ -173,27 +174,20 @@ class StepLayout:
 
     @classmethod
     def of(cls, results: list, sides: Sequence[str]) -> StepLayout | None:
-        """The layout of K workers' step results, or None where they cannot share one (a leaf that
-        is not a numeric array, or workers whose trees differ)."""
+        """The layout of K workers' step results (numpy trees), or None where they cannot share one
+        (a leaf that is not a numeric array, or workers whose trees differ)."""
         try:
             layout = cls(results[0], sides, len(results))
+            for r in results[1:]:
+                leaves: list = []
+                spec: list = []
+                for p, part in enumerate(r):
+                    _flatten(part, (p,), leaves, spec)
+                if tuple(spec) != layout.spec:
+                    return None
         except _NotShareable:
             return None
-        return layout if all(layout.matches(r) for r in results[1:]) else None
-
-    def matches(self, result: tuple) -> bool:
-        try:
-            leaves, spec = self._leaves(result)
-        except _NotShareable:
-            return False
-        return spec == self.spec
-
-    def _leaves(self, result: tuple) -> tuple[list, tuple]:
-        leaves: list = []
-        spec: list = []
-        for p, part in enumerate(result):
-            _flatten(part, (p,), leaves, spec)
-        return leaves, tuple(spec)
+        return layout
 
     # --------------------------------------------------------------- views of the segment
     def action_views(self, buf) -> dict[str, np.ndarray]:
@@ -204,25 +198,40 @@ class StepLayout:
     def results_view(self, buf) -> np.ndarray:
         return np.ndarray((self.nbytes - self.results_offset,), np.uint8, buffer=buf, offset=self.results_offset)
 
-    def worker_slots(self, buf, i: int) -> list[np.ndarray]:
+    def worker_slots(self, buf, i: int) -> list[torch.Tensor]:
         """Worker i's slot of every leaf, in its own (worker) shape."""
         return [
-            np.ndarray(shape, dtype, buffer=buf, offset=o + i * n)
+            torch.from_numpy(np.ndarray(shape, dtype, buffer=buf, offset=o + i * n))
             for shape, dtype, o, n in zip(self.shapes, self.dtypes, self.offsets, self.leaf_nbytes)
         ]
 
     # --------------------------------------------------------------- worker side
-    def write(self, slots: list[np.ndarray], result: tuple) -> bool:
-        """Copy a worker's result into its slots; False (nothing written) if it does not fit."""
-        try:
-            leaves, spec = self._leaves(result)
-        except _NotShareable:
+    def write(self, slots: list[torch.Tensor], result: tuple) -> bool:
+        """Copy a worker's result (its env's own tensors, arrays or scalars) into its slots; False
+        if it does not fit the layout (another key, shape or dtype), the slots then undefined."""
+        if not isinstance(result, tuple) or len(result) != len(self.skeleton):
             return False
-        if spec != self.spec:
-            return False
-        for slot, leaf in zip(slots, leaves):
-            slot[...] = leaf
-        return True
+        return all(self._write(s, part, slots) for s, part in zip(self.skeleton, result))
+
+    def _write(self, skeleton, tree, slots) -> bool:
+        if isinstance(skeleton, dict):
+            if not isinstance(tree, dict) or tree.keys() != skeleton.keys():
+                return False
+            return all(self._write(sub, tree[key], slots) for key, sub in skeleton.items())
+        j = skeleton.j
+        slot = slots[j]
+        if isinstance(tree, torch.Tensor):
+            if tree.dtype != slot.dtype or tree.shape != slot.shape:
+                return False
+            slot.copy_(tree)
+            return True
+        if isinstance(tree, (np.ndarray, bool, int, float, np.generic)):
+            value = np.asarray(tree)
+            if value.dtype != self.dtypes[j] or value.shape != self.shapes[j]:
+                return False
+            slot.numpy()[...] = value
+            return True
+        return False
 
     # --------------------------------------------------------------- parent side
     def read(self, results: np.ndarray) -> tuple:
@@ -362,28 +371,25 @@ def _worker(index: int, conn, env_id: str, kwargs: dict, seed: int) -> None:
         seconds["idle"] += t1 - t0
         try:
             if message == STEP:
-                actions = segment.read_actions()
-                t2 = clock()
-                out = _to_numpy(env.step(actions))
-                t3 = clock()
-                if segment.layout.write(segment.slots, out):
-                    conn.send_bytes(DONE)
-                else:  # this result does not fit the layout: it goes through the pipe
-                    conn.send(("ok", out))
-                seconds["decode"] += t2 - t1
-                seconds["env_step"] += t3 - t2
-                seconds["encode"] += clock() - t3
-                continue
-            cmd, arg = pickle.loads(message)
+                cmd, actions = "step", segment.read_actions()
+            else:
+                cmd, arg = pickle.loads(message)
+                if cmd == "step":
+                    actions = {s: torch.from_numpy(a) for s, a in arg.items()}
             if cmd == "step":
-                actions = {s: torch.from_numpy(a) for s, a in arg.items()}
                 t2 = clock()
                 out = env.step(actions)
                 t3 = clock()
-                conn.send(("ok", _to_numpy(out)))
+                if message == STEP and segment.layout.write(segment.slots, out):
+                    reply = DONE
+                else:  # the piped step, or a result that does not fit the layout
+                    reply = ForkingPickler.dumps(("ok", _to_numpy(out)))
+                t4 = clock()
+                conn.send_bytes(reply)
                 seconds["decode"] += t2 - t1
                 seconds["env_step"] += t3 - t2
-                seconds["encode"] += clock() - t3
+                seconds["encode"] += t4 - t3
+                seconds["send"] += clock() - t4
             elif cmd == "reset":
                 seed_i, options = arg
                 conn.send(("ok", _to_numpy(env.reset(seed=seed_i, options=options))))
