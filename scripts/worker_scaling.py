@@ -1,8 +1,12 @@
 """Where the time of one batched step through CPU worker processes goes:
-``python scripts/worker_scaling.py [--workers 1 2] [--transport pipe shared] [--steps 300] [overrides]``.
+``python scripts/worker_scaling.py [--workers 1 2] [--transport pipe shared] [--steps 200] [--repeats 3] [overrides]``.
 
 The overrides are the benchmark's (``python -m src.bench``'s config: ``task=``, ``sim.compile=``,
-``bench.hands=[right,left]``, ``bench.object=``, ...). Prints JSON lines, flushed as each finishes:
+``bench.hands=[right,left]``, ``bench.object=``, ...). Every env is built first (all of them see
+the same seed and actions, so the same trajectories), then ``--repeats`` chunks of ``--steps``
+steps are timed, interleaved across the envs so each sees the same shared, noisy machine. One JSON
+line per env gives its fastest chunk (the least disturbed; ``median_steps_per_s`` too), then the
+predictions:
 
 - ``{"measure": "in_process", ...}``: one plain in-process env (``num_envs=1``), the reference:
   its steps/s and the µs of one env step.
@@ -17,12 +21,14 @@ The overrides are the benchmark's (``python -m src.bench``'s config: ``task=``, 
   may lose the core there); ``slowest_busy``: the busiest worker's decode + step + encode + send;
   ``wait_excess`` = wait - slowest_busy: signalling latency, wake-ups and the steps where another
   worker was the slow one.
+  ``cpu_us_*`` are the same parts' CPU time (the thread's own), what each part costs on a core
+  of its own; the wall times also hold the waits for a core shared with the other processes.
 - ``{"measure": "predict", "workers": N, ...}``: what those costs predict for N workers with a core
   each plus one for the parent, stepped in lockstep: a step takes the in-process env step + the
-  worker's own decode/encode/send and the wait_excess (the signals' round trip) of the run with the
-  fewest workers + the parent's send/decode/batch/other, extrapolated linearly in K from the
-  fewest and the most workers measured (K=1 and K=2 by default). It leaves out that the slowest
-  of N jittery workers gets slower as N grows.
+  CPU time of the worker's own decode/encode/send and the wait_excess (the signals' round trip)
+  of the run with the fewest workers + the CPU time of the parent's send/decode/batch,
+  extrapolated linearly in K from the fewest and the most workers measured (K=1 and K=2 by
+  default). It leaves out that the slowest of N jittery workers gets slower as N grows.
 """
 
 from __future__ import annotations
@@ -37,6 +43,8 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 TRANSPORTS = ("pipe", "shared")
+PARENT_PARTS = ("send", "wait", "decode", "batch")  # src.envs.parallel.PARENT_PARTS
+WORKER_BUSY = ("decode", "env_step", "encode", "send")  # src.envs.parallel.WORKER_PARTS less idle
 PREDICT_WORKERS = (1, 2, 4, 8, 16)
 
 
@@ -44,13 +52,14 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2], help="worker counts K to measure")
     parser.add_argument("--transport", nargs="+", default=list(TRANSPORTS), choices=TRANSPORTS)
-    parser.add_argument("--steps", type=int, default=300, help="timed batched steps per run")
+    parser.add_argument("--steps", type=int, default=200, help="batched steps per timed chunk")
+    parser.add_argument("--repeats", type=int, default=3, help="timed chunks per env, interleaved across envs")
     parser.add_argument("overrides", nargs="*", help="overrides of the bench config (python -m src.bench's)")
     args = parser.parse_args(argv)
     if any(k < 1 for k in args.workers):
         parser.error(f"--workers must be >= 1, got {args.workers}")
-    if args.steps < 1:
-        parser.error(f"--steps must be >= 1, got {args.steps}")
+    if args.steps < 1 or args.repeats < 1:
+        parser.error(f"--steps and --repeats must be >= 1, got {args.steps} and {args.repeats}")
     return args
 
 
@@ -65,78 +74,93 @@ def random_actions(sides, k: int, steps: int, seed: int) -> list[dict]:
     return [{s: torch.randn(k, 51, generator=gen) for s in sides} for _ in range(steps)]
 
 
-def time_in_process(cfg, kwargs: dict, steps: int, seed: int) -> dict:
-    import gymnasium as gym
+class InProcess:
+    """One plain env; ``chunk()`` times ``steps`` steps of it."""
 
-    env = gym.make(str(cfg.task.env_id), **{**kwargs, "num_envs": 1}).unwrapped
-    try:
-        env.reset(seed=seed)
-        actions = random_actions(env.sides, 1, steps + 1, seed)
-        env.step(actions[0])  # warm-up
+    def __init__(self, cfg, kwargs: dict, steps: int, seed: int):
+        import gymnasium as gym
+
+        self.env = gym.make(str(cfg.task.env_id), **{**kwargs, "num_envs": 1}).unwrapped
+        self.env.reset(seed=seed)
+        self.actions = random_actions(self.env.sides, 1, steps, seed)
+        self.env.step(self.actions[0])  # warm-up
+
+    def chunk(self) -> dict:
         t0 = time.perf_counter()
-        for a in actions[1:]:
+        for a in self.actions:
+            self.env.step(a)
+        wall = time.perf_counter() - t0
+        steps = len(self.actions)
+        return {"measure": "in_process", "workers": 0, "steps_per_s": steps / wall, "us_env_step": wall / steps * 1e6}
+
+    def close(self) -> None:
+        self.env.close()
+
+
+class Workers:
+    """K worker processes on one transport; ``chunk()`` times ``steps`` batched steps and splits
+    them into the parent's and the workers' parts."""
+
+    def __init__(self, cfg, kwargs: dict, k: int, transport: str, steps: int, seed: int):
+        from src.envs.parallel import ParallelHandObjectEnv
+
+        self.k, self.transport = k, transport
+        self.env = ParallelHandObjectEnv(
+            str(cfg.task.env_id),
+            kwargs,
+            k,
+            seed=seed,
+            start_method=cfg.sim.start_method,
+            shared_memory=transport == "shared",
+        )
+        self.env.reset(seed=seed)
+        self.actions = random_actions(self.env.sides, k, steps, seed)
+        self.env.step(self.actions[0])  # warm-up; the shared path lays out its segment here
+
+    def chunk(self) -> dict:
+        env, k, steps = self.env, self.k, len(self.actions)
+        parent0, workers0, shared0 = env.pipe_seconds, env.worker_seconds, env.shared_steps
+        t0 = time.perf_counter()
+        for a in self.actions:
             env.step(a)
         wall = time.perf_counter() - t0
-    finally:
-        env.close()
-    return {"measure": "in_process", "workers": 0, "steps_per_s": steps / wall, "us_env_step": wall / steps * 1e6}
-
-
-def time_workers(cfg, kwargs: dict, k: int, transport: str, steps: int, seed: int) -> dict:
-    from src.envs.parallel import ParallelHandObjectEnv
-
-    env = ParallelHandObjectEnv(
-        str(cfg.task.env_id),
-        kwargs,
-        k,
-        seed=seed,
-        start_method=cfg.sim.start_method,
-        shared_memory=transport == "shared",
-    )
-    try:
-        env.reset(seed=seed)
-        actions = random_actions(env.sides, k, steps + 1, seed)
-        env.step(actions[0])  # warm-up; the shared path lays out its segment here
-        parent0, workers0 = dict(env.pipe_seconds), env.worker_seconds
-        shared0 = env.shared_steps
-        t0 = time.perf_counter()
-        for a in actions[1:]:
-            env.step(a)
-        wall = time.perf_counter() - t0
-        parent = {p: (env.pipe_seconds[p] - parent0[p]) / steps * 1e6 for p in parent0}
-        workers = [{p: (w[p] - w0[p]) / steps * 1e6 for p in w} for w, w0 in zip(env.worker_seconds, workers0)]
+        parent = {p: (v - parent0[p]) / steps * 1e6 for p, v in env.pipe_seconds.items()}
+        workers = [{p: (v - w0[p]) / steps * 1e6 for p, v in w.items()} for w, w0 in zip(env.worker_seconds, workers0)]
         through_shared = env.shared_steps - shared0
-    finally:
-        env.close()
-    if transport == "shared" and through_shared != steps:
-        raise RuntimeError(f"only {through_shared} of {steps} steps went through shared memory")
-    busy = [w["decode"] + w["env_step"] + w["encode"] + w["send"] for w in workers]
-    row = {"measure": "workers", "workers": k, "transport": transport, "steps_per_s": k * steps / wall}
-    row["us_step"] = wall / steps * 1e6
-    row.update({f"us_{p}": v for p, v in parent.items()})
-    row["us_parent_other"] = row["us_step"] - sum(parent.values())
-    for p in ("decode", "env_step", "encode", "send"):
-        row[f"us_worker_{p}"] = sum(w[p] for w in workers) / k
-    row["us_slowest_busy"] = max(busy)
-    row["us_wait_excess"] = parent["wait"] - max(busy)
-    return row
+        if self.transport == "shared" and through_shared != steps:
+            raise RuntimeError(f"only {through_shared} of {steps} steps went through shared memory")
+        busy = [sum(w[p] for p in WORKER_BUSY) for w in workers]
+        row = {"measure": "workers", "workers": k, "transport": self.transport, "steps_per_s": k * steps / wall}
+        row["us_step"] = wall / steps * 1e6
+        for p in PARENT_PARTS:
+            row[f"us_{p}"], row[f"cpu_us_{p}"] = parent[p], parent[f"cpu_{p}"]
+        row["us_parent_other"] = row["us_step"] - sum(parent[p] for p in PARENT_PARTS)
+        for p in WORKER_BUSY:  # the mean over workers
+            row[f"us_worker_{p}"] = sum(w[p] for w in workers) / k
+            row[f"cpu_us_worker_{p}"] = sum(w[f"cpu_{p}"] for w in workers) / k
+        row["us_slowest_busy"] = max(busy)
+        row["us_wait_excess"] = parent["wait"] - max(busy)
+        return row
+
+    def close(self) -> None:
+        self.env.close()
 
 
 def predictions(in_process: dict, rows: list[dict]) -> list[dict]:
-    """N workers on N + 1 cores, per transport: N / (in-process env step + worker I/O + signal
-    round trip + parent(N)) steps per second."""
+    """N workers on N + 1 cores, per transport, from the CPU costs of the parts (what each costs
+    on a core of its own): N / (in-process env step + the worker's decode/encode/send + the
+    signals' round trip + the parent's send/decode/batch at N) steps per second."""
     out = []
     for transport in sorted({r["transport"] for r in rows}):
         runs = sorted((r for r in rows if r["transport"] == transport), key=lambda r: r["workers"])
-        parent = [(r["workers"], r["us_send"] + r["us_decode"] + r["us_batch"] + r["us_parent_other"]) for r in runs]
+        parent = [(r["workers"], sum(r[f"cpu_us_{p}"] for p in ("send", "decode", "batch"))) for r in runs]
         (k0, p0), (k1, p1) = parent[0], parent[-1]
-        slope = (p1 - p0) / (k1 - k0) if k1 != k0 else 0.0
-        # The fewest workers share the fewest cores: their worker-side costs are the least inflated.
-        fewest = runs[0]
-        worker_io = fewest["us_worker_decode"] + fewest["us_worker_encode"] + fewest["us_worker_send"]
+        slope = max((p1 - p0) / (k1 - k0), 0.0) if k1 != k0 else 0.0  # noise can make it negative
+        fewest = runs[0]  # the fewest workers share the fewest cores
+        worker_io = sum(fewest[f"cpu_us_worker_{p}"] for p in ("decode", "encode", "send"))
         latency = max(fewest["us_wait_excess"], 0.0)
         for n in PREDICT_WORKERS:
-            parent_us = max(p0 + slope * (n - k0), 0.0)
+            parent_us = p0 + slope * (n - k0)
             step_us = in_process["us_env_step"] + worker_io + latency + parent_us
             out.append(
                 {
@@ -167,16 +191,30 @@ def main(argv: list[str] | None = None) -> list[dict]:
     kwargs = {**gym_kwargs(cfg, hands, fix_base=bool(cfg.bench.fix_base)), "objects": objects}
     seed = int(cfg.seed)
     context = {"task": str(cfg.task.name), "hands": hands, "object": "+".join(objects), "steps": args.steps}
-    lines = [time_in_process(cfg, kwargs, args.steps, seed)]
-    emit({**lines[0], **context})
-    rows = []
-    for k in args.workers:
-        for transport in args.transport:
-            rows.append(time_workers(cfg, kwargs, k, transport, args.steps, seed))
-            emit({**rows[-1], **context})
-    for line in predictions(lines[0], rows):
+    # Every env is built first and their chunks interleave, so each sees the same (shared, noisy)
+    # machine; the fastest of each env's chunks is the one reported (the least disturbed).
+    runs = []
+    try:
+        runs.append(InProcess(cfg, kwargs, args.steps, seed))
+        for k in args.workers:
+            for transport in args.transport:
+                runs.append(Workers(cfg, kwargs, k, transport, args.steps, seed))
+        chunks: list[list[dict]] = [[] for _ in runs]
+        for _ in range(args.repeats):
+            for run, done in zip(runs, chunks):
+                done.append(run.chunk())
+    finally:
+        for run in runs:
+            run.close()
+    best = []
+    for done in chunks:
+        fastest = max(done, key=lambda c: c["steps_per_s"])
+        rates = sorted(c["steps_per_s"] for c in done)
+        best.append({**fastest, "median_steps_per_s": rates[len(rates) // 2], "chunks": len(done)})
+        emit({**best[-1], **context})
+    for line in predictions(best[0], best[1:]):
         emit({**line, **context})
-    return lines + rows
+    return best
 
 
 if __name__ == "__main__":

@@ -104,8 +104,9 @@ def test_pipe_transport_keeps_every_step_off_shared_memory():
             _, reward, *_ = env.step({"right": torch.zeros(1, 51)})
         assert env.shared_steps == 0 and env.shared_memory_name is None and our_segments() == []
         assert reward.shape == (1,)
-        assert set(env.worker_seconds[0]) == {"decode", "env_step", "encode", "send", "idle"}
-        assert env.pipe_seconds["wait"] > 0
+        parts = {"decode", "env_step", "encode", "send", "idle"}
+        assert set(env.worker_seconds[0]) == parts | {f"cpu_{p}" for p in parts}
+        assert env.worker_seconds[0]["cpu_env_step"] > 0 and env.pipe_seconds["wait"] > 0
 
 
 def worker_result(i: int, extra_dim: int = 4) -> tuple:

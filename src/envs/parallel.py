@@ -62,6 +62,30 @@ PARENT_PARTS = ("send", "wait", "decode", "batch")
 WORKER_PARTS = ("decode", "env_step", "encode", "send", "idle")
 
 
+class PartTimer:
+    """Wall and CPU (this thread's) seconds per part of a repeated sequence, summed: ``start()``,
+    then ``mark(part)`` at the end of each part. CPU time is what a part costs on a core of its
+    own; wall time also holds the waits for a core shared with other processes."""
+
+    def __init__(self, parts: Sequence[str]):
+        self.wall = dict.fromkeys(parts, 0.0)
+        self.cpu = dict.fromkeys(parts, 0.0)
+        self._wall = self._cpu = 0.0
+
+    def start(self) -> None:
+        self._wall, self._cpu = time.perf_counter(), time.thread_time()
+
+    def mark(self, part: str) -> None:
+        wall, cpu = time.perf_counter(), time.thread_time()
+        self.wall[part] += wall - self._wall
+        self.cpu[part] += cpu - self._cpu
+        self._wall, self._cpu = wall, cpu
+
+    def totals(self) -> dict[str, float]:
+        """{part: wall seconds, "cpu_<part>": CPU seconds}."""
+        return {**self.wall, **{f"cpu_{k}": v for k, v in self.cpu.items()}}
+
+
 def assign_objects(objects: Sequence[str], num_workers: int) -> list[list[str]]:
     """Round-robin: worker i gets objects[i], objects[i + K], ...; with fewer objects than workers,
     objects[i % len(objects)], so every object is simulated and no worker idles."""
@@ -164,6 +188,7 @@ class StepLayout:
         self.results_offset = offset
         self.shapes = [leaf.shape for leaf in leaves]
         self.dtypes = [leaf.dtype for leaf in leaves]
+        self._torch_dtypes = [torch.from_numpy(np.empty(0, d)).dtype for d in self.dtypes]
         self.leaf_nbytes = [leaf.nbytes for leaf in leaves]
         self.batched_shapes = [(k, *s[1:]) if len(s) >= 1 and s[0] == 1 else (k, *s) for s in self.shapes]
         self.offsets = []
@@ -171,6 +196,11 @@ class StepLayout:
             self.offsets.append(offset)
             offset = _aligned(offset + k * n)
         self.nbytes = max(offset, 1)
+        # np.ndarray(shape, dtype, buffer, offset) of each batched leaf, within the result bytes
+        self._batched_views = [
+            (shape, dtype, o - self.results_offset)
+            for shape, dtype, o in zip(self.batched_shapes, self.dtypes, self.offsets)
+        ]
 
     @classmethod
     def of(cls, results: list, sides: Sequence[str]) -> StepLayout | None:
@@ -208,28 +238,42 @@ class StepLayout:
     # --------------------------------------------------------------- worker side
     def write(self, slots: list[torch.Tensor], result: tuple) -> bool:
         """Copy a worker's result (its env's own tensors, arrays or scalars) into its slots; False
-        if it does not fit the layout (another key, shape or dtype), the slots then undefined."""
+        (nothing written) if it does not fit the layout: another key, shape or dtype."""
         if not isinstance(result, tuple) or len(result) != len(self.skeleton):
             return False
-        return all(self._write(s, part, slots) for s, part in zip(self.skeleton, result))
+        tensors: tuple[list, list] = ([], [])
+        arrays: list = []
+        for skeleton, part in zip(self.skeleton, result):
+            if not self._collect(skeleton, part, slots, tensors, arrays):
+                return False
+        if tensors[0]:
+            torch._foreach_copy_(*tensors)  # one dispatch for all tensor leaves (~45 per hand)
+        for slot, value in arrays:
+            slot.numpy()[...] = value
+        return True
 
-    def _write(self, skeleton, tree, slots) -> bool:
+    def _collect(self, skeleton, tree, slots, tensors, arrays) -> bool:
+        """Pair each leaf of ``tree`` with its slot (tensors apart from arrays); False if the tree
+        does not fit the skeleton. Runs every step (~1 µs per leaf): loops, no generators."""
         if isinstance(skeleton, dict):
             if not isinstance(tree, dict) or tree.keys() != skeleton.keys():
                 return False
-            return all(self._write(sub, tree[key], slots) for key, sub in skeleton.items())
+            for key, sub in skeleton.items():
+                if not self._collect(sub, tree[key], slots, tensors, arrays):
+                    return False
+            return True
         j = skeleton.j
-        slot = slots[j]
         if isinstance(tree, torch.Tensor):
-            if tree.dtype != slot.dtype or tree.shape != slot.shape:
+            if tree.dtype != self._torch_dtypes[j] or tree.shape != self.shapes[j]:
                 return False
-            slot.copy_(tree)
+            tensors[0].append(slots[j])
+            tensors[1].append(tree)
             return True
         if isinstance(tree, (np.ndarray, bool, int, float, np.generic)):
             value = np.asarray(tree)
             if value.dtype != self.dtypes[j] or value.shape != self.shapes[j]:
                 return False
-            slot.numpy()[...] = value
+            arrays.append((slots[j], value))
             return True
         return False
 
@@ -237,11 +281,8 @@ class StepLayout:
     def read(self, results: np.ndarray) -> tuple:
         """The batched (obs, reward, terminated, truncated, info) as tensors over ``results``, a
         private copy of the segment's result bytes (so nothing aliases the shared segment)."""
-        base = self.results_offset
-        arrays = [
-            torch.from_numpy(results[o - base : o - base + self.num_workers * n].view(dtype).reshape(shape))
-            for o, n, dtype, shape in zip(self.offsets, self.leaf_nbytes, self.dtypes, self.batched_shapes)
-        ]
+        from_numpy, ndarray = torch.from_numpy, np.ndarray
+        arrays = [from_numpy(ndarray(shape, dtype, results, o)) for shape, dtype, o in self._batched_views]
         return _fill(self.skeleton, arrays)
 
     def read_worker(self, results: np.ndarray, i: int) -> tuple:
@@ -359,16 +400,14 @@ def _worker(index: int, conn, env_id: str, kwargs: dict, seed: int) -> None:
         conn.close()
         return
     segment: _WorkerSegment | None = None
-    seconds = dict.fromkeys(WORKER_PARTS, 0.0)
-    clock = time.perf_counter
+    timer = PartTimer(WORKER_PARTS)
     while True:
-        t0 = clock()
+        timer.start()
         try:
             message = conn.recv_bytes()
         except (EOFError, OSError, KeyboardInterrupt):
             break  # the parent is gone
-        t1 = clock()
-        seconds["idle"] += t1 - t0
+        timer.mark("idle")
         try:
             if message == STEP:
                 cmd, actions = "step", segment.read_actions()
@@ -377,19 +416,16 @@ def _worker(index: int, conn, env_id: str, kwargs: dict, seed: int) -> None:
                 if cmd == "step":
                     actions = {s: torch.from_numpy(a) for s, a in arg.items()}
             if cmd == "step":
-                t2 = clock()
+                timer.mark("decode")
                 out = env.step(actions)
-                t3 = clock()
+                timer.mark("env_step")
                 if message == STEP and segment.layout.write(segment.slots, out):
                     reply = DONE
                 else:  # the piped step, or a result that does not fit the layout
                     reply = ForkingPickler.dumps(("ok", _to_numpy(out)))
-                t4 = clock()
+                timer.mark("encode")
                 conn.send_bytes(reply)
-                seconds["decode"] += t2 - t1
-                seconds["env_step"] += t3 - t2
-                seconds["encode"] += t4 - t3
-                seconds["send"] += clock() - t4
+                timer.mark("send")
             elif cmd == "reset":
                 seed_i, options = arg
                 conn.send(("ok", _to_numpy(env.reset(seed=seed_i, options=options))))
@@ -403,7 +439,7 @@ def _worker(index: int, conn, env_id: str, kwargs: dict, seed: int) -> None:
             elif cmd == "get_attr":
                 conn.send(("ok", _to_numpy(getattr(env, arg))))
             elif cmd == "seconds":
-                conn.send(("ok", dict(seconds)))
+                conn.send(("ok", timer.totals()))
             elif cmd == "close":
                 break
             else:
@@ -458,7 +494,7 @@ class ParallelHandObjectEnv:
     /dev/shm is unusable; a segment that cannot be created falls back to it with a warning).
 
     Results are fresh tensors each step (copied out of the shared segment), so callers may keep
-    them across steps. ``pipe_seconds`` (parent) and :attr:`worker_seconds` time the parts of a
+    them across steps. :attr:`pipe_seconds` (parent) and :attr:`worker_seconds` time the parts of a
     step (:data:`PARENT_PARTS`, :data:`WORKER_PARTS`); ``shared_steps`` counts the steps whose
     results came through shared memory.
     """
@@ -500,7 +536,7 @@ class ParallelHandObjectEnv:
         self._segments: list[_Segment] = []  # the shared segment, once the first step has laid it out
         self._closed = False
         self._use_shared_memory = bool(shared_memory)
-        self.pipe_seconds = dict.fromkeys(PARENT_PARTS, 0.0)
+        self._timer = PartTimer(PARENT_PARTS)
         self.shared_steps = 0
         # Holds the lists, not self, so a forgotten env is still shut down when collected.
         self._finalizer = weakref.finalize(self, _shutdown, self._procs, self._conns, self._segments)
@@ -606,8 +642,15 @@ class ParallelHandObjectEnv:
         return self._broadcast("get_attr", [name] * self.num_workers, idx)
 
     @property
+    def pipe_seconds(self) -> dict[str, float]:
+        """The parent's wall and CPU seconds in the parts of its steps (:data:`PARENT_PARTS`;
+        ``cpu_<part>`` for CPU), summed over steps."""
+        return self._timer.totals()
+
+    @property
     def worker_seconds(self) -> list[dict[str, float]]:
-        """Each worker's time in the parts of its steps (:data:`WORKER_PARTS`), summed over steps."""
+        """Each worker's wall and CPU seconds in the parts of its steps (:data:`WORKER_PARTS`;
+        ``cpu_<part>`` for CPU), summed over steps."""
         idx = range(self.num_workers)
         return self._broadcast("seconds", [None] * self.num_workers, idx)
 
@@ -685,8 +728,8 @@ class ParallelHandObjectEnv:
     def step(self, actions):
         """actions: {side: (K, 51)} (or one (K, 51·H) tensor in ``sides`` order) -> batched
         (obs, reward, terminated, truncated, info)."""
-        clock, seconds = time.perf_counter, self.pipe_seconds
-        t0 = clock()
+        timer = self._timer
+        timer.start()
         if not isinstance(actions, dict):
             flat = np.asarray(_to_numpy(actions), dtype=np.float32).reshape(self.num_workers, -1)
             actions = {s: flat[:, 51 * j : 51 * (j + 1)] for j, s in enumerate(self.sides)}
@@ -705,12 +748,12 @@ class ParallelHandObjectEnv:
         else:  # the first step, the pipe path, or actions the workers must reject themselves
             for i in range(k):
                 self._send(i, "step", {s: a[i : i + 1] for s, a in arrays.items()})
-        t1 = clock()
+        timer.mark("send")
         messages = [self._recv_bytes(i, "step") for i in range(k)]
-        t2 = clock()
+        timer.mark("wait")
         if all(m == DONE for m in messages):
             results = segment.results.copy()  # one copy: the tensors returned view it, not the segment
-            t3 = clock()
+            timer.mark("decode")
             out = segment.layout.read(results)
             self._last_obs, self._last_results = None, results
             self.shared_steps += 1
@@ -720,14 +763,10 @@ class ParallelHandObjectEnv:
                 segment.layout.read_worker(results, i) if m == DONE else self._decode(i, "step", m)
                 for i, m in enumerate(messages)
             ]
-            t3 = clock()
+            timer.mark("decode")
             self._last_obs = [r[0] for r in replies]
             out = tuple(_batch([r[p] for r in replies]) for p in range(5))
-        t4 = clock()
-        seconds["send"] += t1 - t0
-        seconds["wait"] += t2 - t1
-        seconds["decode"] += t3 - t2
-        seconds["batch"] += t4 - t3
+        timer.mark("batch")
         if segment is None and self._use_shared_memory:
             self._lay_out(replies)
         return out
