@@ -23,12 +23,15 @@ predictions:
   worker was the slow one.
   ``cpu_us_*`` are the same parts' CPU time (the thread's own), what each part costs on a core
   of its own; the wall times also hold the waits for a core shared with the other processes.
+- ``{"measure": "round_trip", ...}``: one byte to an idle process and back through a pipe (what a
+  step signal and its answer cost beyond the work, with cores to spare).
 - ``{"measure": "predict", "workers": N, ...}``: what those costs predict for N workers with a core
-  each plus one for the parent, stepped in lockstep: a step takes the in-process env step + the
-  CPU time of the worker's own decode/encode/send and the wait_excess (the signals' round trip)
-  of the run with the fewest workers + the CPU time of the parent's send/decode/batch,
-  extrapolated linearly in K from the fewest and the most workers measured (K=1 and K=2 by
-  default). It leaves out that the slowest of N jittery workers gets slower as N grows.
+  each plus one for the parent, stepped in lockstep: a step takes the CPU time of the worker's env
+  step and of its decode/encode/send (the run with the fewest workers) + the round trip + the CPU
+  time of the parent's send/decode/batch, extrapolated linearly in K from the fewest and the most
+  workers measured (K=1 and K=2 by default); ``speedup_vs_one_env`` = N × env step / that. It
+  leaves out that the slowest of N jittery workers gets slower as N grows, and the policy's own
+  time per step in training.
 """
 
 from __future__ import annotations
@@ -72,6 +75,38 @@ def random_actions(sides, k: int, steps: int, seed: int) -> list[dict]:
 
     gen = torch.Generator().manual_seed(seed)
     return [{s: torch.randn(k, 51, generator=gen) for s in sides} for _ in range(steps)]
+
+
+def _echo(conn) -> None:
+    while True:
+        try:
+            conn.send_bytes(conn.recv_bytes())
+        except EOFError:
+            return
+
+
+def signal_round_trip_us(start_method: str | None, trips: int = 2000) -> float:
+    """One byte to an idle process and back, as a step signal and its answer travel (median µs of
+    chunks of 100): the latency a lockstep step pays on top of the work, with cores to spare."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context(start_method or ("forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"))
+    parent, child = ctx.Pipe()
+    proc = ctx.Process(target=_echo, args=(child,), daemon=True)
+    proc.start()
+    child.close()
+    try:
+        chunks = []
+        for _ in range(trips // 100):
+            t0 = time.perf_counter()
+            for _ in range(100):
+                parent.send_bytes(b"s")
+                parent.recv_bytes()
+            chunks.append((time.perf_counter() - t0) / 100 * 1e6)
+    finally:
+        parent.close()
+        proc.join(5.0)
+    return sorted(chunks)[len(chunks) // 2]
 
 
 class InProcess:
@@ -146,33 +181,34 @@ class Workers:
         self.env.close()
 
 
-def predictions(in_process: dict, rows: list[dict]) -> list[dict]:
-    """N workers on N + 1 cores, per transport, from the CPU costs of the parts (what each costs
-    on a core of its own): N / (in-process env step + the worker's decode/encode/send + the
-    signals' round trip + the parent's send/decode/batch at N) steps per second."""
+def predictions(rows: list[dict], round_trip_us: float) -> list[dict]:
+    """N workers on N + 1 cores, per transport, from the CPU time of each part (what it costs on a
+    core of its own): a lockstep step takes the worker's env step + its decode/encode/send (the run
+    with the fewest workers: the least core sharing) + one signal round trip + the parent's
+    send/decode/batch at N (linear in K through the fewest and the most workers measured)."""
     out = []
     for transport in sorted({r["transport"] for r in rows}):
         runs = sorted((r for r in rows if r["transport"] == transport), key=lambda r: r["workers"])
         parent = [(r["workers"], sum(r[f"cpu_us_{p}"] for p in ("send", "decode", "batch"))) for r in runs]
         (k0, p0), (k1, p1) = parent[0], parent[-1]
         slope = max((p1 - p0) / (k1 - k0), 0.0) if k1 != k0 else 0.0  # noise can make it negative
-        fewest = runs[0]  # the fewest workers share the fewest cores
+        fewest = runs[0]
+        env_step = fewest["cpu_us_worker_env_step"]
         worker_io = sum(fewest[f"cpu_us_worker_{p}"] for p in ("decode", "encode", "send"))
-        latency = max(fewest["us_wait_excess"], 0.0)
         for n in PREDICT_WORKERS:
             parent_us = p0 + slope * (n - k0)
-            step_us = in_process["us_env_step"] + worker_io + latency + parent_us
+            step_us = env_step + worker_io + round_trip_us + parent_us
             out.append(
                 {
                     "measure": "predict",
                     "workers": n,
                     "transport": transport,
                     "steps_per_s": n / step_us * 1e6,
-                    "speedup_vs_in_process": n / step_us * 1e6 / in_process["steps_per_s"],
+                    "speedup_vs_one_env": n * env_step / step_us,  # one env alone: env_step per step
                     "us_step": step_us,
-                    "us_env_step": in_process["us_env_step"],
+                    "us_env_step": env_step,
                     "us_worker_io": worker_io,
-                    "us_latency": latency,
+                    "us_round_trip": round_trip_us,
                     "us_parent": parent_us,
                 }
             )
@@ -212,7 +248,9 @@ def main(argv: list[str] | None = None) -> list[dict]:
         rates = sorted(c["steps_per_s"] for c in done)
         best.append({**fastest, "median_steps_per_s": rates[len(rates) // 2], "chunks": len(done)})
         emit({**best[-1], **context})
-    for line in predictions(best[0], best[1:]):
+    round_trip = signal_round_trip_us(cfg.sim.start_method)
+    emit({"measure": "round_trip", "us_round_trip": round_trip})
+    for line in predictions(best[1:], round_trip):
         emit({**line, **context})
     return best
 

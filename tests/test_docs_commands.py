@@ -134,6 +134,12 @@ def test_a_documented_command_works_as_written(page, command, tmp_path, monkeypa
             if command[1] in HYDRA_APPS:  # each composes as the page's own commands do
                 compose_command(command[1], [a for a in command[2:] if not a.startswith("hydra.")])
         assert (REPO / "docs" / "data" / "table4" / "table.md").is_file()
+    elif module == "scripts/worker_scaling.py":
+        spec = importlib.util.spec_from_file_location("worker_scaling", REPO / module)
+        script = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(script)
+        parsed = script.parse_args(args)  # parses; its overrides compose as the benchmark's do
+        assert compose("bench", parsed.overrides) is not None
     elif module == "scripts/config_reference.py":
         spec = importlib.util.spec_from_file_location("config_reference", REPO / module)
         script = importlib.util.module_from_spec(spec)
