@@ -18,8 +18,9 @@ then on the parent writes the actions there and sends each worker one byte; the 
 writes its result into its slots and answers one byte. The parent copies the segment once and
 returns views of that copy, so a step's results never change when the next step runs. Resets,
 attribute reads and anything that does not fit the layout (actions of another shape, a result with
-another key) keep the pickled path. Pickling a one-hand result tree costs ~220 µs for a round trip
-(~3.8 kB, 45 arrays); the shared-memory path copies the same bytes with no serialisation.
+another key) keep the pickled path. Per one-hand step this cuts the plumbing's CPU time from
+~1.4 ms to ~0.55 ms (docs/results.md, "Worker processes"). close() and a failed or dead worker
+unlink the segment; if the parent itself is killed, multiprocessing's resource tracker does.
 """
 
 from __future__ import annotations
