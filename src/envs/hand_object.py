@@ -42,6 +42,7 @@ from src.assets.registry import object_asset
 from src.config.env import env_config
 from src.envs.agents import OPEN_HAND_URDF, HandGains, make_hand_agent
 from src.envs.cameras import CameraMixin, render_backend_for
+from src.envs.compiled import CompiledOrEager
 from src.envs.contract import GymContract
 from src.envs.episodes import EpisodeTensors, approach_pose, pose_from_vector, target_base_pose
 from src.envs.gpu import apply_drive_targets, clear_sim_state, gpu_memory_config
@@ -250,14 +251,9 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
             None if synthesis.schedule == "ramp" else max(1, round(synthesis.duration * self.control_freq)),
             cfg.hand.wrist_action_frame,
         )
-        self._step_fn = self.step_math
-        if cfg.sim.compile:
-            # On CPU the kernels are cheap and the Python wrapper around them is not (a hundred
-            # buffer views per call): a C++ wrapper halves the call (190 -> 110 us on one env).
-            # The action math is a few ops: compiled, it measured no faster than eager. Static
-            # shapes: num_envs is fixed for the env's life, partial resets only write into tensors.
-            options = {} if self.gpu_sim_enabled else {"cpp_wrapper": True}
-            self._step_fn = torch.compile(self.step_math, dynamic=False, fullgraph=True, options=options)
+        # sim.compile: one fused kernel where a compiler is found, else eager (src.envs.compiled).
+        # The action math is a few ops: compiled, it measured no faster than eager.
+        self._step_fn = CompiledOrEager(self.step_math, self.gpu_sim_enabled) if cfg.sim.compile else self.step_math
         self._step_out: dict | None = None
 
     def _hand_geometry(self, side: str):
