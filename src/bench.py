@@ -43,7 +43,7 @@ from pathlib import Path
 
 import torch
 from hydra.core.hydra_config import HydraConfig
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from src.cli import hydra_app
 from src.config.schema import BENCH_MEASURES as MEASURES
@@ -195,6 +195,9 @@ def run_benchmark(cfg: DictConfig, num_envs: int | None = None, emit=None) -> di
     seed, steps = int(cfg.seed), int(cfg.bench.steps)
     if torch.cuda.is_available():
         torch.cuda.reset_peak_memory_stats()
+    # The steady state of a long run: the step math compiled from the first step (sim.compile), so
+    # the first reset includes the compile (seconds; more on a cold cache).
+    cfg = OmegaConf.merge(cfg, {"sim": {"compile_after_steps": 0}})
     t0 = time.perf_counter()
     env = make_batched_env(cfg, hands, fix_base=bool(cfg.bench.fix_base), seed=seed, **overrides)
     build_s = time.perf_counter() - t0
@@ -227,6 +230,9 @@ def run_benchmark(cfg: DictConfig, num_envs: int | None = None, emit=None) -> di
         t0 = time.perf_counter()
         env.reset(seed=seed)
         done("first_reset", {"first_reset_s": round(time.perf_counter() - t0, 3)})
+        step_fn = getattr(env, "_step_fn", None)  # in-process envs: did the step math compile?
+        if getattr(step_fn, "fallback_reason", None):
+            result["compile_fallback"] = step_fn.fallback_reason
         if "env" in measures:
             done("env", measure_env(env, steps, int(cfg.bench.repeats), seed))
         if "physx" in measures:

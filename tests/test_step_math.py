@@ -53,17 +53,67 @@ def test_every_reward_term_is_logged_per_hand_and_sums_to_the_hand_reward():
     torch.testing.assert_close(reward, hand_reward["right"])
 
 
+TASK_IDS = {"articulate": "ArtiGrasp-Articulate-v1", "grasp": "ArtiGrasp-Grasp-v1", "dynamic": "ArtiGrasp-Dynamic-v1"}
+
+
 @pytest.mark.slow
-def test_compiled_step_math_matches_eager():
-    """sim.compile=true (torch.compile of the step and action math) changes speed, not results."""
-    eager, compiled = make(), make(compile_step_math=True)
-    a, b = rollout(eager), rollout(compiled)
+@pytest.mark.parametrize("task", sorted(TASK_IDS))
+@pytest.mark.parametrize("hands", [("right",), ("right", "left")], ids=["one_hand", "two_hands"])
+def test_compiled_step_math_matches_eager(task, hands):
+    """sim.compile (the default: torch.compile of the step math) changes speed, not results: the same
+    random steps give the same observations, rewards, reward terms and success, on every task."""
+
+    def make_task(compiled):
+        return gym.make(
+            TASK_IDS[task],
+            num_envs=1,
+            hands=hands,
+            objects=("box",),
+            fix_base=task == "articulate",
+            cfg={"sim": {"compile": compiled, "compile_after_steps": 0}},
+        ).unwrapped
+
+    eager, compiled = make_task(False), make_task(True)
+    assert compiled._step_fn.compiled, compiled._step_fn.fallback_reason
+    a, b = rollout(eager, steps=40), rollout(compiled, steps=40)
+    assert compiled._step_fn.compiled, compiled._step_fn.fallback_reason  # no fallback on the way
     eager.close()
     compiled.close()
     for (obs_a, r_a, hr_a, terms_a, suc_a), (obs_b, r_b, hr_b, terms_b, suc_b) in zip(a, b):
-        for side in ("right", "left"):
+        for side in hands:
             torch.testing.assert_close(obs_b[side], obs_a[side], atol=1e-4, rtol=1e-4)
             torch.testing.assert_close(hr_b[side], hr_a[side], atol=1e-4, rtol=1e-4)
             assert terms_b[side].keys() == terms_a[side].keys()
+            for name in terms_a[side]:
+                torch.testing.assert_close(terms_b[side][name], terms_a[side][name], atol=1e-4, rtol=1e-4)
         torch.testing.assert_close(r_b, r_a, atol=1e-4, rtol=1e-4)
         assert torch.equal(suc_a, suc_b)
+
+
+def test_step_math_compiles_after_the_configured_steps_and_falls_back_to_eager(monkeypatch):
+    """compile_after_steps keeps short runs eager; a compiler error means eager for good, not a crash."""
+    from src.envs import compiled as compiled_mod
+
+    calls = []
+
+    def math(x):
+        calls.append("eager")
+        return x + 1
+
+    def broken_compile(fn, **kwargs):
+        def run(*args):
+            raise RuntimeError("InvalidCxxCompiler: no working C++ compiler found\nmore detail")
+
+        return run
+
+    monkeypatch.setattr(compiled_mod.torch, "compile", broken_compile)
+    monkeypatch.setattr(compiled_mod, "cpp_compiler", lambda: "g++")
+    fn = compiled_mod.CompiledOrEager(math, gpu=False, after=2)
+    assert [fn(torch.tensor(1.0)) for _ in range(4)] == [2.0] * 4
+    assert calls == ["eager"] * 4  # two before compiling, then the failed compile's eager rerun, then eager
+    assert not fn.compiled and fn.fallback_reason == "RuntimeError: InvalidCxxCompiler: no working C++ compiler found"
+
+    monkeypatch.setattr(compiled_mod, "cpp_compiler", lambda: None)
+    no_compiler = compiled_mod.CompiledOrEager(math, gpu=False)
+    assert not no_compiler.compiled and "no C++ compiler" in no_compiler.fallback_reason
+    assert no_compiler(torch.tensor(1.0)) == 2.0

@@ -6,3 +6,4 @@ defaults:
 backend: physx_cuda
 num_envs: 4096
 device: cuda
+compile: false   # unmeasured on a GPU (no run yet): sim.compile=true to try it

@@ -364,6 +364,7 @@ class SimConfig:
     device: str = "cpu"  # where the learners run: cpu | cuda (cuda:<index>)
     solver_position_iterations: int = opt(20, at_least=1)
     compile: bool = True  # torch.compile the per-step math into one fused kernel (eager without a C++ compiler)
+    compile_after_steps: int = opt(1000, at_least=0)  # eager steps before compiling: short runs never pay for it
     gpu_memory: GpuMemory = field(default_factory=GpuMemory)  # GPU backend only
 
 

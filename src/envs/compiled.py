@@ -5,7 +5,7 @@ more in dispatch than in arithmetic; compiled, it is one fused C++ kernel. Compi
 compiler (inductor's CPU backend) and costs seconds, so:
 
 - no compiler found: eager, with one log line saying why;
-- the first call compiles (about 30 s on a 2-core machine, a few seconds once inductor's on-disk
+- the first compiled call compiles (about 30 s on a 2-core machine, a few seconds once inductor's on-disk
   cache holds the kernel); an error of the compiler stack then or later (a missing header, an
   unsupported op on some backend, a recompile that fails) falls back to eager for the env's life,
   with one warning naming the error;
@@ -20,6 +20,7 @@ from __future__ import annotations
 import logging
 import os
 import shutil
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 
@@ -40,18 +41,26 @@ def cpp_compiler() -> str | None:
 
 
 class CompiledOrEager:
-    """``fn`` compiled on first call (static shapes, one graph), or ``fn`` itself if that fails."""
+    """``fn`` eager for its first ``after`` calls, then compiled (static shapes, one graph), or
+    ``fn`` itself for good if compiling fails.
 
-    def __init__(self, fn: Callable, gpu: bool, name: str = "step math"):
+    ``after`` (``sim.compile_after_steps``) keeps short-lived envs — a test, a smoke run, a
+    one-trial evaluation — from paying seconds of compiling for a few dozen steps.
+    """
+
+    def __init__(self, fn: Callable, gpu: bool, name: str = "step math", after: int = 0):
         self.eager = fn
         self.name = name
         self.fallback_reason: str | None = None
+        self.calls_left = int(after)  # eager calls before the first compiled one
         self._fn: Callable = fn
         if not gpu and cpp_compiler() is None:
             self.fallback_reason = "no C++ compiler found (set CXX or install g++)"
             log.info("sim.compile: %s runs eager: %s", name, self.fallback_reason)
             return
         os.environ.setdefault("TORCHINDUCTOR_CACHE_DIR", str(CACHE_DIR))
+        # torch's own lowering code calls a helper it deprecated; not ours to fix, and not news to a user.
+        warnings.filterwarnings("ignore", message=r".*torch\._prims_common\.check.*", category=FutureWarning)
         # On CPU the kernels are cheap and the Python wrapper around them is not (a hundred buffer
         # views per call): a C++ wrapper halves the call. Static shapes: num_envs is fixed for the
         # env's life, partial resets only write into tensors.
@@ -60,10 +69,14 @@ class CompiledOrEager:
 
     @property
     def compiled(self) -> bool:
+        """Whether calls go (or will go, after ``calls_left``) through the compiled function."""
         return self.fallback_reason is None
 
     def __call__(self, *args):
         if self.fallback_reason is not None:
+            return self.eager(*args)
+        if self.calls_left > 0:
+            self.calls_left -= 1
             return self.eager(*args)
         try:
             return self._fn(*args)

@@ -183,7 +183,6 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
 
     def _after_reconfigure(self, options: dict):
         dev = self.device
-        self.kin = {s: HandKinematics(self._hand_geometry(s), dev) for s in self.sides}
         self.bank.to(dev)
         self.env_object_index = torch.tensor([self.bank.object_index(n) for n in self.env_object_names], device=dev)
         asset_list = [self.assets[n] for n in self.env_object_names]
@@ -197,9 +196,6 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         )
         self.object_centre_c = torch.tensor([closed_centre(a) for a in asset_list], dtype=torch.float32, device=dev)
         self.angle_limits = torch.tensor([a.limits for a in asset_list], dtype=torch.float32, device=dev)
-        keypoint_scale = torch.ones(21, device=dev)
-        keypoint_scale[list(TIP_KEYPOINT_INDICES)] = self.cfg.reward.tip_ratio
-        self.keypoint_scale = keypoint_scale
         self.max_opening = torch.zeros(n, device=dev)
         self._retarget = torch.zeros(n, dtype=torch.bool, device=dev)  # envs whose target the env draws anew
         self.max_lift = torch.zeros(n, device=dev)
@@ -219,7 +215,18 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         self.to_sapien = {s: torch.as_tensor(canonical_to_sapien_index(s), device=dev) for s in self.sides}
         self._cpu_reader = None if self.gpu_sim_enabled else CpuSimReader(self)
         self._contacts_valid = torch.zeros(n, dtype=torch.bool, device=dev)
-        cfg = self.cfg
+        if getattr(self, "step_math", None) is None:
+            self._build_step_passes()
+        self._step_out: dict | None = None
+
+    def _build_step_passes(self) -> None:
+        """The per-step math (:class:`StepMath`, :class:`ActionMath`), built once: nothing in it
+        depends on the object, so a reconfigure (a new object) keeps it, compiled or not."""
+        cfg, dev = self.cfg, self.device
+        self.kin = {s: HandKinematics(self._hand_geometry(s), dev) for s in self.sides}
+        keypoint_scale = torch.ones(21, device=dev)
+        keypoint_scale[list(TIP_KEYPOINT_INDICES)] = cfg.reward.tip_ratio
+        self.keypoint_scale = keypoint_scale
         self.step_math = StepMath(
             self.sides,
             self.kin,
@@ -253,8 +260,11 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         )
         # sim.compile: one fused kernel where a compiler is found, else eager (src.envs.compiled).
         # The action math is a few ops: compiled, it measured no faster than eager.
-        self._step_fn = CompiledOrEager(self.step_math, self.gpu_sim_enabled) if cfg.sim.compile else self.step_math
-        self._step_out: dict | None = None
+        self._step_fn = (
+            CompiledOrEager(self.step_math, self.gpu_sim_enabled, after=cfg.sim.compile_after_steps)
+            if cfg.sim.compile
+            else self.step_math
+        )
 
     def _hand_geometry(self, side: str):
         path = self.hand_geometry_files.get(side)

@@ -10,8 +10,6 @@ as in the official code.
 
 from __future__ import annotations
 
-from collections import defaultdict
-
 import torch
 from rsl_rl.env import VecEnv
 from tensordict import TensorDict
@@ -43,7 +41,10 @@ class HandGroupEnv:
         return self._obs
 
     def step(self, actions: dict[str, torch.Tensor]):
-        """actions {side: (N, 51)} -> obs {side: TensorDict}, rewards {side: (N,)}, dones (N,), extras {side: dict}."""
+        """actions {side: (N, 51)} -> obs {side: TensorDict}, rewards {side: (N,)}, dones (N,), extras {side: dict}.
+
+        ``extras[side]["log"]``: each reward term per env (N,), and at episode ends ``episode/<key>``
+        averaged over the envs that ended."""
         obs, _, _, _, info = self.env.step(actions)
         self.episode_length_buf += 1
         rewards = {s: info["hand_reward"][s].float() for s in self.sides}
@@ -53,10 +54,9 @@ class HandGroupEnv:
         failed = info["fail"].to(self.device)
         dones = time_out | failed
         extras = {s: {"time_outs": (time_out & ~failed).float()} for s in self.sides}
-        log = defaultdict(dict)
-        for s in self.sides:
-            for name, value in info["reward_terms"][s].items():
-                log[s][name] = value.mean()
+        # Per-env values, averaged by whoever reads them (the runner, once per iteration): a mean
+        # per term per step costs more than the rest of this wrapper's step.
+        log = {s: dict(info["reward_terms"][s]) for s in self.sides}
         if dones.any():
             done_idx = torch.nonzero(dones).flatten()
             for s in self.sides:
