@@ -117,3 +117,36 @@ def test_step_math_compiles_after_the_configured_steps_and_falls_back_to_eager(m
     no_compiler = compiled_mod.CompiledOrEager(math, gpu=False)
     assert not no_compiler.compiled and "no C++ compiler" in no_compiler.fallback_reason
     assert no_compiler(torch.tensor(1.0)) == 2.0
+
+
+def contact_impulses_per_point(env) -> torch.Tensor:
+    """The contact read written plainly: every point of every contact, looked up by link and part."""
+    reader = env.contacts
+    links = {link: i for (link, part), (row, sign) in reader.row_of.items() if sign > 0 for i in [row // 2]}
+    parts = {part: row % 2 for (link, part), (row, sign) in reader.row_of.items() if sign > 0}
+    out = torch.zeros(reader.shape)
+    for contact in env.scene.px.get_contacts():
+        b0, b1 = contact.bodies
+        for point in contact.points:
+            impulse = torch.as_tensor(point.impulse)
+            if b0 in links and b1 in parts:
+                out[0, links[b0], parts[b1]] += impulse
+            elif b1 in links and b0 in parts:
+                out[0, links[b1], parts[b0]] -= impulse
+    return out
+
+
+def test_contact_read_matches_a_per_point_sum():
+    """The CPU contact read (one dict lookup per contact) sums the same impulses, with the same signs,
+    as a plain loop over every contact point."""
+    env = make(hands=("right", "left"))
+    env.reset(seed=1)
+    gen = torch.Generator().manual_seed(1)
+    touched = 0
+    for _ in range(40):
+        env.step({s: 0.3 * torch.randn(1, 51, generator=gen) for s in env.sides})
+        got, expected = env.contacts.read(), contact_impulses_per_point(env)
+        torch.testing.assert_close(got, expected, atol=1e-6, rtol=1e-6)
+        touched += int(expected.abs().sum() > 0)
+    env.close()
+    assert touched > 5  # the hands did touch the object: the comparison covered real contacts

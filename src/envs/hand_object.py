@@ -215,14 +215,15 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         self.to_sapien = {s: torch.as_tensor(canonical_to_sapien_index(s), device=dev) for s in self.sides}
         self._cpu_reader = None if self.gpu_sim_enabled else CpuSimReader(self)
         self._contacts_valid = torch.zeros(n, dtype=torch.bool, device=dev)
-        if getattr(self, "step_math", None) is None:
+        if getattr(self, "_step_passes_device", None) != dev:
             self._build_step_passes()
         self._step_out: dict | None = None
 
     def _build_step_passes(self) -> None:
-        """The per-step math (:class:`StepMath`, :class:`ActionMath`), built once: nothing in it
-        depends on the object, so a reconfigure (a new object) keeps it, compiled or not."""
+        """The per-step math (:class:`StepMath`, :class:`ActionMath`), built once per device: nothing
+        in it depends on the object, so a reconfigure (a new object) keeps it, compiled or not."""
         cfg, dev = self.cfg, self.device
+        self._step_passes_device = dev
         self.kin = {s: HandKinematics(self._hand_geometry(s), dev) for s in self.sides}
         keypoint_scale = torch.ones(21, device=dev)
         keypoint_scale[list(TIP_KEYPOINT_INDICES)] = cfg.reward.tip_ratio

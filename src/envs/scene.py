@@ -101,25 +101,34 @@ class CpuContactReader:
 
     def __init__(self, scene, links: Sequence, parts: Sequence):
         self.px = scene.px
-        # SAPIEN hands out the same Python object for a body each time, so bodies key a dict
-        # directly (no per-contact entity-name lookups).
-        self.link_of = {link._bodies[0]: i for i, link in enumerate(links)}
-        self.part_of = {part._bodies[0]: j for j, part in enumerate(parts)}
+        # SAPIEN hands out the same Python object for a body each time, so body pairs key a dict
+        # directly: one lookup per contact gives the (link, part) row and the impulse's sign (PhysX
+        # reports the impulse on the pair's first body), with no per-contact name lookups.
+        self.row_of: dict[tuple, tuple[int, float]] = {}
+        for i, link in enumerate(links):
+            for j, part in enumerate(parts):
+                row = i * len(parts) + j
+                self.row_of[(link._bodies[0], part._bodies[0])] = (row, 1.0)
+                self.row_of[(part._bodies[0], link._bodies[0])] = (row, -1.0)
         self.shape = (1, len(links), len(parts), 3)
 
     def read(self) -> torch.Tensor:
-        out = np.zeros(self.shape, dtype=np.float32)
-        link_of, part_of = self.link_of, self.part_of
+        out = np.zeros((self.shape[1] * self.shape[2], 3), dtype=np.float32)
+        row_of = self.row_of
         for contact in self.px.get_contacts():
-            b0, b1 = contact.bodies
-            li, pi, sign = link_of.get(b0), part_of.get(b1), 1.0
-            if li is None or pi is None:
-                li, pi, sign = link_of.get(b1), part_of.get(b0), -1.0
-                if li is None or pi is None:
-                    continue
-            for point in contact.points:
-                out[0, li, pi] += sign * np.asarray(point.impulse, dtype=np.float32)
-        return torch.from_numpy(out)
+            hit = row_of.get(tuple(contact.bodies))
+            if hit is None:
+                continue
+            points = contact.points
+            impulse = points[0].impulse  # a fresh float32 array per call
+            for point in points[1:]:
+                impulse += point.impulse
+            row, sign = hit
+            if sign > 0:
+                out[row] += impulse
+            else:
+                out[row] -= impulse
+        return torch.from_numpy(out.reshape(self.shape))
 
 
 class GpuContactReader:
