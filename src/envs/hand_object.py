@@ -42,6 +42,7 @@ from src.assets.registry import object_asset
 from src.config.env import env_config
 from src.envs.agents import OPEN_HAND_URDF, HandGains, make_hand_agent
 from src.envs.cameras import CameraMixin, render_backend_for
+from src.envs.compiled import CompiledOrEager
 from src.envs.contract import GymContract
 from src.envs.episodes import EpisodeTensors, approach_pose, pose_from_vector, target_base_pose
 from src.envs.gpu import apply_drive_targets, clear_sim_state, gpu_memory_config
@@ -182,7 +183,6 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
 
     def _after_reconfigure(self, options: dict):
         dev = self.device
-        self.kin = {s: HandKinematics(self._hand_geometry(s), dev) for s in self.sides}
         self.bank.to(dev)
         self.env_object_index = torch.tensor([self.bank.object_index(n) for n in self.env_object_names], device=dev)
         asset_list = [self.assets[n] for n in self.env_object_names]
@@ -196,9 +196,6 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         )
         self.object_centre_c = torch.tensor([closed_centre(a) for a in asset_list], dtype=torch.float32, device=dev)
         self.angle_limits = torch.tensor([a.limits for a in asset_list], dtype=torch.float32, device=dev)
-        keypoint_scale = torch.ones(21, device=dev)
-        keypoint_scale[list(TIP_KEYPOINT_INDICES)] = self.cfg.reward.tip_ratio
-        self.keypoint_scale = keypoint_scale
         self.max_opening = torch.zeros(n, device=dev)
         self._retarget = torch.zeros(n, dtype=torch.bool, device=dev)  # envs whose target the env draws anew
         self.max_lift = torch.zeros(n, device=dev)
@@ -218,7 +215,19 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         self.to_sapien = {s: torch.as_tensor(canonical_to_sapien_index(s), device=dev) for s in self.sides}
         self._cpu_reader = None if self.gpu_sim_enabled else CpuSimReader(self)
         self._contacts_valid = torch.zeros(n, dtype=torch.bool, device=dev)
-        cfg = self.cfg
+        if getattr(self, "_step_passes_device", None) != dev:
+            self._build_step_passes()
+        self._step_out: dict | None = None
+
+    def _build_step_passes(self) -> None:
+        """The per-step math (:class:`StepMath`, :class:`ActionMath`), built once per device: nothing
+        in it depends on the object, so a reconfigure (a new object) keeps it, compiled or not."""
+        cfg, dev = self.cfg, self.device
+        self._step_passes_device = dev
+        self.kin = {s: HandKinematics(self._hand_geometry(s), dev) for s in self.sides}
+        keypoint_scale = torch.ones(21, device=dev)
+        keypoint_scale[list(TIP_KEYPOINT_INDICES)] = cfg.reward.tip_ratio
+        self.keypoint_scale = keypoint_scale
         self.step_math = StepMath(
             self.sides,
             self.kin,
@@ -250,15 +259,13 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
             None if synthesis.schedule == "ramp" else max(1, round(synthesis.duration * self.control_freq)),
             cfg.hand.wrist_action_frame,
         )
-        self._step_fn = self.step_math
-        if cfg.sim.compile:
-            # On CPU the kernels are cheap and the Python wrapper around them is not (a hundred
-            # buffer views per call): a C++ wrapper halves the call (190 -> 110 us on one env).
-            # The action math is a few ops: compiled, it measured no faster than eager. Static
-            # shapes: num_envs is fixed for the env's life, partial resets only write into tensors.
-            options = {} if self.gpu_sim_enabled else {"cpp_wrapper": True}
-            self._step_fn = torch.compile(self.step_math, dynamic=False, fullgraph=True, options=options)
-        self._step_out: dict | None = None
+        # sim.compile: one fused kernel where a compiler is found, else eager (src.envs.compiled).
+        # The action math is a few ops: compiled, it measured no faster than eager.
+        self._step_fn = (
+            CompiledOrEager(self.step_math, self.gpu_sim_enabled, after=cfg.sim.compile_after_steps)
+            if cfg.sim.compile
+            else self.step_math
+        )
 
     def _hand_geometry(self, side: str):
         path = self.hand_geometry_files.get(side)
