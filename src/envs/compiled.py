@@ -20,6 +20,7 @@ from __future__ import annotations
 import logging
 import os
 import shutil
+import time
 import warnings
 from collections.abc import Callable
 from pathlib import Path
@@ -66,6 +67,20 @@ class CompiledOrEager:
         # env's life, partial resets only write into tensors.
         options = {} if gpu else {"cpp_wrapper": True}
         self._fn = torch.compile(fn, dynamic=False, fullgraph=True, options=options)
+        self._compiled_once = False
+
+    def _first_compiled_call(self, *args):
+        # A pause of seconds in the middle of a run deserves a line (the cache makes later runs quick).
+        log.info(
+            "sim.compile: compiling the %s (about 30 s the first time, seconds from the cache in %s)",
+            self.name,
+            os.environ["TORCHINDUCTOR_CACHE_DIR"],
+        )
+        t0 = time.perf_counter()
+        out = self._fn(*args)
+        self._compiled_once = True
+        log.info("sim.compile: %s compiled in %.1f s", self.name, time.perf_counter() - t0)
+        return out
 
     @property
     def compiled(self) -> bool:
@@ -79,6 +94,8 @@ class CompiledOrEager:
             self.calls_left -= 1
             return self.eager(*args)
         try:
+            if not self._compiled_once:
+                return self._first_compiled_call(*args)
             return self._fn(*args)
         except Exception as exc:  # the compiler stack's errors are of many types; none may stop a run
             first_line = (str(exc).strip().splitlines() or [""])[0]
