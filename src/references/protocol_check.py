@@ -3,23 +3,20 @@
 The synthesis's own check (:mod:`src.references.grasp_synthesis`) closes the hand and lifts the
 object a few centimetres. The grasp protocol asks more of a grasp: motion synthesis carries the
 object to a target pose up to 0.45 m up and 0.3 rad turned (SPEC §10). A reference a policy is to
-learn from should survive that with no learning at all, so ``python -m src.references.synthesize
---protocol-check`` runs the protocol on every kept grasp with the scripted controller
+learn from should survive that with no learning at all, so ``python -m src.eval.reference_check``
+synthesizes the references, runs the protocol on every kept grasp with the scripted controller
 (``method=scripted``: the reference pose, zero residuals, then motion synthesis) and drops those it
 does not carry: a reference is kept when its trials lift and hold the object at a rate of at least
 :data:`MIN_SUCCESS` and end, on average, within :data:`MAX_POSITION_ERROR` of the target.
 
-:func:`keep_carried` is the rule (pure: outcomes in, references out); :func:`scripted_grasp_outcomes`
-gets the outcomes from the simulator.
+:func:`keep_carried` is the rule (pure: outcomes in, references out); the outcomes come from the
+evaluation layer above (:func:`src.eval.reference_check.scripted_grasp_outcomes`).
 """
 
 from __future__ import annotations
 
-import csv
-import tempfile
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
 #: least fraction of a reference's grasp-protocol trials that must succeed (Suc.G)
 MIN_SUCCESS = 0.9
@@ -83,34 +80,3 @@ def outcomes_from_trials(rows: Iterable[Mapping[str, str]]) -> dict[str, Protoco
         successes.setdefault(name, []).append(float(row["suc_g"]) > 0.5)
         errors.setdefault(name, []).append(float(row["final_pe"]))
     return {n: ProtocolOutcome(n, tuple(successes[n]), tuple(errors[n])) for n in successes}
-
-
-def scripted_grasp_outcomes(object_name: str, references: Sequence, poses: int = CHECK_POSES, seed: int = 0):
-    """Run the grasp protocol with ``method=scripted`` on ``references`` (one object's, written to a
-    scratch reference folder) and return their outcomes by reference name."""
-    from src.cli import compose
-    from src.eval.evaluation import evaluate, protocol_config
-    from src.references.schema import save_references
-
-    grasps = [r for r in references if r.kind == "grasp"]
-    if not grasps:
-        return {}
-    with tempfile.TemporaryDirectory(prefix="protocol_check_") as tmp:
-        save_references(Path(tmp) / "train" / f"{object_name}.json", grasps)
-        cfg = compose(
-            "evaluate",
-            [
-                "method=scripted",
-                "task=grasp",
-                "task.hands=[right,left]",
-                f"objects.names=[{object_name}]",
-                f"objects.reference_dir={tmp}",
-                "objects.reference_split=train",
-                f"eval.grasp_poses={poses}",
-                f"seed={seed}",
-            ],
-        )
-        out = Path(tmp) / "eval"
-        evaluate(protocol_config(cfg, "grasp"), None, out, "grasp", fix_base=False)
-        with open(out / "trials.csv", newline="") as f:
-            return outcomes_from_trials(csv.DictReader(f))

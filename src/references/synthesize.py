@@ -169,15 +169,11 @@ def articulation_references(asset: ObjectAsset, hand_length: float = 0.19) -> li
     return refs
 
 
-def synthesize_object(
-    asset: ObjectAsset, hand_length: float = 0.19, protocol_check: bool = False
-) -> tuple[list[Reference], list[dict]]:
+def synthesize_object(asset: ObjectAsset, hand_length: float = 0.19) -> tuple[list[Reference], list[dict]]:
     """Every reference of one object, each kept only if the simulator confirms it; and the rates.
 
     Rates: one row per (kind, hands) with the numbers tried and kept. One scene per object, so an
     object's result depends on nothing else (``--only`` reproduces the full run's files).
-    ``protocol_check``: the kept grasps must also survive the grasp protocol under the scripted
-    controller (:mod:`src.references.protocol_check`).
     """
     # Imported here: the geometry-only functions above are used without SAPIEN (src.prepare).
     from src.references.articulation_check import cooperative_references, verified_articulations
@@ -188,11 +184,6 @@ def synthesize_object(
     grasps, grasp_rates = grasp_references(sim)
     articulations, articulation_rates = verified_articulations(sim, articulation_references(asset, hand_length))
     cooperative, cooperative_rates = cooperative_references(sim, articulation_references(asset, hand_length))
-    if protocol_check:
-        from src.references.protocol_check import keep_carried, scripted_grasp_outcomes
-
-        grasps, protocol_rates = keep_carried(grasps, scripted_grasp_outcomes(asset.name, grasps))
-        grasp_rates = grasp_rates + protocol_rates
     return grasps + articulations + cooperative, grasp_rates + articulation_rates + cooperative_rates
 
 
@@ -220,13 +211,11 @@ def format_rates(name: str, rates: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def synthesize_all(
-    out_dir: Path, objects=PROCEDURAL_OBJECTS, hand_length: float = 0.19, protocol_check: bool = False
-) -> list[Path]:
+def synthesize_all(out_dir: Path, objects=PROCEDURAL_OBJECTS, hand_length: float = 0.19) -> list[Path]:
     paths = []
     for name in objects:
         start = time.perf_counter()
-        refs, rates = synthesize_object(object_asset(name), hand_length, protocol_check)
+        refs, rates = synthesize_object(object_asset(name), hand_length)
         written = write_splits(Path(out_dir), name, refs)
         paths += written
         print(format_rates(name, rates))
@@ -243,14 +232,8 @@ def main(argv=None) -> None:
         help="root folder; files go to <out>/train/<object>.json and <out>/test/<object>.json",
     )
     parser.add_argument("--only", action="append", choices=PROCEDURAL_OBJECTS, help="object name (repeatable)")
-    parser.add_argument(
-        "--protocol-check",
-        action="store_true",
-        help="also drop grasps the grasp protocol does not carry under the scripted controller "
-        "(src/references/protocol_check.py; the shipped references were made without it)",
-    )
     args = parser.parse_args(argv)
-    synthesize_all(Path(args.out), args.only or PROCEDURAL_OBJECTS, protocol_check=args.protocol_check)
+    synthesize_all(Path(args.out), args.only or PROCEDURAL_OBJECTS)
 
 
 if __name__ == "__main__":
