@@ -134,6 +134,20 @@ def test_a_documented_command_works_as_written(page, command, tmp_path, monkeypa
             if command[1] in HYDRA_APPS:  # each composes as the page's own commands do
                 compose_command(command[1], [a for a in command[2:] if not a.startswith("hydra.")])
         assert (REPO / "docs" / "data" / "table4" / "table.md").is_file()
+    elif module == "scripts/physics_settings.py":
+        from tests.conftest import load_script
+
+        script = load_script("physics_settings")
+        parsed = script.parse_args(args)
+        for iterations, substeps in script.settings_grid(parsed.iterations, parsed.substeps):
+            bench, articulate, grasp, acceptance = script.commands(parsed, iterations, substeps, tmp_path)
+            for command in (bench, articulate, grasp):  # each composes as the page's own commands do
+                compose_command(command[2], [a for a in command[3:] if not a.startswith("hydra.")])
+            importlib.import_module(acceptance[2]).parse_args(acceptance[3:])
+    elif module == "src.references.acceptance":
+        from src.references.acceptance import parse_args
+
+        parse_args(args)
     elif module == "scripts/config_reference.py":
         spec = importlib.util.spec_from_file_location("config_reference", REPO / module)
         script = importlib.util.module_from_spec(spec)

@@ -363,6 +363,7 @@ class SimConfig:
     )  # CPU workers (never fork: SAPIEN state must not be inherited)
     device: str = "cpu"  # where the learners run: cpu | cuda (cuda:<index>)
     solver_position_iterations: int = opt(20, at_least=1)
+    substeps: int = opt(4, at_least=1)  # PhysX steps per 100 Hz control step (sim_freq = 100 x substeps)
     compile: bool = True  # torch.compile the per-step math into one fused kernel (eager without a C++ compiler)
     gpu_memory: GpuMemory = field(default_factory=GpuMemory)  # GPU backend only
 

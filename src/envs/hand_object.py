@@ -138,7 +138,7 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
     @property
     def _default_sim_config(self):
         return SimConfig(
-            sim_freq=400,
+            sim_freq=100 * self.cfg.sim.substeps,
             control_freq=100,
             spacing=3,
             scene_config=SceneConfig(solver_position_iterations=self.cfg.sim.solver_position_iterations),
