@@ -4,8 +4,9 @@
 
 For each setting (``sim.solver_position_iterations`` x ``sim.substeps``, CPU backend) it measures
 
-- ``physx``: raw PhysX control steps/s (``python -m src.bench bench.measure=[physx]``: the substeps
-  alone, hand holding still at the box);
+- ``physx``: raw PhysX control steps/s, the substeps alone in src.bench's ``physx`` scene (right
+  hand holding still at the box), by wall time and by CPU time (the one to compare on a shared
+  machine);
 - ``articulate``: the scripted controller's reach (``python -m src.evaluate method=scripted
   protocol=articulate``, test split, right hand): final angle per object and target angle, Suc.A,
   AAE, track.A;
@@ -20,10 +21,12 @@ it (``match``, with the reasons when not): every object's final angle per target
 ``--angle-tolerance`` rad, Suc.G not lower, and no fewer acceptance checks passing. The cheapest
 matching setting is printed at the end.
 
-To keep the default grid near 20 minutes on a 2-core machine the protocols are cut down: target
-angles ``--target-angles`` (default 0.5, 1.0, 1.5 rad, all 8 objects), ``--grasp-poses`` target
-poses for at most ``--grasp-references`` references per object, the acceptance checks of the test
-split only; each measure is a subprocess, so one setting never leaks into the next.
+To keep the default grid (3 x 2 settings) near 20 minutes on a 2-core machine the protocols are
+cut down: four objects (``--objects``: box and laptop, which the scripted lift tracks over the whole
+range, microwave and espresso machine, which it loses; ``all`` for the 8), target angles
+``--target-angles`` (0.5, 1.0, 1.5 rad), ``--grasp-poses`` target poses for at most
+``--grasp-references`` grasp references per object, the acceptance checks of the test split only.
+Each measure is a subprocess, so one setting never leaks into the next.
 """
 
 from __future__ import annotations
@@ -38,24 +41,37 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))  # run as a file, this script would import another checkout's src
+from src.assets.registry import PROCEDURAL_OBJECTS  # noqa: E402
+
 MEASURES = ("physx", "articulate", "grasp", "acceptance")
+#: two that track the target over the whole range and two that lose the part (docs/references.md)
+DEFAULT_OBJECTS = ("box", "laptop", "microwave", "espressomachine")
 
 
 def parse_args(argv=None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--iterations", type=int, nargs="+", default=[20, 12, 8, 4], help="solver position iterations")
+    parser.add_argument("--iterations", type=int, nargs="+", default=[20, 8, 4], help="solver position iterations")
     parser.add_argument("--substeps", type=int, nargs="+", default=[4, 2], help="PhysX steps per 100 Hz control step")
     parser.add_argument("--measure", nargs="+", choices=MEASURES, default=list(MEASURES))
-    parser.add_argument("--objects", nargs="+", default=None, help="objects for articulate/grasp (default: all 8)")
+    parser.add_argument(
+        "--objects",
+        nargs="+",
+        choices=[*PROCEDURAL_OBJECTS, "all"],
+        default=list(DEFAULT_OBJECTS),
+        help="objects of every measure but physx; all: the 8",
+    )
     parser.add_argument("--target-angles", type=float, nargs="+", default=[0.5, 1.0, 1.5])
     parser.add_argument("--grasp-poses", type=int, default=1, help="target poses per grasp reference")
-    parser.add_argument("--grasp-references", type=int, default=2, help="grasp references per object (at most)")
+    parser.add_argument("--grasp-references", type=int, default=1, help="grasp references per object (at most)")
     parser.add_argument("--acceptance-split", nargs="+", choices=("train", "test"), default=["test"])
-    parser.add_argument("--physx-steps", type=int, default=300, help="control steps timed per setting")
+    parser.add_argument("--physx-steps", type=int, default=200, help="control steps timed per setting")
     parser.add_argument("--angle-tolerance", type=float, default=0.02, help="rad, per object and target angle")
     parser.add_argument("--out", default="physics_settings.jsonl", help="each setting's JSON line is appended here")
     parser.add_argument("--work", default=None, help="folder for the runs' outputs (default: a temporary one)")
     args = parser.parse_args(argv)
+    if "all" in args.objects:
+        args.objects = list(PROCEDURAL_OBJECTS)
     for name in ("iterations", "substeps"):
         bad = [v for v in getattr(args, name) if v < 1]
         if bad:
@@ -82,13 +98,43 @@ def run(cmd: list[str], log: Path) -> None:
         raise RuntimeError(f"{' '.join(cmd)} failed (exit {done.returncode}); log {log}:\n{tail}")
 
 
-def bench_command(args, iterations: int, substeps: int, work: Path) -> list[str]:
-    cmd = [sys.executable, "-m", "src.bench", "bench.measure=[physx]", f"bench.steps={args.physx_steps}"]
-    return cmd + [
-        *sim_overrides(iterations, substeps),
-        f"bench.jsonl={work / 'bench.jsonl'}",
-        f"hydra.run.dir={work / 'bench'}",
+def physx_command(args, iterations: int, substeps: int) -> list[str]:
+    return [
+        sys.executable,
+        str(Path(__file__).resolve()),
+        "--time-physx",
+        str(iterations),
+        str(substeps),
+        str(args.physx_steps),
     ]
+
+
+def time_physx(iterations: int, substeps: int, steps: int) -> dict:
+    """Raw PhysX control steps/s of the benchmark's scene (src.bench's ``physx`` measure: right hand
+    holding still at the box, fixed base), by wall time and by this process's CPU time. On a
+    shared machine the CPU-time figure is the one to compare: PhysX runs on this one thread
+    (``cpu_workers=0``), so other jobs stretch the wall time but not the CPU time."""
+    from src.cli import compose
+    from src.envs.factory import configure_torch, make_batched_env
+
+    cfg = compose("bench", sim_overrides(iterations, substeps))
+    configure_torch(cfg)
+    env = make_batched_env(cfg, ["right"], fix_base=True, seed=int(cfg.seed), objects=("box",), num_envs=1)
+    try:
+        env.reset(seed=int(cfg.seed))
+        scene, per_control = env.scene, int(env._sim_steps_per_control)
+        if per_control != substeps:
+            raise RuntimeError(f"sim.substeps={substeps} built an env with {per_control} substeps per control step")
+        for _ in range(per_control):  # warm-up
+            scene.step()
+        wall0, cpu0 = time.perf_counter(), time.process_time()
+        for _ in range(steps):
+            for _ in range(per_control):
+                scene.step()
+        wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
+    finally:
+        env.close()
+    return {"physx_steps_per_s": round(steps / wall, 1), "physx_cpu_steps_per_s": round(steps / cpu, 1)}
 
 
 def evaluate_command(args, protocol: str, iterations: int, substeps: int, work: Path) -> list[str]:
@@ -116,7 +162,7 @@ def acceptance_command(args, iterations: int, substeps: int) -> list[str]:
 def commands(args, iterations: int, substeps: int, work: Path) -> list[list[str]]:
     """Every command one setting runs (each measure's), in order."""
     return [
-        bench_command(args, iterations, substeps, work),
+        physx_command(args, iterations, substeps),
         evaluate_command(args, "articulate", iterations, substeps, work),
         evaluate_command(args, "grasp", iterations, substeps, work),
         acceptance_command(args, iterations, substeps),
@@ -124,12 +170,9 @@ def commands(args, iterations: int, substeps: int, work: Path) -> list[list[str]
 
 
 def measure_physx(args, iterations: int, substeps: int, work: Path) -> dict:
-    jsonl = work / "bench.jsonl"
-    jsonl.unlink(missing_ok=True)
-    run(bench_command(args, iterations, substeps, work), work / "bench.log")
-    rows = [json.loads(line) for line in jsonl.read_text().splitlines() if line.strip()]
-    physx = next(r for r in rows if r.get("measure") == "physx")
-    return {"physx_steps_per_s": round(physx["physx_steps_per_s"], 1)}
+    log = work / "physx.log"
+    run(physx_command(args, iterations, substeps), log)
+    return json.loads(log.read_text().strip().splitlines()[-1])
 
 
 def evaluate(args, protocol: str, iterations: int, substeps: int, work: Path) -> tuple[dict, list]:
@@ -204,6 +247,11 @@ def compare(baseline: dict, row: dict, tolerance: float) -> list[str]:
 
 
 def main(argv=None) -> list[dict]:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["--time-physx"]:  # the child process of one setting's physx measure
+        iterations, substeps, steps = (int(v) for v in argv[1:4])
+        print(json.dumps(time_physx(iterations, substeps, steps)), flush=True)
+        return []
     args = parse_args(argv)
     work_root = Path(args.work or tempfile.mkdtemp(prefix="physics_settings_"))
     out = Path(args.out)

@@ -140,8 +140,10 @@ def test_a_documented_command_works_as_written(page, command, tmp_path, monkeypa
         script = load_script("physics_settings")
         parsed = script.parse_args(args)
         for iterations, substeps in script.settings_grid(parsed.iterations, parsed.substeps):
-            bench, articulate, grasp, acceptance = script.commands(parsed, iterations, substeps, tmp_path)
-            for command in (bench, articulate, grasp):  # each composes as the page's own commands do
+            physx, articulate, grasp, acceptance = script.commands(parsed, iterations, substeps, tmp_path)
+            assert physx[1:3] == [str(REPO / module), "--time-physx"]
+            compose("bench", script.sim_overrides(iterations, substeps))  # the scene physx times
+            for command in (articulate, grasp):  # each composes as the page's own commands do
                 compose_command(command[2], [a for a in command[3:] if not a.startswith("hydra.")])
             importlib.import_module(acceptance[2]).parse_args(acceptance[3:])
     elif module == "src.references.acceptance":

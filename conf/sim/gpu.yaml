@@ -6,3 +6,6 @@ defaults:
 backend: physx_cuda
 num_envs: 4096
 device: cuda
+# Measured on the CPU backend only (docs/results.md#physics-settings): the GPU keeps these.
+solver_position_iterations: 20
+substeps: 4
