@@ -150,6 +150,12 @@ def test_a_documented_command_works_as_written(page, command, tmp_path, monkeypa
         from src.references.acceptance import parse_args
 
         parse_args(args)
+    elif module == "scripts/worker_scaling.py":
+        spec = importlib.util.spec_from_file_location("worker_scaling", REPO / module)
+        script = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(script)
+        parsed = script.parse_args(args)  # parses; its overrides compose as the benchmark's do
+        assert compose("bench", parsed.overrides) is not None
     elif module == "scripts/config_reference.py":
         spec = importlib.util.spec_from_file_location("config_reference", REPO / module)
         script = importlib.util.module_from_spec(spec)

@@ -6,6 +6,7 @@ defaults:
 backend: physx_cuda
 num_envs: 4096
 device: cuda
+compile: false   # unmeasured on a GPU (no run yet): sim.compile=true to try it
 # Measured on the CPU backend only (docs/results.md#physics-settings): the GPU keeps these.
 solver_position_iterations: 20
 substeps: 4
