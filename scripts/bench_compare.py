@@ -52,13 +52,17 @@ def time_quickstart(tree: Path, workdir: Path) -> float:
     return wall
 
 
-def main() -> None:
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--base", required=True, help="the commit to compare with (any git revision)")
     p.add_argument("--rounds", type=int, default=2, help="alternating rounds (each runs both trees)")
     p.add_argument("--quickstart", action="store_true", help="also time python -m src.train experiment=quickstart")
     p.add_argument("overrides", nargs="*", help="Hydra overrides for src.bench, after --")
-    args = p.parse_args()
+    return p.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="bench-compare-") as tmp:
         workdir = Path(tmp)
         base_tree = workdir / "base"

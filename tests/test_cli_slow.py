@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -99,3 +100,35 @@ def test_phase2_without_init_from_fails_with_the_fix(tmp_path):
     )
     assert proc.returncode != 0
     assert "train.init_from" in proc.stderr + proc.stdout
+
+
+@pytest.mark.slow
+def test_bench_compare_runs_both_trees_and_prints_their_ratio():
+    """scripts/bench_compare.py builds the base commit in a temporary worktree, benchmarks both trees
+    and prints the ratio of each figure; the worktree is gone afterwards."""
+    before = subprocess.run(["git", "worktree", "list"], cwd=REPO, capture_output=True, text=True).stdout
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "scripts/bench_compare.py",
+            "--base",
+            "HEAD",
+            "--rounds",
+            "1",
+            "--",
+            "bench.measure=[env]",
+            "bench.steps=20",
+            "bench.repeats=1",
+            "sim.compile=false",
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    rows = [json.loads(line) for line in proc.stdout.splitlines() if line.startswith("{")]
+    assert [r["tree"] for r in rows] == ["base", "this"] and all(r["env_steps_per_s"] > 0 for r in rows)
+    assert re.search(r"^env_steps_per_s\s+[\d.]+\s+[\d.]+\s+[\d.]+$", proc.stdout, re.MULTILINE)
+    after = subprocess.run(["git", "worktree", "list"], cwd=REPO, capture_output=True, text=True).stdout
+    assert after == before

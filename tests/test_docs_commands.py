@@ -9,6 +9,7 @@ import importlib
 import importlib.util
 import re
 import shlex
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -156,6 +157,16 @@ def test_a_documented_command_works_as_written(page, command, tmp_path, monkeypa
         spec.loader.exec_module(script)
         parsed = script.parse_args(args)  # parses; its overrides compose as the benchmark's do
         assert compose("bench", parsed.overrides) is not None
+    elif module == "scripts/bench_compare.py":
+        from tests.conftest import load_script
+
+        parsed = load_script("bench_compare").parse_args(args)
+        shallow = subprocess.run(
+            ["git", "rev-parse", "--is-shallow-repository"], cwd=REPO, capture_output=True, text=True
+        )
+        if shallow.stdout.strip() != "true":  # a shallow clone lacks old commits; the page says to fetch them
+            subprocess.run(["git", "rev-parse", "--verify", f"{parsed.base}^{{commit}}"], cwd=REPO, check=True)
+        assert compose("bench", parsed.overrides) is not None  # the overrides both trees' benchmarks get
     elif module == "scripts/config_reference.py":
         spec = importlib.util.spec_from_file_location("config_reference", REPO / module)
         script = importlib.util.module_from_spec(spec)
