@@ -7,6 +7,7 @@ import pytest
 import torch
 
 import src.envs  # noqa: F401
+from src.envs.compiled import cpp_compiler
 from src.mdp import features as F
 
 
@@ -57,6 +58,7 @@ TASK_IDS = {"articulate": "ArtiGrasp-Articulate-v1", "grasp": "ArtiGrasp-Grasp-v
 
 
 @pytest.mark.slow
+@pytest.mark.skipif(cpp_compiler() is None, reason="sim.compile needs a C++ compiler (g++); the env runs eager without")
 @pytest.mark.parametrize("task", sorted(TASK_IDS))
 @pytest.mark.parametrize("hands", [("right",), ("right", "left")], ids=["one_hand", "two_hands"])
 def test_compiled_step_math_matches_eager(task, hands):
