@@ -9,6 +9,7 @@ import importlib
 import importlib.util
 import re
 import shlex
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -134,12 +135,38 @@ def test_a_documented_command_works_as_written(page, command, tmp_path, monkeypa
             if command[1] in HYDRA_APPS:  # each composes as the page's own commands do
                 compose_command(command[1], [a for a in command[2:] if not a.startswith("hydra.")])
         assert (REPO / "docs" / "data" / "table4" / "table.md").is_file()
+    elif module == "scripts/physics_settings.py":
+        from tests.conftest import load_script
+
+        script = load_script("physics_settings")
+        parsed = script.parse_args(args)
+        for iterations, substeps in script.settings_grid(parsed.iterations, parsed.substeps):
+            physx, articulate, grasp, acceptance = script.commands(parsed, iterations, substeps, tmp_path)
+            assert physx[1:3] == [str(REPO / module), "--time-physx"]
+            compose("bench", script.sim_overrides(iterations, substeps))  # the scene physx times
+            for command in (articulate, grasp):  # each composes as the page's own commands do
+                compose_command(command[2], [a for a in command[3:] if not a.startswith("hydra.")])
+            importlib.import_module(acceptance[2]).parse_args(acceptance[3:])
+    elif module == "src.references.acceptance":
+        from src.references.acceptance import parse_args
+
+        parse_args(args)
     elif module == "scripts/worker_scaling.py":
         spec = importlib.util.spec_from_file_location("worker_scaling", REPO / module)
         script = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(script)
         parsed = script.parse_args(args)  # parses; its overrides compose as the benchmark's do
         assert compose("bench", parsed.overrides) is not None
+    elif module == "scripts/bench_compare.py":
+        from tests.conftest import load_script
+
+        parsed = load_script("bench_compare").parse_args(args)
+        shallow = subprocess.run(
+            ["git", "rev-parse", "--is-shallow-repository"], cwd=REPO, capture_output=True, text=True
+        )
+        if shallow.stdout.strip() != "true":  # a shallow clone lacks old commits; the page says to fetch them
+            subprocess.run(["git", "rev-parse", "--verify", f"{parsed.base}^{{commit}}"], cwd=REPO, check=True)
+        assert compose("bench", parsed.overrides) is not None  # the overrides both trees' benchmarks get
     elif module == "scripts/config_reference.py":
         spec = importlib.util.spec_from_file_location("config_reference", REPO / module)
         script = importlib.util.module_from_spec(spec)
