@@ -60,6 +60,9 @@ class Setting:
     # of image-based references: the same frames) | image (image-based estimates) | noise:<preset>
     # (clean ones perturbed with an estimator's error statistics, references.noise).
     references: str = "mocap"
+    # The articulation targets: task (the paper's: every object asked the protocol's angles) |
+    # per-object (angles outside an object's articulation_range moved inside it, objects.per_object_range).
+    targets: str = "task"
 
 
 @dataclass(frozen=True)
@@ -342,6 +345,11 @@ FIELDS: dict[str, Field] = {
     "actions": Field(lambda d: d.get("actions"), lambda v: ACTIONS.get(v, f"actions {v}")),
     # Files written before reference_source was recorded scored clean references.
     "references": Field(lambda d: d.get("reference_source") or "mocap", describe_references),
+    # Files written before articulation_targets was recorded asked every object the task's angles.
+    "targets": Field(
+        lambda d: d.get("articulation_targets") or "task",
+        lambda v: "the task's target angles" if v == "task" else "per-object articulation ranges",
+    ),
 }
 _compared = [f.name for f in dataclasses.fields(Setting) if f.name != "protocols"]
 if sorted(FIELDS) != sorted(_compared):  # a new Setting field needs its reader and wording
@@ -362,7 +370,7 @@ def matches(doc: dict, row: PaperRow) -> bool:
 
 
 #: Field values a setting leaves unsaid, being what every table but Table IV assumes.
-UNSAID = {"ablation": None, "references": "mocap"}
+UNSAID = {"ablation": None, "references": "mocap", "targets": "task"}
 
 
 def describe_setting(setting: dict, skip=("method",)) -> str:

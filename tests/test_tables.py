@@ -114,6 +114,12 @@ QUICKSTART = dict(curriculum_completed=["phase1"], phase="phase1", reference_spl
         ("articulate", dict(ablation="no_curriculum"), "Table V", "w/o curriculum — phase 1 → phase 2"),
         ("articulate", dict(method="dgrasp", ablation="none"), "Table I", "D-Grasp — ablation=none, phase 1 → phase 2"),
         ("articulate", QUICKSTART, "Table I", "ArtiGrasp — phase 1 only, train split, fixed base"),
+        (
+            "articulate",
+            dict(articulation_targets="per-object"),
+            "Table I",
+            "ArtiGrasp — per-object articulation ranges",
+        ),
     ],
 )
 def test_each_mismatch_lands_in_other_settings_and_in_no_paper_row(tmp_path, protocol, fields, table, run):

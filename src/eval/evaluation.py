@@ -15,7 +15,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-from src.assets.articulation_range import object_ranges
+from src.assets.articulation_range import describe_clipping, object_ranges
 from src.config.compose import option_config
 from src.envs.factory import make_batched_env
 from src.envs.references import reference_source
@@ -37,6 +37,15 @@ from src.eval.sources import (
 MotionExport = Callable[[DictConfig, list[Path]], object]
 #: stride between the seeds of consecutive objects' trials and episodes
 OBJECT_SEED_STRIDE = 100_003
+
+
+def articulation_targets(protocol: str, cfg: DictConfig, ranges: dict) -> str:
+    """``task`` when every object was asked the protocol's own target angles, ``per-object`` when an
+    object's articulation range moved one (only the protocols with articulation targets)."""
+    if protocol not in ("articulate", "dynamic"):
+        return "task"
+    angles = list(cfg.eval.target_angles)
+    return "per-object" if any(describe_clipping(name, angles, r) for name, r in ranges.items()) else "task"
 
 
 def protocol_config(cfg: DictConfig, protocol: str, overrides=()) -> DictConfig:
@@ -145,6 +154,7 @@ def evaluate(
             run_trials(env, trials, policy, steps, protocol, seed=seed, on_batch=on_batch)
         finally:
             env.close()
+    ranges = object_ranges(cfg.objects.names, str(cfg.objects.source), bool(cfg.objects.get("per_object_range", True)))
     info = {
         # What ran, not a preset's name: the ablation config composed (None: none was) and the
         # curriculum phases that trained the policies to their end.
@@ -164,13 +174,10 @@ def evaluate(
         "reference_source": reference_source(pose_sources),
         "n_references": n_references,
         "episode_steps": steps,
-        # The ranges the articulation targets were kept in (null per object: the task's as they are).
-        "articulation_ranges": {
-            name: None if r is None else list(r)
-            for name, r in object_ranges(
-                cfg.objects.names, str(cfg.objects.source), bool(cfg.objects.get("per_object_range", True))
-            ).items()
-        },
+        # The ranges the articulation targets were kept in (null per object: the task's as they are),
+        # and whether they moved any of the protocol's target angles (src.tables compares rows on it).
+        "articulation_ranges": {name: None if r is None else list(r) for name, r in ranges.items()},
+        "articulation_targets": articulation_targets(protocol, cfg, ranges),
     }
     doc = write_results(out_dir, rows, protocol, info)
     print(summary_line(doc) + f" -> {out_dir / 'metrics.json'}", flush=True)
