@@ -29,7 +29,9 @@ row per value. On the CPU backend K > 1 means K worker processes
 (``src.envs.parallel``): steps/s are then the steps of all workers together per wall second, and
 ``raw_steps_per_s`` is total steps / (sum of the workers' PhysX seconds / K), i.e. what K workers
 would reach if each only ran PhysX, in parallel and with no waiting on each other or on the pipes;
-so ``overhead_ratio`` also counts the process plumbing and cores shared by more than one worker.
+so ``overhead_ratio`` also counts the process plumbing and cores shared by more than one worker;
+``us_parent_send`` / ``_wait`` / ``_decode`` / ``_batch`` then say where the parent's time of a
+batched step goes (``src.envs.parallel``).
 """
 
 from __future__ import annotations
@@ -91,12 +93,15 @@ def measure_env(env, steps: int, repeats: int, seed: int) -> dict:
     """Env steps/s, raw PhysX steps/s of the same trajectory, and the time per stage of a step."""
     # "Raw" = the PhysX substeps of the very same trajectory (same scene, same contacts), timed
     # inside the env; everything else in an env step is our layers plus ManiSkill's bookkeeping.
-    env_time, stages = 0.0, {}
+    env_time, stages, pipe = 0.0, {}, {}
     for _ in range(repeats):
         env.reset(seed=seed)
+        before = dict(getattr(env, "pipe_seconds", {}))
         wall, spent = time_env_steps(env, steps, seed)
         env_time += wall
         stages = {k: stages.get(k, 0.0) + v for k, v in spent.items()}
+        after = getattr(env, "pipe_seconds", {})  # worker processes: the parent's parts of each step
+        pipe = {k: pipe.get(k, 0.0) + after[k] - before.get(k, 0.0) for k in after if not k.startswith("cpu_")}
     # Worker processes each count their own stage times: the sum over K workers running side by
     # side is K times the wall time each stage alone would take.
     workers = int(getattr(env, "num_workers", 1))
@@ -109,10 +114,14 @@ def measure_env(env, steps: int, repeats: int, seed: int) -> dict:
         "overhead_ratio": env_time / raw_time,
     }
     # Microseconds per control step of one env (one worker); "other" is ManiSkill's step and
-    # whatever of ours is not a timed stage (with K workers: also the pipes and waiting).
+    # whatever of ours is not a timed stage (with K workers: also the pipes and waiting; the
+    # us_parent_* columns time the parent's side of them).
     per_step = {k: v / (steps * repeats) * 1e6 / workers for k, v in stages.items()}
     per_step["other"] = env_time / (steps * repeats) * 1e6 - sum(per_step.values())
     row.update({f"us_{k}": round(v, 1) for k, v in per_step.items()})
+    # With K workers, where the time of a batched step goes in the parent (wall µs per batched step,
+    # not per env as above): sending the actions, waiting for the slowest worker, decoding, batching.
+    row.update({f"us_parent_{k}": round(v / (steps * repeats) * 1e6, 1) for k, v in pipe.items()})
     return row
 
 
