@@ -22,6 +22,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from src.config.schema import BENCH_IDENTITY as RUN_KEYS
 from src.fileio import atomic_write_text
 
 #: PhysX 5's GPU warnings: "Contact buffer overflow detected, please increase its size in the scene
@@ -64,19 +65,6 @@ STEP_COLUMNS = [
     ("compile_s", "compile s"),
     ("max_obs_diff", "max obs diff"),
 ]
-#: The keys that say which benchmark run a JSON line belongs to (src.bench.IDENTITY).
-RUN_KEYS = (
-    "task",
-    "object",
-    "hands",
-    "fix_base",
-    "backend",
-    "compile",
-    "num_envs",
-    "workers",
-    "device",
-    "learner_device",
-)
 
 
 def problem_lines(log: Path) -> list[str]:

@@ -48,24 +48,11 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from src.cli import hydra_app
+from src.config.schema import BENCH_IDENTITY as IDENTITY
 from src.config.schema import BENCH_MEASURES as MEASURES
 from src.envs.factory import configure_torch, make_batched_env
 from src.rl.multi_agent import MultiHandRunner, agent_train_cfg
 from src.rl.vecenv import HandGroupEnv
-
-#: The keys of a row that say which run a per-measure JSON line belongs to.
-IDENTITY = (
-    "task",
-    "object",
-    "hands",
-    "fix_base",
-    "backend",
-    "compile",
-    "num_envs",
-    "workers",
-    "device",
-    "learner_device",
-)
 
 
 def time_env_steps(env, steps: int, seed: int) -> tuple[float, dict[str, float]]:

@@ -20,6 +20,19 @@ SIDES = ("right", "left")
 REFERENCE_KINDS = ("grasp", "articulate")
 #: what src.bench can time (bench.measure)
 BENCH_MEASURES = ("env", "physx", "inference", "train")
+#: the keys of a benchmark row that say which run it is (src.bench's per-measure JSON lines, scripts/gpu_report.py)
+BENCH_IDENTITY = (
+    "task",
+    "object",
+    "hands",
+    "fix_base",
+    "backend",
+    "compile",
+    "num_envs",
+    "workers",
+    "device",
+    "learner_device",
+)
 
 
 # --- task ------------------------------------------------------------------------------------------
