@@ -37,3 +37,18 @@ def pd_ik_motion(protocol: str, work: Path, extra: Sequence[str] = ()) -> Path:
         f"hydra.run.dir={out}",
     )
     return sorted((out / "motions").glob("*.npz"))[0]
+
+
+def box_sequence(work: Path) -> Path:
+    """The dynamic task's composed sequence on the box (right hand) as ``python -m src.generate`` writes
+    it: its run dir (``chain.npz``, ``chain.glb``, ``sequence.json``)."""
+    run = work / "sequence"
+    run_command(
+        "src.generate",
+        "generate.objects=[box]",
+        "task.hands=[right]",
+        "generate.keyframes=0",
+        "generate.video=false",
+        f"hydra.run.dir={run}",
+    )
+    return run

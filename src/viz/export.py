@@ -588,7 +588,7 @@ def write_examples(out: str | Path) -> list[Path]:
 
     from src.cli import compose
     from src.fileio import atomic_write_text
-    from src.viz.commands import pd_ik_motion, run_command
+    from src.viz.commands import box_sequence, pd_ik_motion
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -597,15 +597,7 @@ def write_examples(out: str | Path) -> list[Path]:
         trial = pd_ik_motion("articulate", work)
         cfg = compose("generate", ["task.hands=[right]"])
         written = [export_motion(cfg, load_motion(trial), out / "articulate_box.glb", "articulate_box.npz")]
-        run = work / "sequence"
-        run_command(
-            "src.generate",
-            "generate.objects=[box]",
-            "task.hands=[right]",
-            "generate.keyframes=0",
-            "generate.video=false",
-            f"hydra.run.dir={run}",
-        )
+        run = box_sequence(work)
         written.append(Path(shutil.copyfile(run / "chain.glb", out / "sequence_box.glb")))
         summary = json.loads((run / "sequence.json").read_text())
         keep = {k: v for k, v in summary.items() if k not in ("pictures", "viewer")}  # paths of a temporary run dir

@@ -25,7 +25,7 @@ from PIL import Image
 from src.cli import compose
 from src.envs.factory import make_env
 from src.eval.motion import load_motion
-from src.viz.commands import pd_ik_motion, run_command
+from src.viz.commands import box_sequence, pd_ik_motion, run_command
 from src.viz.curves import plot_curves
 from src.viz.geometry import scene_meshes
 from src.viz.keyframes import draw_meshes, keyframe_figure
@@ -192,16 +192,7 @@ def curriculum_figure(work: Path, out: Path, iterations: int = 30) -> Path:
 
 def tasks_figure(work: Path, out: Path) -> Path:
     """The dynamic task's composed sequence on the box (PD+IK), one frame per stage."""
-    run = work / "sequence"
-    run_command(
-        "src.generate",
-        "generate.objects=[box]",
-        "task.hands=[right]",
-        "generate.keyframes=0",
-        "generate.video=false",
-        f"hydra.run.dir={run}",
-    )
-    motion = load_motion(run / "chain.npz")
+    motion = load_motion(box_sequence(work) / "chain.npz")
     cfg = compose("generate", ["task.hands=[right]"])
     return small_png(motion_keyframes(cfg, motion, out / "tasks.png", count=6))
 
