@@ -8,7 +8,8 @@ import pytest
 import torch
 
 import src.envs  # noqa: F401
-from src.rl.multi_agent import ACTION_GROUPS, set_action_std
+from src.mdp.control import ACTION_GROUPS
+from src.rl.multi_agent import set_action_std
 from tests.conftest import compose_cfg
 
 SCALES = {"wrist_translation": 0.005, "wrist_rotation": 0.01, "fingers": 0.015}
@@ -122,3 +123,30 @@ def test_an_integrated_push_sums_rate_times_the_actions_up_to_its_limit_and_rese
         env.close()
     with pytest.raises(ValueError, match="wrist_action_mode.mode=velocity is unknown"):
         articulate(wrist_action_mode={"mode": "velocity", "rate": 0.1, "limit": 1.0})
+
+
+def test_held_action_groups_move_nothing_and_the_driven_group_still_acts():
+    env = articulate(wrist_action_frame="opening", action_groups=["wrist_translation"])
+    noisy = torch.zeros(1, 51)
+    noisy[:, 0] = 2.0
+    noisy[:, 3:] = torch.linspace(-3.0, 3.0, 48)  # wrist rotation and fingers: held, so ignored
+    clean = torch.zeros(1, 51)
+    clean[:, 0] = 2.0
+    try:
+        q = []
+        for action in (noisy, clean):
+            env.reset(seed=0, options={"target_angle": 1.0, "noise": False})
+            for _ in range(20):
+                _, _, _, _, info = env.step({"right": action})
+            q.append(env.current_state.hands["right"].q.clone())
+        assert float(info["angle"][0]) > 0.01  # the driven wrist push still opens the lid
+    finally:
+        env.close()
+    torch.testing.assert_close(q[0], q[1])
+    assert compose_cfg([]).hand.action_groups is None  # the paper: the policy drives every group
+
+
+def test_the_schema_names_every_action_group():
+    from src.config.schema import ACTION_GROUP_NAMES
+
+    assert ACTION_GROUP_NAMES == tuple(ACTION_GROUPS)

@@ -59,7 +59,7 @@ from src.envs.scene import (
 from src.envs.stages import Stage
 from src.envs.state import CpuSimReader, EnvState, read_sim_batched
 from src.envs.step_math import CONTROL_POLICY, CONTROL_SYNTHESIS, ActionMath, StepMath, episode_state
-from src.mdp.control import ActionScales
+from src.mdp.control import ActionScales, hold_action_groups
 from src.mdp.kinematics import HandKinematics
 from src.mdp.rotations import mat_vec, matrix_to_quat, quat_to_matrix
 from src.mdp.terms import RewardTerms
@@ -477,6 +477,9 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
             out = self._step_outputs()
             t0 = time.perf_counter()
             actions = self._split_action(action)
+            if self.cfg.hand.action_groups is not None:
+                driven = tuple(self.cfg.hand.action_groups)
+                actions = {s: hold_action_groups(a, driven) for s, a in actions.items()}
             if self.cfg.hand.wrist_action_mode.mode == "integrated":
                 actions = self._integrate_wrist_push(actions)
             targets = self.action_math(actions, self._readout.q, out, self.episode.as_dict())

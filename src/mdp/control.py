@@ -8,6 +8,22 @@ import torch
 
 from src.mdp.rotations import mat_mul, mat_vec, matrix_to_euler_xyz, matrix_to_rotvec, rotvec_to_matrix, vec_mat
 
+#: The hand's action, per group: where each group's residual sits in the 51 action dims. Names of
+#: ``hand.action_groups`` (which groups the policy drives) and ``train.action_std`` (their noise).
+ACTION_GROUPS = {"wrist_translation": slice(0, 3), "wrist_rotation": slice(3, 6), "fingers": slice(6, 51)}
+
+
+def hold_action_groups(action: torch.Tensor, driven: tuple[str, ...]) -> torch.Tensor:
+    """action (N, 51) -> the same with every group not in ``driven`` set to a zero residual (N, 51).
+
+    A held group keeps its residual base (the reference pose, or the current joints): the policy's
+    outputs there move nothing, so its exploration there only adds noise to the returns.
+    """
+    out = torch.zeros_like(action)
+    for name in driven:
+        out[:, ACTION_GROUPS[name]] = action[:, ACTION_GROUPS[name]]
+    return out
+
 
 @dataclass(frozen=True)
 class ActionScales:

@@ -22,6 +22,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from rsl_rl.algorithms import PPO
 
+from src.mdp.control import ACTION_GROUPS
 from src.rl.vecenv import HandGroupEnv, HandView
 
 
@@ -48,7 +49,6 @@ def scale_actor_output(actor: torch.nn.Module, gain: float) -> None:
 
 
 #: Action dims of each group of the 51-dim residual (SPEC §6): wrist translation, wrist rotation, fingers.
-ACTION_GROUPS = {"wrist_translation": slice(0, 3), "wrist_rotation": slice(3, 6), "fingers": slice(6, 51)}
 
 
 def set_action_std(actor: torch.nn.Module, std_by_group: dict[str, float]) -> None:
