@@ -150,3 +150,16 @@ def test_the_schema_names_every_action_group():
     from src.config.schema import ACTION_GROUP_NAMES
 
     assert ACTION_GROUP_NAMES == tuple(ACTION_GROUPS)
+
+
+def test_a_hinge_stop_keeps_a_pushed_lid_from_flipping_open_and_the_paper_has_none():
+    push = torch.tensor([3.0, 0.0, 0.0])  # 400 steps of this push the box lid past vertical
+    free = articulate(wrist_action_frame="opening")
+    stopped = articulate(wrist_action_frame="opening", hinge_stop=1.6)
+    try:
+        flipped, held = final_angle(free, push, 400), final_angle(stopped, push, 400)
+    finally:
+        free.close()
+        stopped.close()
+    assert flipped > 2.5 and 1.5 < held <= 1.61
+    assert compose_cfg([]).objects.hinge_stop is None

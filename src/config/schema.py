@@ -306,6 +306,10 @@ class ObjectsConfig:
     # articulation_range says its mechanism reaches (src/assets/articulation_range.py);
     # false: every object takes the task's one range, as in the paper
     per_object_range: bool = True
+    # rad: a stop on every hinge at this angle (a lid stay) where the mechanism's own upper limit is
+    # higher, so a lid pushed just past vertical falls back instead of flipping open for good
+    # (experiment=learn_track); null: the mechanism's limits (the paper)
+    hinge_stop: float | None = opt(None, above=0)
 
 
 @dataclass

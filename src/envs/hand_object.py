@@ -55,6 +55,7 @@ from src.envs.scene import (
     closed_centre,
     filter_hand_collisions,
     load_objects,
+    set_hinge_stop,
 )
 from src.envs.stages import Stage
 from src.envs.state import CpuSimReader, EnvState, read_sim_batched
@@ -178,6 +179,8 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         for joint in self.obj.get_active_joints():
             # SAPIEN ignores URDF joint friction and would leave PhysX's default 0.05 on the hinge.
             joint.set_friction(0.0)
+            if self.cfg.objects.hinge_stop is not None:
+                set_hinge_stop(joint, self.cfg.objects.hinge_stop)
         for side, agent in self.hand_agents.items():
             filter_hand_collisions(agent.robot, side)
 

@@ -91,6 +91,17 @@ def load_objects(scene, assets: Sequence[ObjectAsset], fix_base: bool) -> Articu
     return merged
 
 
+def set_hinge_stop(joint, stop: float) -> None:
+    """Lower a revolute joint's upper limit to ``stop`` (rad) in every sub-scene where it is higher
+    (``objects.hinge_stop``): a lid stay, as on a real box. Prismatic joints keep their limits."""
+    for obj in joint._objs:
+        if obj.type not in ("revolute", "revolute_unwrapped"):
+            continue
+        ((lo, hi),) = obj.limits
+        if hi > stop:
+            obj.limits = [[lo, max(lo, stop)]]
+
+
 class CpuContactReader:
     """Per-link contact impulses between hands and object parts from one pass over PhysX contacts.
 
