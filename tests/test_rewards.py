@@ -147,6 +147,8 @@ def test_angle_precision_pays_near_the_target_only_and_progress_pays_for_closing
     assert float(progress[0]) == 0.0  # at the target: no pay for moving
     assert float(progress[2]) == pytest.approx(0.5, rel=1e-4)  # far below: the full speed
     assert float(progress[3]) == pytest.approx(-0.5 * math.tanh(3.0))  # above and still opening: penalised
+    wide = rewards.angle_progress(target, angle, vel, progress_width=1.0)  # pay fades on the approach
+    assert float(wide[1]) == pytest.approx(0.5 * math.tanh(0.1)) and float(wide[1]) < float(wide[2])
 
 
 def test_weighted_sum_and_logs():

@@ -354,6 +354,7 @@ class RewardConfig:
     tip_ratio: float = opt(4.0, above=0)  # fingertip keypoints weigh this much more in keypoint_position
     impulse_cap_per_kg: float = opt(5.0, above=0)  # lambda: impulse cap = lambda x m_o (N s per substep)
     clip: float | None = opt(10.0, above=0)  # each weighted term clipped to [-clip, clip] (null: no clip)
+    progress_width: float = opt(0.1, above=0)  # rad: w of angle_progress, tanh((target - angle) / w) x angle rate
 
 
 @dataclass

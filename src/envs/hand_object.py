@@ -241,6 +241,7 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
             self.keypoint_scale,
             joint_limit_margin=cfg.faults.joint_limit_margin,
             workspace_radius=cfg.faults.workspace_radius,
+            progress_width=cfg.reward.progress_width,
         )
         gains, stiff = self.gains, cfg.hand.synthesis_gains
         ratio = torch.tensor(

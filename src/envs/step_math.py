@@ -74,6 +74,7 @@ class StepMath:
         keypoint_scale: torch.Tensor,
         joint_limit_margin: float = float("inf"),
         workspace_radius: float = float("inf"),
+        progress_width: float = 0.1,
     ):
         self.sides = tuple(sides)
         self.kin = kin
@@ -86,6 +87,7 @@ class StepMath:
         # within them), or the object flung this far from its start (config ``faults``).
         self.joint_limit_margin = joint_limit_margin
         self.workspace_radius = workspace_radius
+        self.progress_width = progress_width
 
     def __call__(self, readout: SimReadout, episode: dict) -> dict:
         state = episode_state(readout, self.kin, episode)
@@ -160,6 +162,7 @@ class StepMath:
             wrist_linvel_w=hand.wrist_linvel_w,
             wrist_angvel_w=hand.wrist_angvel_w,
             angle_vel=state.angle_vel,
+            progress_width=self.progress_width,
             base_linvel_w=state.base_linvel_w,
             base_angvel_w=state.base_angvel_w,
             target_angle=goal.angle,

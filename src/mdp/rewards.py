@@ -73,11 +73,16 @@ def angle_precision(target_angle: torch.Tensor, angle: torch.Tensor) -> torch.Te
 
 
 @reward_term
-def angle_progress(target_angle: torch.Tensor, angle: torch.Tensor, angle_vel: torch.Tensor) -> torch.Tensor:
-    """tanh((ω̄ − ω) / w) · ω̇ (N,), rad/s, w = 0.1 rad: the speed at which the angle closes on its
-    target. −|ω̄ − ω| pays for where the part is; this pays at once for moving it the right way, the
-    credit that a lid integrating the push otherwise gives many steps later (not in the paper)."""
-    return torch.tanh((target_angle - angle) / ANGLE_PRECISION_WIDTH) * angle_vel
+def angle_progress(
+    target_angle: torch.Tensor, angle: torch.Tensor, angle_vel: torch.Tensor, progress_width: float = 0.1
+) -> torch.Tensor:
+    """tanh((ω̄ − ω) / w) · ω̇ (N,), rad/s, w = ``reward.progress_width`` (0.1 rad): the speed at which
+    the angle closes on its target. −|ω̄ − ω| pays for where the part is; this pays at once for
+    moving it the right way, the credit that a lid integrating the push otherwise gives many steps
+    later (not in the paper). A narrow w pays full speed up to the target (a bang-bang incentive
+    that throws a light lid past it); a wide one pays in proportion to the error, so the pay for
+    speed fades on the approach."""
+    return torch.tanh((target_angle - angle) / progress_width) * angle_vel
 
 
 @reward_term(needs_free_base=True)
