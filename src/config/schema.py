@@ -252,7 +252,12 @@ class ActionScaleConfig:
 
 
 RESIDUAL_BASES = ("current", "reference")
-ACTION_GROUP_NAMES = ("wrist_translation", "wrist_rotation", "fingers")  # src.mdp.control.ACTION_GROUPS
+ACTION_GROUP_NAMES = (
+    "wrist_translation",
+    "wrist_rotation",
+    "fingers",
+    "wrist_translation_x",
+)  # src.mdp.control.ACTION_GROUPS
 
 
 @dataclass
@@ -285,8 +290,9 @@ class HandConfig:
     # frame at the reference wrist: +x opens the part; CPU presets)
     wrist_action_frame: str = opt("root", choices=("root", "opening"))
     wrist_action_mode: WristActionMode = field(default_factory=WristActionMode)
-    # the action groups the policy drives (wrist_translation, wrist_rotation, fingers); the others
-    # keep a zero residual on residual_base. null: all (paper)
+    # the action groups the policy drives (wrist_translation, wrist_rotation, fingers, or
+    # wrist_translation_x: the opening push alone with wrist_action_frame=opening); the others keep
+    # a zero residual on residual_base. null: all (paper)
     action_groups: list[str] | None = opt(None, non_empty=True, each_of=ACTION_GROUP_NAMES)
     action_scales: ActionScaleConfig = field(default_factory=ActionScaleConfig)
 

@@ -10,7 +10,13 @@ from src.mdp.rotations import mat_mul, mat_vec, matrix_to_euler_xyz, matrix_to_r
 
 #: The hand's action, per group: where each group's residual sits in the 51 action dims. Names of
 #: ``hand.action_groups`` (which groups the policy drives) and ``train.action_std`` (their noise).
-ACTION_GROUPS = {"wrist_translation": slice(0, 3), "wrist_rotation": slice(3, 6), "fingers": slice(6, 51)}
+#: ``wrist_translation_x`` is its first dim alone: the opening push under hand.wrist_action_frame=opening.
+ACTION_GROUPS = {
+    "wrist_translation": slice(0, 3),
+    "wrist_rotation": slice(3, 6),
+    "fingers": slice(6, 51),
+    "wrist_translation_x": slice(0, 1),
+}
 
 
 def hold_action_groups(action: torch.Tensor, driven: tuple[str, ...]) -> torch.Tensor:
