@@ -163,3 +163,14 @@ def test_a_hinge_stop_keeps_a_pushed_lid_from_flipping_open_and_the_paper_has_no
         stopped.close()
     assert flipped > 2.5 and 1.5 < held <= 1.61
     assert compose_cfg([]).objects.hinge_stop is None
+
+
+def test_a_push_limit_caps_the_absolute_push_and_the_paper_has_none():
+    capped = articulate(wrist_action_frame="opening", wrist_action_mode={"mode": "absolute", "limit": 2.0})
+    try:
+        over = final_angle(capped, torch.tensor([9.0, 0.0, 0.0]), 60)
+        at = final_angle(capped, torch.tensor([2.0, 0.0, 0.0]), 60)
+    finally:
+        capped.close()
+    assert over == pytest.approx(at, abs=1e-6) and at > 0.1
+    assert compose_cfg([]).hand.wrist_action_mode.limit is None

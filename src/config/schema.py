@@ -268,7 +268,9 @@ class WristActionMode:
         "absolute", choices=("absolute", "integrated")
     )  # absolute (paper: the action is the push) | integrated (push += rate x action)
     rate: float = opt(0.1, above=0)  # integrated: action units of push per unit action and step
-    limit: float = opt(4.0, above=0)  # integrated: |push| cap, action units
+    # |push| cap per wrist-translation dim, action units, in either mode (null: none, the paper): an
+    # absolute push otherwise learns a first-step jab that knocks the fingertip off a light lid
+    limit: float | None = opt(None, above=0)
 
 
 @dataclass

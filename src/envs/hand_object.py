@@ -459,10 +459,11 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
 
     def _integrate_wrist_push(self, actions: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """``hand.wrist_action_mode=integrated``: each wrist-translation action adds ``rate`` × itself to
-        a push held over the episode (clipped to ``±limit`` action units), which then acts as the
+        a push held over the episode (clipped to ``±limit`` action units, if set), which then acts as the
         absolute push would. White exploration noise on a held push random-walks, as the paper's
         residuals on the current joints do, instead of averaging out on an integrating lid."""
         rate, limit = self.cfg.hand.wrist_action_mode.rate, self.cfg.hand.wrist_action_mode.limit
+        limit = float("inf") if limit is None else limit
         out = {}
         for side, a in actions.items():
             push = (self.episode.wrist_push[side] + rate * a[:, :3]).clamp(-limit, limit)
@@ -484,8 +485,13 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
             if self.cfg.hand.action_groups is not None:
                 driven = tuple(self.cfg.hand.action_groups)
                 actions = {s: hold_action_groups(a, driven) for s, a in actions.items()}
-            if self.cfg.hand.wrist_action_mode.mode == "integrated":
+            mode = self.cfg.hand.wrist_action_mode
+            if mode.mode == "integrated":
                 actions = self._integrate_wrist_push(actions)
+            elif mode.limit is not None:
+                actions = {
+                    s: torch.cat((a[:, :3].clamp(-mode.limit, mode.limit), a[:, 3:]), -1) for s, a in actions.items()
+                }
             targets = self.action_math(actions, self._readout.q, out, self.episode.as_dict())
             t1 = time.perf_counter()
             for side, t in targets.items():
