@@ -60,7 +60,7 @@ from src.envs.scene import (
 from src.envs.stages import Stage
 from src.envs.state import CpuSimReader, EnvState, read_sim_batched
 from src.envs.step_math import CONTROL_POLICY, CONTROL_SYNTHESIS, ActionMath, StepMath, episode_state
-from src.mdp.control import ActionScales, hold_action_groups
+from src.mdp.control import ActionScales, driven_action_mask
 from src.mdp.kinematics import HandKinematics
 from src.mdp.rotations import mat_vec, matrix_to_quat, quat_to_matrix
 from src.mdp.terms import RewardTerms
@@ -227,6 +227,8 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         in it depends on the object, so a reconfigure (a new object) keeps it, compiled or not."""
         cfg, dev = self.cfg, self.device
         self._step_passes_device = dev
+        groups = cfg.hand.action_groups
+        self._driven_mask = None if groups is None else driven_action_mask(groups, dev)  # hand.action_groups
         self.kin = {s: HandKinematics(self._hand_geometry(s), dev) for s in self.sides}
         keypoint_scale = torch.ones(21, device=dev)
         keypoint_scale[list(TIP_KEYPOINT_INDICES)] = cfg.reward.tip_ratio
@@ -482,9 +484,8 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
             out = self._step_outputs()
             t0 = time.perf_counter()
             actions = self._split_action(action)
-            if self.cfg.hand.action_groups is not None:
-                driven = tuple(self.cfg.hand.action_groups)
-                actions = {s: hold_action_groups(a, driven) for s, a in actions.items()}
+            if self._driven_mask is not None:
+                actions = {s: torch.where(self._driven_mask, a, 0.0) for s, a in actions.items()}
             mode = self.cfg.hand.wrist_action_mode
             if mode.mode == "integrated":
                 actions = self._integrate_wrist_push(actions)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import torch
@@ -19,16 +20,15 @@ ACTION_GROUPS = {
 }
 
 
-def hold_action_groups(action: torch.Tensor, driven: tuple[str, ...]) -> torch.Tensor:
-    """action (N, 51) -> the same with every group not in ``driven`` set to a zero residual (N, 51).
-
-    A held group keeps its residual base (the reference pose, or the current joints): the policy's
-    outputs there move nothing, so its exploration there only adds noise to the returns.
-    """
-    out = torch.zeros_like(action)
+def driven_action_mask(driven: Sequence[str], device=None) -> torch.Tensor:
+    """(51,) True on the dims of the ``driven`` action groups: ``torch.where(mask, action, 0)`` gives
+    every other group a zero residual. A held group keeps its residual base (the reference pose, or the
+    current joints): the policy's outputs there move nothing, so its exploration there only adds
+    noise to the returns."""
+    mask = torch.zeros(51, dtype=torch.bool, device=device)
     for name in driven:
-        out[:, ACTION_GROUPS[name]] = action[:, ACTION_GROUPS[name]]
-    return out
+        mask[ACTION_GROUPS[name]] = True
+    return mask
 
 
 @dataclass(frozen=True)
