@@ -69,6 +69,7 @@ def build_runner(cfg: DictConfig, phase: Phase, dist: DistInfo = SINGLE) -> Mult
         actor_output_gain=cfg.train.actor_output_gain,
         multi_gpu_cfg=dist.multi_gpu_cfg(),
         action_std={g: v for g, v in OmegaConf.to_container(cfg.train.action_std).items() if v is not None} or None,
+        driven_actions=None if cfg.hand.action_groups is None else list(cfg.hand.action_groups),
     )
 
 

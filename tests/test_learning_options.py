@@ -8,8 +8,8 @@ import pytest
 import torch
 
 import src.envs  # noqa: F401
-from src.mdp.control import ACTION_GROUPS
-from src.rl.multi_agent import set_action_std
+from src.mdp.control import ACTION_GROUPS, cap_push
+from src.rl.multi_agent import hold_undriven_actions, set_action_std
 from tests.conftest import compose_cfg
 
 SCALES = {"wrist_translation": 0.005, "wrist_rotation": 0.01, "fingers": 0.015}
@@ -174,3 +174,51 @@ def test_a_push_limit_caps_the_absolute_push_and_the_paper_has_none():
         capped.close()
     assert over == pytest.approx(at, abs=1e-6) and at > 0.1
     assert compose_cfg([]).hand.wrist_action_mode.limit is None
+
+
+def test_a_tanh_cap_squashes_the_push_smoothly_and_clip_stays_the_default():
+    push = torch.tensor([[0.1, -3.0, 9.0]])
+    assert torch.allclose(cap_push(push, 2.0, "tanh"), 2.0 * torch.tanh(push / 2.0))
+    assert torch.allclose(cap_push(push, 2.0, "clip"), torch.tensor([[0.1, -2.0, 2.0]]))
+    assert cap_push(push, None, "tanh") is push
+    # beyond the cap a larger action still pushes harder: PPO's samples there differ in outcome
+    assert cap_push(torch.tensor([[3.0]]), 2.0, "tanh") < cap_push(torch.tensor([[4.0]]), 2.0, "tanh") < 2.0
+    squashed = articulate(wrist_action_frame="opening", wrist_action_mode={"limit": 2.0, "cap": "tanh"})
+    plain = articulate(wrist_action_frame="opening")
+    try:
+        over = final_angle(squashed, torch.tensor([9.0, 0.0, 0.0]), 60)
+        same = final_angle(plain, torch.tensor([2.0 * torch.tanh(torch.tensor(4.5)).item(), 0.0, 0.0]), 60)
+    finally:
+        squashed.close()
+        plain.close()
+    assert over == pytest.approx(same, abs=1e-6) and over > 0.1
+    assert compose_cfg([]).hand.wrist_action_mode.cap == "clip"
+
+
+def test_the_actor_keeps_held_groups_at_a_zero_mean_and_fixed_std_through_ppo_updates():
+    from rsl_rl.models import MLPModel
+    from tensordict import TensorDict
+
+    actor = MLPModel(
+        TensorDict({"policy": torch.zeros(4, 7)}, batch_size=[4]),
+        {"actor": ["policy"]},
+        "actor",
+        51,
+        hidden_dims=[16],
+        distribution_cfg={"class_name": "GaussianDistribution", "init_std": 1.0},
+    )
+    hold_undriven_actions(actor, ["wrist_translation_x"])
+    std_before = actor.distribution.std_param.detach().clone()
+    optimizer = torch.optim.Adam(actor.parameters(), lr=0.1)
+    for _ in range(5):
+        obs = TensorDict({"policy": torch.randn(32, 7)}, batch_size=[32])
+        actor(obs, stochastic_output=True)
+        # a surrogate with random advantages: every dim gets a gradient before the hooks
+        loss = -(torch.randn(32) * actor.get_output_log_prob(torch.randn(32, 51)).sum(-1)).mean()
+        optimizer.zero_grad()
+        (loss - actor.output_entropy.sum(-1).mean()).backward()
+        optimizer.step()
+    mean = actor(TensorDict({"policy": torch.randn(8, 7)}, batch_size=[8]))
+    std = actor.distribution.std_param.detach()
+    assert torch.all(mean[:, 1:] == 0) and mean[:, 0].abs().sum() > 0
+    assert torch.equal(std[1:], std_before[1:]) and std[0] != std_before[0]

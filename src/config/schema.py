@@ -271,6 +271,9 @@ class WristActionMode:
     # |push| cap per wrist-translation dim, action units, in either mode (null: none, the paper): an
     # absolute push otherwise learns a first-step jab that knocks the fingertip off a light lid
     limit: float | None = opt(None, above=0)
+    # how the limit bounds a push p: clip (min(max(p, -limit), limit)) | tanh (limit x tanh(p / limit),
+    # a smooth cap: a push beyond it still changes with the action, so PPO's samples there carry signal)
+    cap: str = opt("clip", choices=("clip", "tanh"))
 
 
 @dataclass

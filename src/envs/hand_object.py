@@ -60,7 +60,7 @@ from src.envs.scene import (
 from src.envs.stages import Stage
 from src.envs.state import CpuSimReader, EnvState, read_sim_batched
 from src.envs.step_math import CONTROL_POLICY, CONTROL_SYNTHESIS, ActionMath, StepMath, episode_state
-from src.mdp.control import ActionScales, driven_action_mask
+from src.mdp.control import ActionScales, cap_push, driven_action_mask
 from src.mdp.kinematics import HandKinematics
 from src.mdp.rotations import mat_vec, matrix_to_quat, quat_to_matrix
 from src.mdp.terms import RewardTerms
@@ -461,14 +461,13 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
 
     def _integrate_wrist_push(self, actions: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """``hand.wrist_action_mode=integrated``: each wrist-translation action adds ``rate`` × itself to
-        a push held over the episode (clipped to ``±limit`` action units, if set), which then acts as the
+        a push held over the episode (capped at ``limit`` action units, if set), which then acts as the
         absolute push would. White exploration noise on a held push random-walks, as the paper's
         residuals on the current joints do, instead of averaging out on an integrating lid."""
-        rate, limit = self.cfg.hand.wrist_action_mode.rate, self.cfg.hand.wrist_action_mode.limit
-        limit = float("inf") if limit is None else limit
+        mode = self.cfg.hand.wrist_action_mode
         out = {}
         for side, a in actions.items():
-            push = (self.episode.wrist_push[side] + rate * a[:, :3]).clamp(-limit, limit)
+            push = cap_push(self.episode.wrist_push[side] + mode.rate * a[:, :3], mode.limit, mode.cap)
             self.episode.wrist_push[side] = push
             out[side] = torch.cat((push, a[:, 3:]), -1)
         return out
@@ -491,7 +490,7 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
                 actions = self._integrate_wrist_push(actions)
             elif mode.limit is not None:
                 actions = {
-                    s: torch.cat((a[:, :3].clamp(-mode.limit, mode.limit), a[:, 3:]), -1) for s, a in actions.items()
+                    s: torch.cat((cap_push(a[:, :3], mode.limit, mode.cap), a[:, 3:]), -1) for s, a in actions.items()
                 }
             targets = self.action_math(actions, self._readout.q, out, self.episode.as_dict())
             t1 = time.perf_counter()

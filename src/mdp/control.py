@@ -31,6 +31,17 @@ def driven_action_mask(driven: Sequence[str], device=None) -> torch.Tensor:
     return mask
 
 
+def cap_push(push: torch.Tensor, limit: float | None, cap: str = "clip") -> torch.Tensor:
+    """The wrist push (N, 3), action units, bounded by ``limit`` (``hand.wrist_action_mode``): clipped
+    to ±limit, or squashed to limit·tanh(push / limit), which is the push itself near 0 and keeps a
+    slope everywhere; None: unbounded."""
+    if limit is None:
+        return push
+    if cap == "tanh":
+        return limit * torch.tanh(push / limit)
+    return push.clamp(-limit, limit)
+
+
 @dataclass(frozen=True)
 class ActionScales:
     """Residual scales per unit action (the config's ``hand.action_scales``)."""

@@ -22,7 +22,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from rsl_rl.algorithms import PPO
 
-from src.mdp.control import ACTION_GROUPS
+from src.mdp.control import ACTION_GROUPS, driven_action_mask
 from src.rl.vecenv import HandGroupEnv, HandView
 
 
@@ -48,9 +48,6 @@ def scale_actor_output(actor: torch.nn.Module, gain: float) -> None:
         last.bias.zero_()
 
 
-#: Action dims of each group of the 51-dim residual (SPEC §6): wrist translation, wrist rotation, fingers.
-
-
 def set_action_std(actor: torch.nn.Module, std_by_group: dict[str, float]) -> None:
     """Initial exploration std per action group (``train.action_std``), e.g. a wide wrist push and
     quiet fingers: on a reference-pose residual, finger noise moves the grip and only adds variance
@@ -67,6 +64,30 @@ def set_action_std(actor: torch.nn.Module, std_by_group: dict[str, float]) -> No
             std[ACTION_GROUPS[group]] = float(value)
 
 
+def hold_undriven_actions(actor: torch.nn.Module, driven: Sequence[str]) -> None:
+    """Fix the actor's output on the action groups it does not drive (``hand.action_groups``): their
+    mean at 0 and their std at its initial value, for good (gradient hooks zero their gradients).
+
+    The env ignores those dims, but PPO's ratio is the product over all 51: Adam's full-size steps on
+    their pure-noise gradients move 50 held means within each update, and in our learn_track runs
+    that put 20-30 % of the samples outside the clip range where the driven dim alone put 0-15 %,
+    so the driven dim lost their gradient. A held dim's log-ratio is now exactly 0."""
+    keep = driven_action_mask(driven).float()
+    last = [m for m in actor.modules() if isinstance(m, torch.nn.Linear)][-1]
+    if last.out_features != keep.numel():
+        raise ValueError(f"hand.action_groups needs a {keep.numel()}-dim actor output, this one has {last.out_features}")
+    params = [(last.weight, keep[:, None]), (last.bias, keep)]
+    distribution = getattr(actor, "distribution", None)
+    for name in ("std_param", "log_std_param"):
+        if getattr(distribution, name, None) is not None:
+            params.append((getattr(distribution, name), keep))
+    with torch.no_grad():
+        last.weight.mul_(keep[:, None])
+        last.bias.mul_(keep)
+    for param, factor in params:
+        param.register_hook(lambda grad, factor=factor: grad * factor.to(grad.device))
+
+
 class MultiHandRunner:
     def __init__(
         self,
@@ -76,7 +97,10 @@ class MultiHandRunner:
         actor_output_gain: float | None = None,
         multi_gpu_cfg: dict | None = None,
         action_std: dict[str, float] | None = None,
+        driven_actions: Sequence[str] | None = None,
     ):
+        """``driven_actions``: the action groups the policy drives (``hand.action_groups``; None: all);
+        the others are held by :func:`hold_undriven_actions`."""
         self.groups = list(groups)
         self.cfg = train_cfg
         self.device = device
@@ -98,6 +122,8 @@ class MultiHandRunner:
                     scale_actor_output(self.learners[side].actor, actor_output_gain)
                 if action_std:
                     set_action_std(self.learners[side].actor, action_std)
+                if driven_actions is not None:
+                    hold_undriven_actions(self.learners[side].actor, driven_actions)
         self.iteration = 0  # number of completed iterations
         self.total_steps = 0
 
