@@ -70,6 +70,7 @@ def build_runner(cfg: DictConfig, phase: Phase, dist: DistInfo = SINGLE) -> Mult
         multi_gpu_cfg=dist.multi_gpu_cfg(),
         action_std={g: v for g, v in OmegaConf.to_container(cfg.train.action_std).items() if v is not None} or None,
         driven_actions=None if cfg.hand.action_groups is None else list(cfg.hand.action_groups),
+        stagger_episodes=bool(cfg.train.stagger_episodes),
     )
 
 

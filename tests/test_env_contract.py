@@ -125,15 +125,16 @@ def test_a_nan_from_the_simulator_fails_the_env_and_is_counted():
 
 
 class FakeBatchedEnv:
-    """Three envs whose second one fails at the first step: which envs does the trainer reset?"""
+    """Three envs (by default the second fails at every step): which envs does the trainer reset, and when?"""
 
     sides = ("right",)
     num_envs = 3
     device = torch.device("cpu")
     episode_metrics = ("success",)
 
-    def __init__(self):
+    def __init__(self, fail=(False, True, False)):
         self.resets = []
+        self.fail = torch.tensor(fail)
 
     def _obs(self):
         return {"extra": {"right": torch.zeros(3, 4)}}
@@ -146,7 +147,7 @@ class FakeBatchedEnv:
         info = {
             "hand_reward": {"right": torch.zeros(3)},
             "reward_terms": {"right": {}},
-            "fail": torch.tensor([False, True, False]),
+            "fail": self.fail,
             "success": torch.zeros(3, dtype=torch.bool),
         }
         return self._obs(), torch.zeros(3), torch.zeros(3, dtype=torch.bool), torch.zeros(3, dtype=torch.bool), info
@@ -161,6 +162,20 @@ def test_only_the_failed_envs_of_a_batch_are_reset():
     group.step({"right": torch.zeros(3, 51)})
     assert env.resets[-1].tolist() == [1] and group.fault_resets == 1
     assert group.episode_length_buf.tolist() == [1, 0, 1]
+
+
+def test_staggered_episodes_time_out_evenly_spread_over_the_first_episode():
+    env = FakeBatchedEnv(fail=(False, False, False))
+    group = HandGroupEnv(env, max_episode_length=9)
+    group.stagger_episodes()
+    first_time_out = {}
+    for t in range(1, 19):
+        _, _, dones, extras = group.step({"right": torch.zeros(3, 51)})
+        for k in torch.nonzero(dones).flatten().tolist():
+            assert extras["right"]["time_outs"][k] == 1.0  # bootstrapped like any time-out
+            first_time_out.setdefault(k, t)
+    assert first_time_out == {0: 9, 1: 6, 2: 3}  # (N - k) / N of an episode, then full episodes
+    assert group.episode_length_buf.tolist() == [0, 3, 6]
 
 
 def test_training_goes_on_past_faults_and_logs_their_count(tmp_path):

@@ -536,6 +536,11 @@ class TrainSettings:
         0.01, above=0
     )  # scale of the actor's last layer at init (null: rsl-rl's default init)
     action_std: ActionStd = field(default_factory=ActionStd)
+    # start env k's first episode k/N of the way through (rsl-rl's init_at_random_ep_len, evenly
+    # spaced): with rollouts shorter than an episode and every env reset together, each PPO batch
+    # holds one phase of the episode and the critic chases a different one each update (the
+    # paper's rollouts are whole episodes, agent.num_steps_per_env = task.episode_length)
+    stagger_episodes: bool = False
 
 
 @dataclass

@@ -98,9 +98,11 @@ class MultiHandRunner:
         multi_gpu_cfg: dict | None = None,
         action_std: dict[str, float] | None = None,
         driven_actions: Sequence[str] | None = None,
+        stagger_episodes: bool = False,
     ):
         """``driven_actions``: the action groups the policy drives (``hand.action_groups``; None: all);
-        the others are held by :func:`hold_undriven_actions`."""
+        the others are held by :func:`hold_undriven_actions`. ``stagger_episodes``: spread the envs'
+        first time-outs over an episode (:meth:`HandGroupEnv.stagger_episodes`, ``train.stagger_episodes``)."""
         self.groups = list(groups)
         self.cfg = train_cfg
         self.device = device
@@ -126,6 +128,9 @@ class MultiHandRunner:
                     hold_undriven_actions(self.learners[side].actor, driven_actions)
         self.iteration = 0  # number of completed iterations
         self.total_steps = 0
+        if stagger_episodes:
+            for group in self.groups:
+                group.stagger_episodes()
 
     @property
     def sides(self) -> list[str]:

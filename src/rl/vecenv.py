@@ -40,6 +40,13 @@ class HandGroupEnv:
     def get_observations(self) -> dict[str, TensorDict]:
         return self._obs
 
+    def stagger_episodes(self) -> None:
+        """Env k's current episode ends after (N − k)/N of ``max_episode_length`` steps (evenly spaced
+        time-outs, bootstrapped as usual), so every later rollout holds every phase of the episode in
+        equal measure instead of all envs at the same step. Call before the first step."""
+        k = torch.arange(self.num_envs, device=self.device)
+        self.episode_length_buf[:] = (k * self.max_episode_length) // self.num_envs
+
     def step(self, actions: dict[str, torch.Tensor]):
         """actions {side: (N, 51)} -> obs {side: TensorDict}, rewards {side: (N,)}, dones (N,), extras {side: dict}.
 
