@@ -70,12 +70,14 @@ def hold_undriven_actions(actor: torch.nn.Module, driven: Sequence[str]) -> None
 
     The env ignores those dims, but PPO's ratio is the product over all 51: Adam's full-size steps on
     their pure-noise gradients move 50 held means within each update, and in our learn_track runs
-    that put 20-30 % of the samples outside the clip range where the driven dim alone put 0-15 %,
+    that put up to 32 % of the samples outside the clip range where the driven dim alone put 0-17 %,
     so the driven dim lost their gradient. A held dim's log-ratio is now exactly 0."""
     keep = driven_action_mask(driven).float()
     last = [m for m in actor.modules() if isinstance(m, torch.nn.Linear)][-1]
     if last.out_features != keep.numel():
-        raise ValueError(f"hand.action_groups needs a {keep.numel()}-dim actor output, this one has {last.out_features}")
+        raise ValueError(
+            f"hand.action_groups needs a {keep.numel()}-dim actor output, this one has {last.out_features}"
+        )
     params = [(last.weight, keep[:, None]), (last.bias, keep)]
     distribution = getattr(actor, "distribution", None)
     for name in ("std_param", "log_std_param"):
