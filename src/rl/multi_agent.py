@@ -35,6 +35,11 @@ def agent_train_cfg(cfg: DictConfig) -> dict:
     return train_cfg
 
 
+def last_linear(actor: torch.nn.Module) -> torch.nn.Linear:
+    """The actor's output layer: its rows are the action dims' means."""
+    return [m for m in actor.modules() if isinstance(m, torch.nn.Linear)][-1]
+
+
 def scale_actor_output(actor: torch.nn.Module, gain: float) -> None:
     """Shrink the actor's last linear layer so the initial mean action is ≈ 0.
 
@@ -42,7 +47,7 @@ def scale_actor_output(actor: torch.nn.Module, gain: float) -> None:
     freshly initialised network integrates over the episode (0.015 rad × 300 steps per unit) and
     drives the hand to its joint limits before learning starts.
     """
-    last = [m for m in actor.modules() if isinstance(m, torch.nn.Linear)][-1]
+    last = last_linear(actor)
     with torch.no_grad():
         last.weight.mul_(gain)
         last.bias.zero_()
@@ -72,8 +77,8 @@ def hold_undriven_actions(actor: torch.nn.Module, driven: Sequence[str]) -> None
     their pure-noise gradients move 50 held means within each update, and in our learn_track runs
     that put up to 32 % of the samples outside the clip range where the driven dim alone put 0-17 %,
     so the driven dim lost their gradient. A held dim's log-ratio is now exactly 0."""
-    keep = driven_action_mask(driven).float()
-    last = [m for m in actor.modules() if isinstance(m, torch.nn.Linear)][-1]
+    last = last_linear(actor)
+    keep = driven_action_mask(driven, device=last.weight.device).float()
     if last.out_features != keep.numel():
         raise ValueError(
             f"hand.action_groups needs a {keep.numel()}-dim actor output, this one has {last.out_features}"
@@ -87,7 +92,7 @@ def hold_undriven_actions(actor: torch.nn.Module, driven: Sequence[str]) -> None
         last.weight.mul_(keep[:, None])
         last.bias.mul_(keep)
     for param, factor in params:
-        param.register_hook(lambda grad, factor=factor: grad * factor.to(grad.device))
+        param.register_hook(lambda grad, factor=factor: grad * factor)
 
 
 class MultiHandRunner:
