@@ -104,6 +104,7 @@ def phases_before(cfg: DictConfig, phases: list[Phase], index: int, run_dir: Pat
 
 def run_phase(cfg: DictConfig, phases: list[Phase], index: int, run_dir: Path, dist: DistInfo = SINGLE) -> Path:
     phase = phases[index]
+    cfg = phase.config(cfg)  # this phase's overrides (curriculum.phases[i].overrides)
     phase_dir = run_dir / phase.name
     target = int(cfg.train.iterations)
     say = print if dist.is_main else (lambda *args, **kwargs: None)
@@ -213,7 +214,7 @@ def train(cfg: DictConfig, dist: DistInfo = SINGLE) -> dict:
     result = {"run_dir": str(run_dir), "checkpoint": str(final)}
     if cfg.eval.after_train and dist.is_main:
         result["metrics"] = evaluate_after_training(
-            cfg, run_dir, final, trained_fix_base=phases[-1].fix_base, export=export_trials
+            phases[-1].config(cfg), run_dir, final, trained_fix_base=phases[-1].fix_base, export=export_trials
         )
     return result
 

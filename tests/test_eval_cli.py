@@ -184,3 +184,21 @@ def test_grasp_trials_add_the_synthesis_steps_to_the_grasp_steps():
     assert with_episode_length(shorter, "articulate").task.episode_length == 300  # articulation: the task's
     dynamic = with_episode_length(compose_cfg(["task=dynamic"]), "dynamic").task
     assert dynamic.sequence.compose is True and dynamic.episode_length == 260 + 150 + 300 + 60 + 100 + 400
+
+
+def test_a_phase_with_overrides_is_evaluated_and_finished_by_its_own_config(tmp_path):
+    # learn_track's shape: phase 1 with the hinge stop, then 1 iteration of a stop-free finish.
+    finish = "{name:finish,init_from_previous:true,overrides:{train:{iterations:1},objects:{hinge_stop:null}}}"
+    cfg = compose_cfg(["train.iterations=4", "objects.hinge_stop=1.6", f"curriculum.phases=[{{name:phase1}},{finish}]"])
+    run = tmp_path / "run"
+    (run / ".hydra").mkdir(parents=True)
+    OmegaConf.save(cfg, run / ".hydra" / "config.yaml")
+    for phase, it in (("phase1", 4), ("finish", 1)):
+        ckpt = run / phase / "checkpoints" / f"model_{it:06d}"
+        ckpt.mkdir(parents=True)
+        (ckpt / "DONE").write_text("{}")
+    source = find_checkpoint(run)
+    assert source.phase == "finish"  # 1 of its own 1 iterations, not of the run's 4
+    eval_cfg = compose_cfg([], config_name="evaluate")
+    assert with_run_config(eval_cfg, source.checkpoint).objects.hinge_stop is None
+    assert with_run_config(eval_cfg, run / "phase1" / "checkpoints" / "model_000004").objects.hinge_stop == 1.6

@@ -105,6 +105,16 @@ def test_the_cpu_learning_presets_compose(experiment):
     assert cfg.task.name == ("articulate" if experiment == "learn_track" else "grasp")
 
 
+def test_learn_track_ends_on_the_papers_box_without_the_training_stop():
+    from src.rl.curriculum import phases_from_config
+
+    cfg = compose_cfg(["experiment=learn_track"])
+    phases = phases_from_config(cfg)
+    assert [p.name for p in phases] == ["phase1", "phase1_no_stop"] and phases[1].init_from_previous
+    assert phases[0].config(cfg).objects.hinge_stop == 1.6
+    assert phases[1].config(cfg).objects.hinge_stop is None and phases[1].config(cfg).train.iterations == 250
+
+
 def test_an_integrated_push_sums_rate_times_the_actions_up_to_its_limit_and_resets_with_the_episode():
     env = articulate(wrist_action_frame="opening", wrist_action_mode={"mode": "integrated", "rate": 0.1, "limit": 0.7})
     try:

@@ -123,3 +123,22 @@ def test_env_episode_draws_follow_the_reset_seed():
     env.close()
     assert torch.equal(draws[0], draws[1])
     assert not torch.equal(draws[0], other["extra"]["right"])
+
+
+def test_a_phase_trains_with_its_own_overrides(tmp_path):
+    finish = "{name:finish,init_from_previous:true,overrides:{train:{iterations:1},objects:{hinge_stop:null}}}"
+    cfg, phases = smoke(["train.iterations=2", "objects.hinge_stop=1.6", f"curriculum.phases=[{{name:phase1}},{finish}]"])
+    assert phases[0].config(cfg).objects.hinge_stop == 1.6
+    assert phases[1].config(cfg).objects.hinge_stop is None and phases[1].config(cfg).train.iterations == 1
+    assert cfg.train.iterations == 2  # the run's own config is left as it was
+    run_phase(cfg, phases, 0, tmp_path)
+    final = run_phase(cfg, phases, 1, tmp_path)
+    assert [it for it, _ in list_checkpoints(tmp_path / "finish")] == [1]  # its own iteration count
+    assert load_hand_state(final, "right")["infos"]["total_steps"] == 10
+
+
+def test_a_phase_override_of_an_unknown_key_names_the_phase():
+    import pytest
+
+    with pytest.raises(ValueError, match=r"curriculum phase finish: overrides .*hinge_stopp"):
+        smoke(["curriculum.phases=[{name:phase1},{name:finish,overrides:{objects:{hinge_stopp:null}}}]"])

@@ -1,6 +1,6 @@
 # @package _global_
 # Target tracking at CPU scale (phase-1 articulate, right hand, procedural box, fixed base):
-# 1000 PPO iterations of 4 worker processes x 100 steps = 4x10^5 transitions (about 25 minutes
+# 1000 + 250 PPO iterations of 4 worker processes x 100 steps = 5x10^5 transitions (about 30 minutes
 # alone on 2 cores). The learn_box settings plus what made the policy track in the ablation of
 # docs/results.md ("Tracking the target"); each option is in docs/differences.md:
 # - the policy drives the opening push alone (hand.action_groups=[wrist_translation_x] in the part's
@@ -15,16 +15,30 @@
 #   the target; from 0.5 the lid was below every target for the first second of each episode;
 # - angle_progress (tanh(err / 0.5) x angle rate) pays at once for moving the lid toward its
 #   target, with gamma 0.95: the integrating lid's credit otherwise arrives a second later;
-# - a hinge stop at 1.6 rad (just past vertical): the box lid cannot flip open to pi, where no push
-#   brings it back (evaluate with objects.hinge_stop=null for the paper's box);
+# - a hinge stop at 1.6 rad (just past vertical) for the first 1000 iterations: the box lid cannot
+#   flip open to pi, where no push brings it back; then 250 iterations on the paper's box (no stop,
+#   phase1_no_stop), where passing vertical costs the rest of the episode: the policy learns to brake
+#   before 1.5 rad, which the stop had taken off its hands;
 # - a new target every 100 steps (task.retarget_steps): three per episode;
 # - four envs per update, their episodes staggered (train.stagger_episodes): each batch holds four
 #   targets and every third of the episode.
-# Evaluate on the held-out reference, on the paper's box:
-#   python -m src.evaluate checkpoint=<run> protocol=articulate objects.reference_split=test objects.hinge_stop=null
+# Evaluate on the held-out reference (the run's last phase: the paper's box, no stop):
+#   python -m src.evaluate checkpoint=<run> protocol=articulate objects.reference_split=test
 defaults:
   - learn_box
   - _self_
+
+curriculum:
+  name: learn_track
+  phases:
+    - name: phase1
+    - name: phase1_no_stop
+      init_from_previous: true   # the phase-1 policy, its std and optimiser state
+      overrides:
+        objects:
+          hinge_stop: null
+        train:
+          iterations: 250
 
 sim:
   num_envs: 4                # worker processes (src.envs.parallel)

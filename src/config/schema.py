@@ -437,11 +437,14 @@ class Phase:
     fix_base: bool = True  # base fixed to the table
     shared_env: bool = False  # both hands in one env (else one env per hand)
     init_from_previous: bool = False  # policies (weights, std, optimiser state) start from the previous phase
+    # config values this phase trains with, nested like the config (e.g. {objects: {hinge_stop: null},
+    # train: {iterations: 250}}): merged over the run's config for this phase only
+    overrides: dict[str, Any] = opt({})
 
 
 @dataclass
 class CurriculumConfig:
-    """The training phases, in order; a run trains each for train.iterations."""
+    """The training phases, in order; a run trains each for train.iterations (or its overrides')."""
 
     name: str = MISSING
     phases: list[Phase] = opt(MISSING, non_empty=True)

@@ -41,6 +41,27 @@ def training_config(path: Path) -> DictConfig | None:
     return None
 
 
+def phase_config(run_cfg: DictConfig | None, phase: str | None) -> DictConfig | None:
+    """The run config as the phase trained with it: its ``curriculum.phases[i].overrides`` merged over it."""
+    if run_cfg is None or phase is None or "curriculum" not in run_cfg:
+        return run_cfg
+    for p in run_cfg.curriculum.phases:
+        if str(p.name) == phase and p.get("overrides"):
+            return OmegaConf.merge(run_cfg, p.overrides)
+    return run_cfg
+
+
+def phase_of(checkpoint: Path) -> str | None:
+    """The phase a checkpoint dir belongs to (``<phase>/checkpoints/model_<it>``), if it has that shape."""
+    checkpoint = Path(checkpoint)
+    return checkpoint.parent.parent.name if checkpoint.parent.name == CHECKPOINT_DIR else None
+
+
+def _phase_iterations(run_cfg: DictConfig | None, phase: str) -> int | None:
+    cfg = phase_config(run_cfg, phase)
+    return int(cfg.train.iterations) if cfg is not None and "train" in cfg else None
+
+
 def _run_dir_of(path: Path) -> Path | None:
     for d in (path, *path.parents):
         if (d / ".hydra" / "config.yaml").is_file():
@@ -81,12 +102,12 @@ def find_checkpoint(path: str | Path) -> CheckpointSource:
             f"<phase>/{CHECKPOINT_DIR}/model_<iteration>/DONE, a phase dir with {CHECKPOINT_DIR}/model_<iteration>/DONE, "
             "or a checkpoint dir holding <hand>.pt and DONE"
         )
-    target = int(run_cfg.train.iterations) if run_cfg is not None and "train" in run_cfg else None
-    finished = [(p, c) for p, c in complete if target is None or c[-1][0] >= target]
+    targets = {p: _phase_iterations(run_cfg, p) for p, _ in complete}
+    finished = [(p, c) for p, c in complete if targets[p] is None or c[-1][0] >= targets[p]]
     phase, checkpoints = (finished or complete)[-1]
     if not finished:
         print(
-            f"[eval] no phase of {path} reached train.iterations={target}: using {phase} "
+            f"[eval] no phase of {path} reached train.iterations={targets[phase]}: using {phase} "
             f"(iteration {checkpoints[-1][0]})"
         )
     return CheckpointSource(checkpoints[-1][1], path, phase)
@@ -141,7 +162,7 @@ def curriculum_completed(source: CheckpointSource | None) -> list[str] | None:
     iteration = record.get("iteration")
     if iteration is None and source.checkpoint.name.startswith("model_"):
         iteration = int(source.checkpoint.name.split("_")[-1])
-    target = run_cfg.get("train", {}).get("iterations")
+    target = _phase_iterations(run_cfg, source.phase)
     finished = iteration is not None and target is not None and int(iteration) >= int(target)
     # A later phase starts only after the earlier ones reached their end.
     return names[first:index] + ([source.phase] if finished else [])
@@ -162,6 +183,7 @@ def with_run_config(cfg: DictConfig, checkpoint: Path, overrides=()) -> DictConf
     if run_cfg is None:
         print(f"[eval] no .hydra/config.yaml at or above {checkpoint}: using the command line's config as is")
         return cfg
+    run_cfg = phase_config(run_cfg, phase_of(Path(checkpoint)))  # e.g. a phase trained without the hinge stop
     merged = cfg.copy()
     with open_dict(merged):
         for key in RUN_GROUPS:

@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
 from src.rl.checkpoints import resolve_checkpoint
 
@@ -20,6 +21,16 @@ class Phase:
     fix_base: bool
     shared_env: bool  # both hands in one env (phase 2) or one env per hand (phase 1)
     init_from_previous: bool
+    overrides: dict = field(default_factory=dict)  # config values for this phase only, nested like the config
+
+    def config(self, cfg: DictConfig) -> DictConfig:
+        """The run's config with this phase's overrides merged over it (the run's own when it has none)."""
+        if not self.overrides:
+            return cfg
+        try:
+            return OmegaConf.merge(cfg, self.overrides)
+        except OmegaConfBaseException as e:  # an unknown key or a value of the wrong type
+            raise ValueError(f"curriculum phase {self.name}: overrides {self.overrides}: {e}") from None
 
     def env_hand_groups(self, hands: list[str]) -> list[tuple[str, ...]]:
         return [tuple(hands)] if self.shared_env else [(h,) for h in hands]
@@ -27,11 +38,19 @@ class Phase:
 
 def phases_from_config(cfg: DictConfig) -> list[Phase]:
     phases = [
-        Phase(str(p.name), bool(p.fix_base), bool(p.shared_env), bool(p.init_from_previous))
+        Phase(
+            str(p.name),
+            bool(p.fix_base),
+            bool(p.shared_env),
+            bool(p.init_from_previous),
+            OmegaConf.to_container(p.overrides) if p.get("overrides") else {},
+        )
         for p in cfg.curriculum.phases
     ]
     if not phases:
         raise ValueError(f"curriculum={cfg.curriculum.name} has no phases")
+    for phase in phases:
+        phase.config(cfg)  # a bad override fails here, before any phase trains
     first = phases[0]
     if first.init_from_previous and not cfg.train.init_from:
         raise ValueError(
