@@ -123,6 +123,11 @@ def run_phase(cfg: DictConfig, phases: list[Phase], index: int, run_dir: Path, d
         source = start["init"]
         runner.load_state_dicts({s: load_hand_state(source, s) for s in runner.sides}, load_cfg=HANDOFF_LOAD_CFG)
         say(f"[train] {phase.name}: initialised from {source}")
+        if phase.overrides_learning_rate:
+            # The hand-off carries the previous phase's (adapted) rate with the optimiser; a phase that
+            # names its own starts from that one.
+            runner.set_learning_rate(float(cfg.agent.algorithm.learning_rate))
+            say(f"[train] {phase.name}: learning rate {cfg.agent.algorithm.learning_rate} (its overrides)")
     logger = None
     if dist.is_main:  # logs, checkpoints and exports: rank 0 only
         logger = RunLogger(

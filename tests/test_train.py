@@ -126,7 +126,10 @@ def test_env_episode_draws_follow_the_reset_seed():
 
 
 def test_a_phase_trains_with_its_own_overrides(tmp_path):
-    finish = "{name:finish,init_from_previous:true,overrides:{train:{iterations:1},objects:{hinge_stop:null}}}"
+    finish = (
+        "{name:finish,init_from_previous:true,overrides:{train:{iterations:1},objects:{hinge_stop:null},"
+        "agent:{algorithm:{learning_rate:1.0e-5,schedule:fixed}}}}"
+    )
     cfg, phases = smoke(["train.iterations=2", "objects.hinge_stop=1.6", f"curriculum.phases=[{{name:phase1}},{finish}]"])
     assert phases[0].config(cfg).objects.hinge_stop == 1.6
     assert phases[1].config(cfg).objects.hinge_stop is None and phases[1].config(cfg).train.iterations == 1
@@ -134,7 +137,10 @@ def test_a_phase_trains_with_its_own_overrides(tmp_path):
     run_phase(cfg, phases, 0, tmp_path)
     final = run_phase(cfg, phases, 1, tmp_path)
     assert [it for it, _ in list_checkpoints(tmp_path / "finish")] == [1]  # its own iteration count
-    assert load_hand_state(final, "right")["infos"]["total_steps"] == 10
+    state = load_hand_state(final, "right")
+    assert state["infos"]["total_steps"] == 10
+    # The hand-off restores phase 1's optimiser, learning rate included; the phase's own rate wins.
+    assert state["optimizer_state_dict"]["param_groups"][0]["lr"] == 1.0e-5
 
 
 def test_a_phase_override_of_an_unknown_key_names_the_phase():

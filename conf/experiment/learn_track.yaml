@@ -39,6 +39,9 @@ curriculum:
           hinge_stop: null
         train:
           iterations: 250
+        agent:
+          algorithm:
+            learning_rate: 1.0e-4  # a third of phase 1's: at 3e-4 seed 0's bias swung by 0.04 rad in 50 iterations
 
 sim:
   num_envs: 4                # worker processes (src.envs.parallel)

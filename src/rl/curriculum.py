@@ -32,6 +32,10 @@ class Phase:
         except OmegaConfBaseException as e:  # an unknown key or a value of the wrong type
             raise ValueError(f"curriculum phase {self.name}: overrides {self.overrides}: {e}") from None
 
+    @property
+    def overrides_learning_rate(self) -> bool:
+        return "learning_rate" in ((self.overrides.get("agent") or {}).get("algorithm") or {})
+
     def env_hand_groups(self, hands: list[str]) -> list[tuple[str, ...]]:
         return [tuple(hands)] if self.shared_env else [(h,) for h in hands]
 

@@ -222,6 +222,13 @@ class MultiHandRunner:
             self.iteration = int(first["iter"])
             self.total_steps = int((first.get("infos") or {}).get("total_steps", 0))
 
+    def set_learning_rate(self, learning_rate: float) -> None:
+        """Every learner's learning rate from now on (rsl-rl's load restores the checkpoint's with the optimiser)."""
+        for alg in self.learners.values():
+            alg.learning_rate = float(learning_rate)
+            for group in alg.optimizer.param_groups:
+                group["lr"] = float(learning_rate)
+
     def inference_policies(self) -> dict[str, torch.nn.Module]:
         policies = {}
         for s, alg in self.learners.items():
