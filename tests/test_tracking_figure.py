@@ -55,6 +55,17 @@ def test_curves_and_scatter_from_a_training_run_and_an_evaluation(tmp_path):
     assert out.is_file() and out.stat().st_size > 1000
 
 
+def test_a_later_phase_continues_the_curves_after_the_phase_before(tmp_path):
+    for phase, errors in (("phase1", [0.9, 0.8]), ("phase1_no_stop", [0.2, 0.1])):
+        rows = [{"iteration": i + 1, "total_steps": 400 * (i + 1), "right/episode/angle_error": e} for i, e in enumerate(errors)]
+        write_csv(tmp_path / f"progress_{phase}.csv", rows)
+    x, y = episode_curves(tmp_path)["angle_error"]
+    # one window over the four logged points, ending where the second phase's transitions count on
+    # from the first's 800 (its own counter restarts at 400)
+    np.testing.assert_allclose(x, [1600.0])
+    np.testing.assert_allclose(y, [0.5])
+
+
 def test_an_evaluation_of_another_protocol_is_named(tmp_path):
     write_csv(tmp_path / "trials.csv", [{"trial": 0, "target_angle": 0.0, "suc_g": 1.0}])
     with pytest.raises(ValueError, match="protocol=articulate"):

@@ -39,15 +39,18 @@ def running_mean(x: np.ndarray, y: np.ndarray, window: int = WINDOW) -> tuple[np
 
 
 def episode_curves(run_dir: str | Path, side: str = "right") -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Per metric (``angle_error``, ``success``): (transitions, running mean over training episodes)."""
+    """Per metric (``angle_error``, ``success``): (transitions, running mean over training episodes),
+    the run's phases one after the other."""
     out: dict[str, tuple[list, list]] = {"angle_error": ([], []), "success": ([], [])}
+    offset = 0.0  # each phase counts its transitions from 0: put it after the phases before it
     for path in progress_files(run_dir):
         cols = read_progress(path)
         for metric in out:
             key = f"{side}/episode/{metric}"
             if key in cols:
-                out[metric][0].extend(cols["total_steps"])
+                out[metric][0].extend(cols["total_steps"] + offset)
                 out[metric][1].extend(cols[key])
+        offset += float(np.nanmax(cols["total_steps"]))
     return {m: running_mean(np.asarray(x), np.asarray(y)) for m, (x, y) in out.items()}
 
 
