@@ -57,7 +57,10 @@ def test_curves_and_scatter_from_a_training_run_and_an_evaluation(tmp_path):
 
 def test_a_later_phase_continues_the_curves_after_the_phase_before(tmp_path):
     for phase, errors in (("phase1", [0.9, 0.8]), ("phase1_no_stop", [0.2, 0.1])):
-        rows = [{"iteration": i + 1, "total_steps": 400 * (i + 1), "right/episode/angle_error": e} for i, e in enumerate(errors)]
+        rows = [
+            {"iteration": i + 1, "total_steps": 400 * (i + 1), "right/episode/angle_error": e}
+            for i, e in enumerate(errors)
+        ]
         write_csv(tmp_path / f"progress_{phase}.csv", rows)
     x, y = episode_curves(tmp_path)["angle_error"]
     # one window over the four logged points, ending where the second phase's transitions count on

@@ -130,7 +130,9 @@ def test_a_phase_trains_with_its_own_overrides(tmp_path):
         "{name:finish,init_from_previous:true,overrides:{train:{iterations:1},objects:{hinge_stop:null},"
         "agent:{algorithm:{learning_rate:1.0e-5,schedule:fixed}}}}"
     )
-    cfg, phases = smoke(["train.iterations=2", "objects.hinge_stop=1.6", f"curriculum.phases=[{{name:phase1}},{finish}]"])
+    cfg, phases = smoke(
+        ["train.iterations=2", "objects.hinge_stop=1.6", f"curriculum.phases=[{{name:phase1}},{finish}]"]
+    )
     assert phases[0].config(cfg).objects.hinge_stop == 1.6
     assert phases[1].config(cfg).objects.hinge_stop is None and phases[1].config(cfg).train.iterations == 1
     assert cfg.train.iterations == 2  # the run's own config is left as it was
