@@ -41,13 +41,15 @@ def training_config(path: Path) -> DictConfig | None:
     return None
 
 
-def phase_config(run_cfg: DictConfig | None, phase: str | None) -> DictConfig | None:
+def phase_config(run_cfg: DictConfig, phase: str | None) -> DictConfig:
     """The run config as the phase trained with it: its ``curriculum.phases[i].overrides`` merged over it."""
-    if run_cfg is None or phase is None or "curriculum" not in run_cfg:
+    if phase is None or "curriculum" not in run_cfg:
         return run_cfg
     for p in run_cfg.curriculum.phases:
         if str(p.name) == phase and p.get("overrides"):
-            return OmegaConf.merge(run_cfg, p.overrides)
+            merged = OmegaConf.merge(run_cfg, p.overrides)
+            assert isinstance(merged, DictConfig)
+            return merged
     return run_cfg
 
 
@@ -57,9 +59,15 @@ def phase_of(checkpoint: Path) -> str | None:
     return checkpoint.parent.parent.name if checkpoint.parent.name == CHECKPOINT_DIR else None
 
 
-def _phase_iterations(run_cfg: DictConfig | None, phase: str) -> int | None:
+def _phase_iterations(run_cfg: DictConfig | None, phase: str | None) -> int | None:
+    if run_cfg is None:
+        return None
     cfg = phase_config(run_cfg, phase)
-    return int(cfg.train.iterations) if cfg is not None and "train" in cfg else None
+    return int(cfg.train.iterations) if "train" in cfg else None
+
+
+def _reached(checkpoints: list, target: int | None) -> bool:
+    return target is None or checkpoints[-1][0] >= target
 
 
 def _run_dir_of(path: Path) -> Path | None:
@@ -103,7 +111,7 @@ def find_checkpoint(path: str | Path) -> CheckpointSource:
             "or a checkpoint dir holding <hand>.pt and DONE"
         )
     targets = {p: _phase_iterations(run_cfg, p) for p, _ in complete}
-    finished = [(p, c) for p, c in complete if targets[p] is None or c[-1][0] >= targets[p]]
+    finished = [(p, c) for p, c in complete if _reached(c, targets[p])]
     phase, checkpoints = (finished or complete)[-1]
     if not finished:
         print(
