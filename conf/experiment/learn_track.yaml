@@ -1,7 +1,8 @@
 # @package _global_
 # Target tracking at CPU scale (phase-1 articulate, right hand, procedural box, fixed base):
-# 1000 + 250 PPO iterations of 4 worker processes x 100 steps = 5x10^5 transitions (about 30 minutes
-# alone on 2 cores). The learn_box settings plus what made the policy track in the ablation of
+# 1000 + 250 PPO iterations of 4 worker processes x 100 steps = 5x10^5 transitions (about 35
+# minutes alone on 2 cores; train.iterations sets phase 1's, the second phase's is in its
+# overrides). The learn_box settings plus what made the policy track in the ablation of
 # docs/results.md ("Tracking the target"); each option is in docs/differences.md:
 # - the policy drives the opening push alone (hand.action_groups=[wrist_translation_x] in the part's
 #   opening frame, +x opens the lid); fingers, wrist rotation and the other two wrist dims hold the
