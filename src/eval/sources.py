@@ -16,6 +16,7 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 
 from src.config.compose import typed, upgrade_saved
 from src.rl.checkpoints import CHECKPOINT_DIR, list_checkpoints
+from src.rl.curriculum import with_phase_overrides
 
 #: Config entries that define the env and the policies; evaluation takes them from the training run.
 RUN_GROUPS = ("task", "hand", "objects", "method", "reward", "agent", "seed", "ablation_name")
@@ -46,10 +47,8 @@ def phase_config(run_cfg: DictConfig, phase: str | None) -> DictConfig:
     if phase is None or "curriculum" not in run_cfg:
         return run_cfg
     for p in run_cfg.curriculum.phases:
-        if str(p.name) == phase and p.get("overrides"):
-            merged = OmegaConf.merge(run_cfg, p.overrides)
-            assert isinstance(merged, DictConfig)
-            return merged
+        if str(p.name) == phase:
+            return with_phase_overrides(run_cfg, phase, p.get("overrides"))
     return run_cfg
 
 

@@ -25,12 +25,7 @@ class Phase:
 
     def config(self, cfg: DictConfig) -> DictConfig:
         """The run's config with this phase's overrides merged over it (the run's own when it has none)."""
-        if not self.overrides:
-            return cfg
-        try:
-            return OmegaConf.merge(cfg, self.overrides)
-        except OmegaConfBaseException as e:  # an unknown key or a value of the wrong type
-            raise ValueError(f"curriculum phase {self.name}: overrides {self.overrides}: {e}") from None
+        return with_phase_overrides(cfg, self.name, self.overrides)
 
     @property
     def overrides_learning_rate(self) -> bool:
@@ -38,6 +33,18 @@ class Phase:
 
     def env_hand_groups(self, hands: list[str]) -> list[tuple[str, ...]]:
         return [tuple(hands)] if self.shared_env else [(h,) for h in hands]
+
+
+def with_phase_overrides(cfg: DictConfig, name: str, overrides) -> DictConfig:
+    """``cfg`` with a phase's ``overrides`` (nested like the config) merged over it; ``cfg`` itself without any."""
+    if not overrides:
+        return cfg
+    try:
+        merged = OmegaConf.merge(cfg, overrides)
+    except OmegaConfBaseException as e:  # an unknown key or a value of the wrong type
+        raise ValueError(f"curriculum phase {name}: overrides {overrides}: {e}") from None
+    assert isinstance(merged, DictConfig)
+    return merged
 
 
 def phases_from_config(cfg: DictConfig) -> list[Phase]:
