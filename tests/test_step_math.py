@@ -79,6 +79,13 @@ def test_compiled_step_math_matches_eager(task, hands):
     assert compiled._step_fn.compiled, compiled._step_fn.fallback_reason
     a, b = rollout(eager, steps=40), rollout(compiled, steps=40)
     assert compiled._step_fn.compiled, compiled._step_fn.fallback_reason  # no fallback on the way
+    for env in (eager, compiled):  # info holds copies: the env rewrites its episode tensors in place
+        obs, _, _, _, info = env.step({s: torch.zeros(1, 51) for s in hands})
+        before = (info["target_angle"].clone(), obs["extra"]["targets"]["target_base_pos"].clone())
+        env.episode.target_angle += 1.0
+        env.episode.target_base_pos += 1.0
+        assert torch.equal(info["target_angle"], before[0])
+        assert torch.equal(obs["extra"]["targets"]["target_base_pos"], before[1])
     eager.close()
     compiled.close()
     for (obs_a, r_a, hr_a, terms_a, suc_a), (obs_b, r_b, hr_b, terms_b, suc_b) in zip(a, b):
@@ -102,13 +109,13 @@ def test_step_math_compiles_after_the_configured_steps_and_falls_back_to_eager(m
         calls.append("eager")
         return x + 1
 
-    def broken_compile(fn, **kwargs):
+    def broken_compile(fn, example_args, gpu):
         def run(*args):
             raise RuntimeError("InvalidCxxCompiler: no working C++ compiler found\nmore detail")
 
         return run
 
-    monkeypatch.setattr(compiled_mod.torch, "compile", broken_compile)
+    monkeypatch.setattr(compiled_mod, "compile_graph", broken_compile)
     monkeypatch.setattr(compiled_mod, "cpp_compiler", lambda: "g++")
     fn = compiled_mod.CompiledOrEager(math, gpu=False, after=2)
     assert [fn(torch.tensor(1.0)) for _ in range(4)] == [2.0] * 4
@@ -119,6 +126,37 @@ def test_step_math_compiles_after_the_configured_steps_and_falls_back_to_eager(m
     no_compiler = compiled_mod.CompiledOrEager(math, gpu=False)
     assert not no_compiler.compiled and "no C++ compiler" in no_compiler.fallback_reason
     assert no_compiler(torch.tensor(1.0)) == 2.0
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(cpp_compiler() is None, reason="compiling needs a C++ compiler (g++)")
+def test_graph_function_matches_eager_and_refuses_inputs_of_another_structure():
+    """The traced kernel gives the function's outputs (dicts, dataclass inputs, constants closed
+    over, the near-pi branch of the log map taken per element); inputs of another structure than
+    the traced ones raise rather than run the wrong kernel."""
+    from src.envs.compiled import GraphFunction
+    from src.envs.state import SimReadout
+    from src.mdp.rotations import axis_rotation, matrix_to_rotvec
+
+    scale = torch.tensor([1.0, 2.0, 3.0])
+
+    def math(r: SimReadout, episode: dict) -> dict:
+        rot = axis_rotation(2, r.angle * episode["gain"])
+        return {"rotvec": matrix_to_rotvec(rot), "scaled": {"pos": r.base_pos_w * scale + episode["offset"]}}
+
+    def readout(angle: float) -> SimReadout:
+        q = {"right": torch.zeros(1, 51)}
+        z = torch.zeros(1, 3)
+        return SimReadout(z + 1, torch.tensor([[1.0, 0, 0, 0]]), z, z, torch.tensor([angle]), z[:, 0], q, q, z)
+
+    episode = {"gain": torch.ones(1), "offset": torch.full((1, 3), 0.5)}
+    fn = GraphFunction(math, (readout(0.3), episode), gpu=False)
+    for angle in (0.3, 1.0, 3.14):  # 3.14: near pi, where the eager log map switches method
+        got, expected = fn(readout(angle), episode), math(readout(angle), episode)
+        torch.testing.assert_close(got["rotvec"], expected["rotvec"])
+        torch.testing.assert_close(got["scaled"]["pos"], expected["scaled"]["pos"])
+    with pytest.raises(TypeError, match="structure changed"):
+        fn(readout(0.3), {**episode, "extra": torch.zeros(1)})
 
 
 def contact_impulses_per_point(env) -> torch.Tensor:
@@ -152,3 +190,39 @@ def test_contact_read_matches_a_per_point_sum():
         touched += int(expected.abs().sum() > 0)
     env.close()
     assert touched > 5  # the hands did touch the object: the comparison covered real contacts
+
+
+def test_prepared_action_math_gives_the_residual_targets_of_spec_section_6():
+    """The step's prepared part plus the few ops that wait for the actions give the targets of
+    residual_to_targets (current joints as the base, the reference wrist on the part), clipped
+    to the limits; where a stage overrides the targets its values win, joint by joint."""
+    from src.mdp.control import residual_to_targets, wrist_target_root
+
+    env = make(hands=("right",), residual_base="current")
+    env.reset(seed=2)
+    gen = torch.Generator().manual_seed(2)
+    for _ in range(5):
+        env.step({"right": torch.randn(1, 51, generator=gen)})
+    out, episode = env._step_outputs(), env.episode.as_dict()
+    goal = episode["goals"]["right"]
+    wrist_target = wrist_target_root(
+        goal["wrist_pos_p"],
+        out["part_pos_w"]["right"],
+        out["part_rot_w"]["right"],
+        episode["root_pos"]["right"],
+        episode["root_rot"]["right"],
+    )
+    kin, math = env.kin["right"], env.action_math
+    action = 3 * torch.randn(1, 51, generator=gen)  # large enough to reach some limits
+    expected = residual_to_targets(action, env._readout.q["right"], wrist_target, kin.lower, kin.upper, math.scales)
+    prepared = out["action_prep"]
+    torch.testing.assert_close(math.apply({"right": action}, prepared)["right"], expected, rtol=0, atol=1e-6)
+    assert not prepared["right"]["override"].any()  # the policy drives every joint in this stage
+
+    override = torch.zeros(1, 51, dtype=torch.bool)
+    override[0, :6] = True  # e.g. the synthesis module's wrist
+    held = {"right": {**prepared["right"], "override": override, "override_q": torch.full((1, 51), 0.1)}}
+    got = math.apply({"right": action}, held)["right"]
+    torch.testing.assert_close(got[:, :6], torch.full((1, 6), 0.1))
+    torch.testing.assert_close(got[:, 6:], expected[:, 6:], rtol=0, atol=1e-6)
+    env.close()

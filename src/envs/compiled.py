@@ -1,13 +1,26 @@
-"""The step math through ``torch.compile`` where that works, eager where it cannot (``sim.compile``).
+"""The step math as one compiled graph where that works, eager where it cannot (``sim.compile``).
 
 On a CPU env the per-step math is a few hundred tensor ops on 1×3 and 3×3 tensors, each costing
-more in dispatch than in arithmetic; compiled, it is one fused C++ kernel. Compiling needs a C++
-compiler (inductor's CPU backend) and costs seconds, so:
+more in dispatch than in arithmetic; compiled, it is one fused C++ kernel. How:
+
+- the function is traced once into a graph of aten ops (``make_fx`` on fake tensors, inside
+  :func:`src.mdp.tracing.tracing`), with its inputs and outputs flattened into lists of tensors;
+- inductor compiles that graph (``torch._inductor.compile``; on CPU with its C++ wrapper);
+- each call flattens the inputs (optree's C++ pytree where installed), checks that their structure
+  is the traced one, runs the kernel and rebuilds the outputs.
+
+``torch.compile`` would give the same kernel behind dynamo, whose per-call guards on every input
+and constant cost more than the kernel itself here (about 500 µs against 100 µs for this path,
+docs/results.md "Where the time goes"). Tracing is sound for this math because it is a pure
+function of tensors whose shapes are fixed for the env's life (num_envs does not change; resets
+write into the episode's tensors), with no branch on their values (:mod:`src.mdp.tracing`).
+
+Compiling needs a C++ compiler (inductor's CPU backend) and costs seconds, so:
 
 - no compiler found: eager, with one log line saying why;
-- the first compiled call compiles (about 30 s on a 2-core machine, a few seconds once inductor's on-disk
-  cache holds the kernel); an error of the compiler stack then or later (a missing header, an
-  unsupported op on some backend, a recompile that fails) falls back to eager for the env's life,
+- the first compiled call traces and compiles (about 20 s on a 2-core machine, a few seconds once
+  inductor's on-disk cache holds the kernel); an error then or later (a missing header, an op
+  the tracer cannot handle, inputs of another structure) falls back to eager for the env's life,
   with one warning naming the error;
 - the cache lives under ``~/.cache/artigrasp/torchinductor`` (``TORCHINDUCTOR_CACHE_DIR`` wins),
   so it survives a reboot, unlike inductor's default under ``/tmp``.
@@ -17,6 +30,7 @@ The results are the same up to float rounding (fused kernels reorder sums): ``te
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import os
 import shutil
@@ -26,6 +40,13 @@ from collections.abc import Callable
 from pathlib import Path
 
 import torch
+
+try:  # optree's C++ pytree flattens the step's ~40 inputs in ~20 µs, torch's Python one in ~70
+    from torch.utils import _cxx_pytree as pytree
+except ImportError:  # pragma: no cover - optree is a dependency; this keeps a bare install working
+    from torch.utils import _pytree as pytree  # type: ignore[no-redef]
+
+from src.mdp.tracing import tracing
 
 log = logging.getLogger(__name__)
 
@@ -41,9 +62,69 @@ def cpp_compiler() -> str | None:
     return None
 
 
+def register_tree_node(cls: type) -> type:
+    """Make dataclass ``cls`` a node of the pytrees the compiled calls flatten (a class decorator)."""
+    names = tuple(f.name for f in dataclasses.fields(cls))
+    pytree.register_pytree_node(
+        cls,
+        lambda obj: ([getattr(obj, n) for n in names], None),
+        lambda values, _: cls(*values),
+        serialized_type_name=f"{cls.__module__}.{cls.__qualname__}",
+    )
+    return cls
+
+
+class GraphFunction:
+    """``fn`` traced once on ``example_args`` into a graph of tensor ops and compiled by inductor.
+
+    Calling it takes arguments of the same structure (dicts, registered dataclasses, tensors of
+    the traced shapes) and returns what ``fn`` would, rebuilt from the kernel's flat outputs.
+    Non-tensor leaves (Python numbers, None) are constants of the trace, part of the structure.
+    """
+
+    def __init__(self, fn: Callable, example_args: tuple, gpu: bool):
+        from torch.fx.experimental.proxy_tensor import make_fx
+
+        # torch's own lowering code calls a helper it deprecated; not ours to fix, and not news to a user.
+        warnings.filterwarnings("ignore", message=r".*torch\._prims_common\.check.*", category=FutureWarning)
+        leaves, self.in_spec = pytree.tree_flatten(example_args)
+        self.tensor_slots = [i for i, x in enumerate(leaves) if isinstance(x, torch.Tensor)]
+        self.constants = [None if i in self.tensor_slots else x for i, x in enumerate(leaves)]
+        out_spec, out_is_tensor = [], []
+
+        def flat_fn(*tensors):
+            values = list(self.constants)
+            for i, t in zip(self.tensor_slots, tensors):
+                values[i] = t
+            out = fn(*pytree.tree_unflatten(values, self.in_spec))
+            out_leaves, spec = pytree.tree_flatten(out)
+            out_spec.append(spec)
+            out_is_tensor.append([isinstance(x, torch.Tensor) for x in out_leaves])
+            return [x if isinstance(x, torch.Tensor) else torch.as_tensor(x) for x in out_leaves]
+
+        tensors = [leaves[i] for i in self.tensor_slots]
+        with tracing():
+            # Fake tensors: the trace runs no arithmetic; constants fn closes over (the hand's
+            # kinematic tables) enter the graph as they are.
+            graph = make_fx(flat_fn, tracing_mode="fake", _allow_non_fake_inputs=True)(*tensors)
+        self.out_spec, self.out_is_tensor = out_spec[-1], out_is_tensor[-1]
+        # On CPU the kernels are cheap and the Python wrapper around them is not: the C++ wrapper
+        # halves the call.
+        self.kernel = torch._inductor.compile(graph, tensors, options={} if gpu else {"cpp_wrapper": True})
+
+    def __call__(self, *args):
+        leaves, spec = pytree.tree_flatten(args)
+        if spec != self.in_spec:
+            raise TypeError(f"the inputs' structure changed since the trace: {spec} is not {self.in_spec}")
+        outs = self.kernel(*[leaves[i] for i in self.tensor_slots])
+        if not all(self.out_is_tensor):
+            outs = [o if is_t else o.item() for o, is_t in zip(outs, self.out_is_tensor)]
+        return pytree.tree_unflatten(list(outs), self.out_spec)
+
+
 class CompiledOrEager:
-    """``fn`` eager for its first ``after`` calls, then compiled (static shapes, one graph), or
-    ``fn`` itself for good if compiling fails.
+    """``fn`` eager for its first ``after`` calls, then compiled (:class:`GraphFunction`, traced on
+    the arguments of that call), or ``fn`` itself for good if compiling fails.
 
     ``after`` (``sim.compile_after_steps``) keeps short-lived envs — a test, a smoke run, a
     one-trial evaluation — from paying seconds of compiling for a few dozen steps.
@@ -52,35 +133,27 @@ class CompiledOrEager:
     def __init__(self, fn: Callable, gpu: bool, name: str = "step math", after: int = 0):
         self.eager = fn
         self.name = name
+        self.gpu = gpu
         self.fallback_reason: str | None = None
         self.calls_left = int(after)  # eager calls before the first compiled one
-        self._fn: Callable = fn
+        self._fn: Callable | None = None
         if not gpu and cpp_compiler() is None:
             self.fallback_reason = "no C++ compiler found (set CXX or install g++)"
             log.info("sim.compile: %s runs eager: %s", name, self.fallback_reason)
             return
         os.environ.setdefault("TORCHINDUCTOR_CACHE_DIR", str(CACHE_DIR))
-        # torch's own lowering code calls a helper it deprecated; not ours to fix, and not news to a user.
-        warnings.filterwarnings("ignore", message=r".*torch\._prims_common\.check.*", category=FutureWarning)
-        # On CPU the kernels are cheap and the Python wrapper around them is not (a hundred buffer
-        # views per call): a C++ wrapper halves the call. Static shapes: num_envs is fixed for the
-        # env's life, partial resets only write into tensors.
-        options = {} if gpu else {"cpp_wrapper": True}
-        self._fn = torch.compile(fn, dynamic=False, fullgraph=True, options=options)
-        self._compiled_once = False
 
-    def _first_compiled_call(self, *args):
+    def _compile(self, args: tuple) -> Callable:
         # A pause of seconds in the middle of a run deserves a line (the cache makes later runs quick).
         log.info(
-            "sim.compile: compiling the %s (about 30 s the first time, seconds from the cache in %s)",
+            "sim.compile: compiling the %s (about 20 s the first time, seconds from the cache in %s)",
             self.name,
             os.environ["TORCHINDUCTOR_CACHE_DIR"],
         )
         t0 = time.perf_counter()
-        out = self._fn(*args)
-        self._compiled_once = True
+        fn = compile_graph(self.eager, args, self.gpu)
         log.info("sim.compile: %s compiled in %.1f s", self.name, time.perf_counter() - t0)
-        return out
+        return fn
 
     @property
     def compiled(self) -> bool:
@@ -94,11 +167,15 @@ class CompiledOrEager:
             self.calls_left -= 1
             return self.eager(*args)
         try:
-            if not self._compiled_once:
-                return self._first_compiled_call(*args)
+            if self._fn is None:
+                self._fn = self._compile(args)
             return self._fn(*args)
         except Exception as exc:  # the compiler stack's errors are of many types; none may stop a run
             first_line = (str(exc).strip().splitlines() or [""])[0]
             self.fallback_reason = f"{type(exc).__name__}: {first_line}"
             log.warning("sim.compile: compiling the %s failed (%s); running it eager", self.name, self.fallback_reason)
             return self.eager(*args)  # a fault of the math itself raises here, as it would have eager
+
+
+#: How CompiledOrEager compiles (a seam for tests): ``compile_graph(fn, example_args, gpu)``.
+compile_graph = GraphFunction

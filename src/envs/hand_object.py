@@ -218,6 +218,7 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         self.to_sapien = {s: torch.as_tensor(canonical_to_sapien_index(s), device=dev) for s in self.sides}
         self._cpu_reader = None if self.gpu_sim_enabled else CpuSimReader(self)
         self._contacts_valid = torch.zeros(n, dtype=torch.bool, device=dev)
+        self._cpu_contacts_stale = True
         if getattr(self, "_step_passes_device", None) != dev:
             self._build_step_passes()
         self._step_out: dict | None = None
@@ -233,18 +234,6 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         keypoint_scale = torch.ones(21, device=dev)
         keypoint_scale[list(TIP_KEYPOINT_INDICES)] = cfg.reward.tip_ratio
         self.keypoint_scale = keypoint_scale
-        self.step_math = StepMath(
-            self.sides,
-            self.kin,
-            self.reward_terms,
-            self.fix_base,
-            cfg.method.features.articulation,
-            cfg.reward.impulse_cap_per_kg,
-            self.keypoint_scale,
-            joint_limit_margin=cfg.faults.joint_limit_margin,
-            workspace_radius=cfg.faults.workspace_radius,
-            progress_width=cfg.reward.progress_width,
-        )
         gains, stiff = self.gains, cfg.hand.synthesis_gains
         ratio = torch.tensor(
             [stiff.wrist_translation_p / gains.wrist_translation_p] * 3
@@ -265,8 +254,21 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
             None if synthesis.schedule == "ramp" else max(1, round(synthesis.duration * self.control_freq)),
             cfg.hand.wrist_action_frame,
         )
+        self.step_math = StepMath(
+            self.sides,
+            self.kin,
+            self.reward_terms,
+            self.fix_base,
+            cfg.method.features.articulation,
+            cfg.reward.impulse_cap_per_kg,
+            self.keypoint_scale,
+            joint_limit_margin=cfg.faults.joint_limit_margin,
+            workspace_radius=cfg.faults.workspace_radius,
+            progress_width=cfg.reward.progress_width,
+            action_math=self.action_math,
+        )
         # sim.compile: one fused kernel where a compiler is found, else eager (src.envs.compiled).
-        # The action math is a few ops: compiled, it measured no faster than eager.
+        # It includes the action math's preparation; what waits for the actions is a few ops.
         self._step_fn = (
             CompiledOrEager(self.step_math, self.gpu_sim_enabled, after=cfg.sim.compile_after_steps)
             if cfg.sim.compile
@@ -311,6 +313,7 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
     def _initialize_episode(self, env_idx: torch.Tensor, options: dict):
         # Contacts PhysX reports for these envs still describe the previous episode until the next substep.
         self._contacts_valid[env_idx] = False
+        self._cpu_contacts_stale = True
         self._step_out = None
         ep = self.episode
         with torch.device(self.device):
@@ -492,7 +495,7 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
                 actions = {
                     s: torch.cat((cap_push(a[:, :3], mode.limit, mode.cap), a[:, 3:]), -1) for s, a in actions.items()
                 }
-            targets = self.action_math(actions, self._readout.q, out, self.episode.as_dict())
+            targets = self.action_math.apply(actions, out["action_prep"])
             t1 = time.perf_counter()
             for side, t in targets.items():
                 self._set_drive_targets(side, t)
@@ -506,7 +509,10 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         if self.gpu_sim_enabled:
             self.scene._gpu_fetch_all()
         clock["physics"] += time.perf_counter() - t0
-        self._contacts_valid[:] = True
+        if self.gpu_sim_enabled:
+            self._contacts_valid[:] = True
+        else:  # one env: a Python flag, no tensor op per step
+            self._cpu_contacts_stale = False
         self.episode.stage_steps += 1
         self._step_out = None
         return action
@@ -516,8 +522,13 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         """State, features, reward terms and metrics of the current simulator state (computed once per step)."""
         if self._step_out is None:
             t0 = time.perf_counter()
-            readout = self._cpu_reader.read() if self._cpu_reader is not None else read_sim_batched(self)
-            readout.impulses = readout.impulses * self._contacts_valid[:, None, None, None]
+            if self._cpu_reader is not None:
+                readout = self._cpu_reader.read()
+                if self._cpu_contacts_stale:
+                    readout.impulses = torch.zeros_like(readout.impulses)
+            else:
+                readout = read_sim_batched(self)
+                readout.impulses = readout.impulses * self._contacts_valid[:, None, None, None]
             self._readout = readout
             t1 = time.perf_counter()
             self._step_out = self._step_fn(self._readout, self.episode.as_dict())
@@ -538,32 +549,30 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         self._advance_stages()
         self._step_out = None
         out = self._step_outputs()
-        ep = self.episode
         self.max_opening = torch.maximum(self.max_opening, out["opening"])
         self.max_lift = torch.maximum(self.max_lift, out["lift_height"])
+        info = out["info"]
         return dict(
             success=self._success(out),
-            fail=out["nan"] | out["exploded"],
+            fail=info["fail"],
             exploded=out["exploded"],
             angle=out["angle"],
-            target_angle=ep.target_angle.clone(),
-            angle_error=(ep.target_angle - out["angle"]).abs(),
+            target_angle=info["target_angle"],
+            angle_error=info["angle_error"],
             max_opening=self.max_opening.clone(),
             base_pos=out["base_pos_w"],
             base_quat=out["base_quat_w"],
-            base_pos_init=ep.base_pos_init.clone(),
-            base_quat_init=ep.base_quat_init.clone(),
-            target_base_pos=ep.target_base_pos.clone(),
-            target_base_quat=ep.target_base_quat.clone(),
+            base_pos_init=info["base_pos_init"],
+            base_quat_init=info["base_quat_init"],
+            target_base_pos=info["target_base_pos"],
+            target_base_quat=info["target_base_quat"],
             base_displacement=out["base_displacement"],
             lift_height=out["lift_height"],
             max_lift=self.max_lift.clone(),
             position_error=out["position_error"],
             orientation_error=out["orientation_error"],
-            stage=ep.stage.clone(),
-            both_hands=torch.stack([ep.goals[s]["active"] for s in self.sides]).all(0)
-            if len(self.sides) > 1
-            else torch.zeros(self.num_envs, dtype=torch.bool, device=self.device),
+            stage=info["stage"],
+            both_hands=info["both_hands"],
             hand_qpos={s: self._readout.q[s] for s in self.sides},
         )
 
@@ -578,20 +587,14 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         return {s: {"qpos": self._readout.q[s], "qvel": self._readout.qd[s]} for s in self.sides}
 
     def _get_obs_extra(self, info: dict):
-        ep = self.episode
-        targets = {
-            "target_angle": ep.target_angle[:, None],
-            "target_base_pos": ep.target_base_pos,
-            "target_base_quat": ep.target_base_quat,
-            "stage": ep.stage[:, None].float(),
-        }
-        return {**self._step_outputs()["obs"], "targets": targets}
+        out = self._step_outputs()  # the episode's targets: target_angle, target_base_pos / _quat, stage
+        return {**out["obs"], "targets": out["obs_targets"]}
 
     def compute_dense_reward(self, obs, action, info: dict):
         out = self._step_outputs()
         info["hand_reward"] = dict(out["hand_reward"])
         info["reward_terms"] = {side: dict(logs) for side, logs in out["reward_terms"].items()}
-        return sum(info["hand_reward"].values())
+        return out["reward"]
 
     def compute_normalized_dense_reward(self, obs, action, info: dict):
         return self.compute_dense_reward(obs, action, info) / 10.0

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from src.envs.compiled import register_tree_node
 from src.mdp.features import HandGoal, HandState, ObjectState
 from src.mdp.kinematics import HandKinematics
 from src.mdp.rotations import axis_rotation, mat_mul, mat_vec, quat_to_matrix
@@ -25,6 +26,7 @@ HINGE_AXIS_C = (0.0, 0.0, -1.0)  # every object's hinge in its canonical frame (
 CONTACT_LINKS_PER_HAND = 16
 
 
+@register_tree_node
 @dataclass
 class SimReadout:
     """Everything read from the simulator in one control step, batched over N envs."""

@@ -29,7 +29,6 @@ from src.mdp.control import (
     ActionScales,
     carried_wrist_pose,
     opening_frame_w,
-    residual_to_targets,
     synthesis_profile_pose,
     synthesis_wrist_targets,
     wrist_pose_to_joints,
@@ -75,8 +74,13 @@ class StepMath:
         joint_limit_margin: float = float("inf"),
         workspace_radius: float = float("inf"),
         progress_width: float = 0.1,
+        action_math: ActionMath | None = None,
     ):
         self.sides = tuple(sides)
+        # The action-independent part of the next step's PD targets (ActionMath.prepare) is
+        # computed here, in the same pass: compiled, it costs next to nothing, while eager its ops
+        # would each pay their dispatch again once the policy's actions arrive.
+        self.action_math = action_math
         self.kin = kin
         self.reward_terms = reward_terms
         self.fix_base = fix_base
@@ -115,7 +119,7 @@ class StepMath:
             exploded = exploded | beyond.any(-1)
         # Geodesic angle to the target orientation from trace(R̄ᵀR) = Σ R̄ ⊙ R (no matmul, no log map).
         cos = (((episode["target_base_rot"] * state.base_rot_w).sum((-1, -2)) - 1) / 2).clamp(-1.0, 1.0)
-        return dict(
+        out = dict(
             obs=obs,
             hand_reward=hand_reward,
             reward_terms=reward_terms,
@@ -135,6 +139,31 @@ class StepMath:
             wrist_pos_w={s: state.hands[s].wrist_pos_w for s in self.sides},
             wrist_rot_w={s: state.hands[s].wrist_rot_w for s in self.sides},
         )
+        # What the env's info, observation and reward read beyond the above: copies of the
+        # episode's tensors (the env rewrites them in place later), so they cost no op of their own.
+        out["info"] = dict(
+            fail=out["nan"] | exploded,
+            angle_error=(episode["target_angle"] - state.angle).abs(),
+            target_angle=episode["target_angle"].clone(),
+            base_pos_init=episode["base_pos_init"].clone(),
+            base_quat_init=episode["base_quat_init"].clone(),
+            target_base_pos=episode["target_base_pos"].clone(),
+            target_base_quat=episode["target_base_quat"].clone(),
+            stage=episode["stage"].clone(),
+            both_hands=torch.stack([episode["goals"][s]["active"] for s in self.sides]).all(0)
+            if len(self.sides) > 1
+            else torch.zeros_like(episode["goals"][self.sides[0]]["active"]),
+        )
+        out["obs_targets"] = {
+            "target_angle": episode["target_angle"][:, None].clone(),
+            "target_base_pos": episode["target_base_pos"].clone(),
+            "target_base_quat": episode["target_base_quat"].clone(),
+            "stage": episode["stage"][:, None].float(),
+        }
+        out["reward"] = sum(hand_reward.values())
+        if self.action_math is not None:
+            out["action_prep"] = self.action_math.prepare(readout.q, out, episode)
+        return out
 
     def term_inputs(
         self,
@@ -231,11 +260,24 @@ class ActionMath:
         self.synthesis_gain_ratio = synthesis_gain_ratio
         self.wrist_angle_lead = float(wrist_angle_lead)
         self.synthesis_duration_steps = synthesis_duration_steps
+        device = next(iter(kin.values())).lower.device
+        self.scale_row = torch.tensor(
+            [scales.wrist_translation] * 3 + [scales.wrist_rotation] * 3 + [scales.fingers] * 45, device=device
+        )
 
     def __call__(
         self, actions: dict[str, torch.Tensor], q: dict[str, torch.Tensor], step: dict, episode: dict
     ) -> dict[str, torch.Tensor]:
-        targets = {}
+        return self.apply(actions, self.prepare(q, step, episode))
+
+    def prepare(self, q: dict[str, torch.Tensor], step: dict, episode: dict) -> dict[str, dict[str, torch.Tensor]]:
+        """Everything of the targets that does not depend on the actions, per side (``StepMath``
+        computes it with the rest of the step, compiled): ``offset`` (N, 51), what a zero residual
+        aims at (the reference wrist on the part, then the residual base's joints); ``override``
+        (N, 51) bool, where the targets are not the residuals' but ``override_q`` (N, 51)
+        (synthesis wrists, scripted stages, held hands); with the opening action frame,
+        ``push_frame_w`` (N, 3, 3), ``root_rot`` and ``on_top`` (N, 1)."""
+        prepared = {}
         scripted = episode["control"] == CONTROL_SCRIPTED
         if self.synthesis_rates is not None:
             synthesis = episode["control"] == CONTROL_SYNTHESIS
@@ -262,23 +304,25 @@ class ActionMath:
                 part_rot_w = torch.where((goal["part"] == PART_TOP)[:, None, None], ahead, part_rot_w)
             wrist_target = wrist_target_root(goal["wrist_pos_p"], part_pos_w, part_rot_w, root_pos, root_rot)
             if self.residual_base == "current":
-                base = q[side]
+                base = q[side][:, 3:]
             else:  # the reference pose as joints: its wrist rotation re-posed with the part, in the root frame
                 rot_root = mat_mul(mat_mul(root_rot.transpose(-1, -2), part_rot_w), goal["wrist_rot_p"])
-                base = torch.cat((q[side][:, :3], matrix_to_euler_xyz(rot_root), goal["finger_q"]), -1)
+                base = torch.cat((matrix_to_euler_xyz(rot_root), goal["finger_q"]), -1)
+            prep = dict(offset=torch.cat((wrist_target, base), -1))
             kin = self.kin[side]
-            action = actions[side]
             if self.wrist_action_frame == "opening":
                 # Hands on the moving part push in its opening frame at the reference wrist; the others
                 # (a grasp, a hand holding the base) keep the root frame.
                 axis_w = step["base_rot_w"][:, :, 2] * HINGE_AXIS_C[2]
-                frame_w = opening_frame_w(
+                prep["push_frame_w"] = opening_frame_w(
                     part_pos_w + mat_vec(part_rot_w, goal["wrist_pos_p"]), step["base_pos_w"], axis_w
                 )
-                push_root = vec_mat(mat_vec(frame_w, action[:, :3]), root_rot)
-                on_top = (goal["part"] == PART_TOP)[:, None]
-                action = torch.cat((torch.where(on_top, push_root, action[:, :3]), action[:, 3:]), -1)
-            t = residual_to_targets(action, base, wrist_target, kin.lower, kin.upper, self.scales)
+                prep["root_rot"] = root_rot
+                prep["on_top"] = (goal["part"] == PART_TOP)[:, None]
+            # Who else sets the targets, in rising precedence: synthesis (the wrist), a scripted
+            # stage (all joints), the hold of a hand the reference does not use.
+            override = torch.zeros_like(q[side], dtype=torch.bool)
+            override_q = episode["hold_q"][side]
             if self.synthesis_rates is not None:
                 if self.synthesis_duration_steps is None:
                     wrist = synthesis_wrist_targets(
@@ -307,7 +351,25 @@ class ActionMath:
                 if self.synthesis_gain_ratio is not None:
                     wrist = q[side][:, :6] + self.synthesis_gain_ratio * (wrist - q[side][:, :6])
                 wrist = torch.maximum(torch.minimum(wrist, kin.upper[:6]), kin.lower[:6])
-                t = torch.cat((torch.where(synthesis[:, None], wrist, t[:, :6]), t[:, 6:]), -1)
-            t = torch.where(scripted[:, None], episode["scripted_q"][side], t)
-            targets[side] = torch.where((goal["active"] | scripted)[:, None], t, episode["hold_q"][side])
+                override_q = torch.cat((wrist, override_q[:, 6:]), -1)
+                override = torch.cat((synthesis[:, None].expand(-1, 6), override[:, 6:]), -1)
+            override_q = torch.where(scripted[:, None], episode["scripted_q"][side], override_q)
+            held = ~(goal["active"] | scripted)[:, None]
+            prep["override_q"] = torch.where(held, episode["hold_q"][side], override_q)
+            prep["override"] = override | scripted[:, None] | held
+            prepared[side] = prep
+        return prepared
+
+    def apply(self, actions: dict[str, torch.Tensor], prepared: dict[str, dict[str, torch.Tensor]]) -> dict:
+        """Residual actions {side: (N, 51)} -> PD targets {side: (N, 51)}, with :meth:`prepare`'s
+        parts of this step: the few ops that wait for the policy."""
+        targets = {}
+        for side in self.sides:
+            prep, action, kin = prepared[side], actions[side], self.kin[side]
+            if self.wrist_action_frame == "opening":
+                push_root = vec_mat(mat_vec(prep["push_frame_w"], action[:, :3]), prep["root_rot"])
+                action = torch.cat((torch.where(prep["on_top"], push_root, action[:, :3]), action[:, 3:]), -1)
+            # residual_to_targets, with its three blocks' offsets and scales each in one (51,) row
+            t = torch.clamp(prep["offset"] + self.scale_row * action, kin.lower, kin.upper)
+            targets[side] = torch.where(prep["override"], prep["override_q"], t)
         return targets

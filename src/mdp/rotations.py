@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import torch
 
+from src.mdp.tracing import graph_mode
+
 
 def mat_mul(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     """(..., 3, 3) · (..., 3, 3) -> (..., 3, 3), batch dims broadcast.
@@ -172,16 +174,16 @@ def matrix_to_rotvec(m: torch.Tensor) -> torch.Tensor:
     """
     cos = ((m.diagonal(dim1=-2, dim2=-1).sum(-1) - 1) / 2).clamp(-1.0, 1.0)
     near_pi = cos < -0.99
-    # Eager: the cheap path unless some rotation is near pi. Compiled: no data-dependent branch
-    # (it would split the graph), so both are computed and selected per element.
-    if not torch.compiler.is_compiling() and bool(near_pi.any()):
+    # Eager: the cheap path unless some rotation is near pi. Traced (src.mdp.tracing): no
+    # data-dependent branch, so both are computed and selected per element.
+    if not graph_mode() and bool(near_pi.any()):
         return _matrix_to_rotvec_quat(m)
     angle = torch.acos(cos)
     skew = torch.stack((m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]), -1)
     sin = torch.sin(angle)
     scale = torch.where(sin > 1e-6, angle / (2 * sin).clamp_min(1e-12), 0.5 + angle.square() / 12)
     log_map = skew * scale.unsqueeze(-1)
-    if torch.compiler.is_compiling():
+    if graph_mode():
         return torch.where(near_pi.unsqueeze(-1), _matrix_to_rotvec_quat(m), log_map)
     return log_map
 
