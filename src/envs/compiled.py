@@ -52,6 +52,9 @@ log = logging.getLogger(__name__)
 
 #: Where inductor keeps compiled kernels between runs unless TORCHINDUCTOR_CACHE_DIR says otherwise.
 CACHE_DIR = Path.home() / ".cache" / "artigrasp" / "torchinductor"
+# Set on import, before anything asks inductor where its cache is: its first answer (its default
+# under /tmp) is written into this variable and kept for the process.
+os.environ.setdefault("TORCHINDUCTOR_CACHE_DIR", str(CACHE_DIR))
 
 
 def cpp_compiler() -> str | None:
@@ -140,8 +143,6 @@ class CompiledOrEager:
         if not gpu and cpp_compiler() is None:
             self.fallback_reason = "no C++ compiler found (set CXX or install g++)"
             log.info("sim.compile: %s runs eager: %s", name, self.fallback_reason)
-            return
-        os.environ.setdefault("TORCHINDUCTOR_CACHE_DIR", str(CACHE_DIR))
 
     def _compile(self, args: tuple) -> Callable:
         # A pause of seconds in the middle of a run deserves a line (the cache makes later runs quick).
