@@ -401,7 +401,7 @@ class SimConfig:
     device: str = "cpu"  # where the learners run: cpu | cuda (cuda:<index>)
     solver_position_iterations: int = opt(20, at_least=1)
     substeps: int = opt(4, at_least=1)  # PhysX steps per 100 Hz control step (sim_freq = 100 x substeps)
-    compile: bool = True  # compile the per-step math into one fused kernel (src/envs/compiled.py; eager without a C++ compiler)
+    compile: bool = True  # the step math as one compiled kernel (src/envs/compiled.py); eager without a C++ compiler
     compile_after_steps: int = opt(1000, at_least=0)  # eager steps before compiling: short runs never pay for it
     gpu_memory: GpuMemory = field(default_factory=GpuMemory)  # GPU backend only
 
