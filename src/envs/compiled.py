@@ -86,6 +86,7 @@ class GraphFunction:
     """
 
     def __init__(self, fn: Callable, example_args: tuple, gpu: bool):
+        from torch import _inductor as inductor
         from torch.fx.experimental.proxy_tensor import make_fx
 
         # torch's own lowering code calls a helper it deprecated; not ours to fix, and not news to a user.
@@ -111,16 +112,17 @@ class GraphFunction:
             # kinematic tables) enter the graph as they are.
             graph = make_fx(flat_fn, tracing_mode="fake", _allow_non_fake_inputs=True)(*tensors)
         self.out_spec, self.out_is_tensor = out_spec[-1], out_is_tensor[-1]
+        self.outputs_all_tensors = all(self.out_is_tensor)
         # On CPU the kernels are cheap and the Python wrapper around them is not: the C++ wrapper
         # halves the call.
-        self.kernel = torch._inductor.compile(graph, tensors, options={} if gpu else {"cpp_wrapper": True})
+        self.kernel = inductor.compile(graph, tensors, options={} if gpu else {"cpp_wrapper": True})
 
     def __call__(self, *args):
         leaves, spec = pytree.tree_flatten(args)
         if spec != self.in_spec:
             raise TypeError(f"the inputs' structure changed since the trace: {spec} is not {self.in_spec}")
         outs = self.kernel(*[leaves[i] for i in self.tensor_slots])
-        if not all(self.out_is_tensor):
+        if not self.outputs_all_tensors:
             outs = [o if is_t else o.item() for o, is_t in zip(outs, self.out_is_tensor)]
         return pytree.tree_unflatten(list(outs), self.out_spec)
 
