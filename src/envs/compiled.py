@@ -82,7 +82,8 @@ class GraphFunction:
 
     Calling it takes arguments of the same structure (dicts, registered dataclasses, tensors of
     the traced shapes) and returns what ``fn`` would, rebuilt from the kernel's flat outputs.
-    Non-tensor leaves (Python numbers, None) are constants of the trace, part of the structure.
+    Non-tensor leaves of the arguments (Python numbers, None) are constants of the trace, part of
+    the structure; every leaf of what ``fn`` returns must be a tensor.
     """
 
     def __init__(self, fn: Callable, example_args: tuple, gpu: bool):
@@ -94,7 +95,7 @@ class GraphFunction:
         leaves, self.in_spec = pytree.tree_flatten(example_args)
         self.tensor_slots = [i for i, x in enumerate(leaves) if isinstance(x, torch.Tensor)]
         self.constants = [None if i in self.tensor_slots else x for i, x in enumerate(leaves)]
-        out_spec, out_is_tensor = [], []
+        out_spec = []
 
         def flat_fn(*tensors):
             values = list(self.constants)
@@ -102,17 +103,17 @@ class GraphFunction:
                 values[i] = t
             out = fn(*pytree.tree_unflatten(values, self.in_spec))
             out_leaves, spec = pytree.tree_flatten(out)
+            if not all(isinstance(x, torch.Tensor) for x in out_leaves):
+                raise TypeError(f"{getattr(fn, '__name__', fn)} returns a leaf that is not a tensor")
             out_spec.append(spec)
-            out_is_tensor.append([isinstance(x, torch.Tensor) for x in out_leaves])
-            return [x if isinstance(x, torch.Tensor) else torch.as_tensor(x) for x in out_leaves]
+            return out_leaves
 
         tensors = [leaves[i] for i in self.tensor_slots]
         with tracing():
             # Fake tensors: the trace runs no arithmetic; constants fn closes over (the hand's
             # kinematic tables) enter the graph as they are.
             graph = make_fx(flat_fn, tracing_mode="fake", _allow_non_fake_inputs=True)(*tensors)
-        self.out_spec, self.out_is_tensor = out_spec[-1], out_is_tensor[-1]
-        self.outputs_all_tensors = all(self.out_is_tensor)
+        self.out_spec = out_spec[-1]
         # On CPU the kernels are cheap and the Python wrapper around them is not: the C++ wrapper
         # halves the call.
         self.kernel = inductor.compile(graph, tensors, options={} if gpu else {"cpp_wrapper": True})
@@ -122,8 +123,6 @@ class GraphFunction:
         if spec != self.in_spec:
             raise TypeError(f"the inputs' structure changed since the trace: {spec} is not {self.in_spec}")
         outs = self.kernel(*[leaves[i] for i in self.tensor_slots])
-        if not self.outputs_all_tensors:
-            outs = [o if is_t else o.item() for o, is_t in zip(outs, self.out_is_tensor)]
         return pytree.tree_unflatten(list(outs), self.out_spec)
 
 

@@ -29,6 +29,7 @@ from src.mdp.control import (
     ActionScales,
     carried_wrist_pose,
     opening_frame_w,
+    residual_targets,
     synthesis_profile_pose,
     synthesis_wrist_targets,
     wrist_pose_to_joints,
@@ -260,10 +261,7 @@ class ActionMath:
         self.synthesis_gain_ratio = synthesis_gain_ratio
         self.wrist_angle_lead = float(wrist_angle_lead)
         self.synthesis_duration_steps = synthesis_duration_steps
-        device = next(iter(kin.values())).lower.device
-        self.scale_row = torch.tensor(
-            [scales.wrist_translation] * 3 + [scales.wrist_rotation] * 3 + [scales.fingers] * 45, device=device
-        )
+        self.scale_row = scales.row(device=next(iter(kin.values())).lower.device)
 
     def __call__(
         self, actions: dict[str, torch.Tensor], q: dict[str, torch.Tensor], step: dict, episode: dict
@@ -369,7 +367,6 @@ class ActionMath:
             if self.wrist_action_frame == "opening":
                 push_root = vec_mat(mat_vec(prep["push_frame_w"], action[:, :3]), prep["root_rot"])
                 action = torch.cat((torch.where(prep["on_top"], push_root, action[:, :3]), action[:, 3:]), -1)
-            # residual_to_targets, with its three blocks' offsets and scales each in one (51,) row
-            t = torch.clamp(prep["offset"] + self.scale_row * action, kin.lower, kin.upper)
+            t = residual_targets(prep["offset"], self.scale_row, action, kin.lower, kin.upper)
             targets[side] = torch.where(prep["override"], prep["override_q"], t)
         return targets

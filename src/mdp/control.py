@@ -50,6 +50,11 @@ class ActionScales:
     wrist_rotation: float  # rad, around the current wrist angles
     fingers: float  # rad, around the current finger angles
 
+    def row(self, dtype: torch.dtype = torch.float32, device=None) -> torch.Tensor:
+        """(51,) each action dim's scale: wrist translation ×3, wrist rotation ×3, fingers ×45."""
+        values = [self.wrist_translation] * 3 + [self.wrist_rotation] * 3 + [self.fingers] * 45
+        return torch.tensor(values, dtype=dtype, device=device)
+
 
 def wrist_target_root(
     wrist_pos_p: torch.Tensor,
@@ -96,15 +101,17 @@ def residual_to_targets(
     Wrist translation is a residual on the reference wrist attached to the moving part (wrist
     guidance).
     """
-    target = torch.cat(
-        (
-            wrist_target + scales.wrist_translation * action[:, 0:3],
-            q[:, 3:6] + scales.wrist_rotation * action[:, 3:6],
-            q[:, 6:] + scales.fingers * action[:, 6:],
-        ),
-        dim=-1,
-    )
-    return torch.maximum(torch.minimum(target, upper), lower)
+    offset = torch.cat((wrist_target, q[:, 3:]), -1)
+    return residual_targets(offset, scales.row(action.dtype, action.device), action, lower, upper)
+
+
+def residual_targets(
+    offset: torch.Tensor, scale_row: torch.Tensor, action: torch.Tensor, lower: torch.Tensor, upper: torch.Tensor
+) -> torch.Tensor:
+    """:func:`residual_to_targets` with its parts joined: ``offset`` (N, 51), what a zero residual
+    aims at (the reference wrist, then the residual base's joints), plus ``scale_row`` (51,)
+    (:meth:`ActionScales.row`) times ``action`` (N, 51), clipped to [``lower``, ``upper``] (51,)."""
+    return torch.clamp(offset + scale_row * action, lower, upper)
 
 
 def synthesis_wrist_targets(
