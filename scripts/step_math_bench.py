@@ -135,7 +135,7 @@ def main(argv=None) -> int:
     for _ in range(10):  # contacts, velocities and a moved object: not the reset pose
         env.step({s: torch.randn(1, 51, generator=gen) for s in env.sides})
     step_math, action_math = device_math(env, args.device)
-    state, sides = (env._cpu_reader.read(), env.episode.as_dict()), env.sides
+    state, sides = (SimReadout.unflatten(env._cpu_reader.read(), env.sides), env.episode.as_dict()), env.sides
     name = torch.cuda.get_device_name() if torch.device(args.device).type == "cuda" else "cpu"
     identity = dict(task=args.task, hands=list(args.hands), fix_base=not args.free_base, device=name)
     env.close()

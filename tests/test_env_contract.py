@@ -8,6 +8,7 @@ import pytest
 import torch
 
 import src.envs  # noqa: F401
+from src.envs.state import SimReadout
 from src.rl.vecenv import HandGroupEnv
 
 ENV_IDS = ("ArtiGrasp-Articulate-v1", "ArtiGrasp-Grasp-v1", "ArtiGrasp-Dynamic-v1")
@@ -32,12 +33,15 @@ def test_action_space_samples_step_through_gym_make(hands):
     env.close()
 
 
-def test_terminated_follows_the_config_not_the_first_success():
+def test_terminated_follows_the_config_not_the_first_success(monkeypatch):
     """ManiSkill's default ends an episode at its first success; ours only on failure, unless asked."""
+    from src.envs.articulate import ArticulateEnv
+
+    # A task that succeeds at once (the success test is part of the step math, built with the env).
+    monkeypatch.setattr(ArticulateEnv, "_success", lambda self, step, episode: torch.ones(1, dtype=torch.bool))
     for terminate, expected in ((False, False), (True, True)):
         env = make(terminate_on_success=terminate).unwrapped
         env.reset(seed=0)
-        env._success = lambda step: torch.ones(1, dtype=torch.bool)  # a task that succeeds at once
         _, _, terminated, _, info = env.step(torch.zeros(1, 51))
         assert bool(info["success"]) and bool(terminated) is expected
         env.close()
@@ -111,11 +115,11 @@ def test_a_nan_from_the_simulator_fails_the_env_and_is_counted():
     group = HandGroupEnv(env, max_episode_length=50)
     real_read = env._cpu_reader.read
 
-    def nan_once():
-        readout = real_read()
-        readout.q["right"] = torch.full_like(readout.q["right"], float("nan"))
+    def nan_once(contacts=True):
+        flat = real_read(contacts)
+        SimReadout.unflatten(flat, env.sides).q["right"].fill_(float("nan"))  # views: writes the readout
         env._cpu_reader.read = real_read
-        return readout
+        return flat
 
     env._cpu_reader.read = nan_once
     obs, rewards, dones, _ = group.step({"right": torch.zeros(1, 51)})

@@ -114,6 +114,8 @@ def synthetic_episode(n, sides, part, contact_parts):
         mass_top=torch.full((n,), 0.13),
         mass_bottom=torch.full((n,), 0.96),
         hold_q={s: torch.zeros(n, 51) for s in sides},
+        max_opening=torch.zeros(n),
+        max_lift=torch.zeros(n),
     )
 
 

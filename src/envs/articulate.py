@@ -23,6 +23,6 @@ class ArticulateEnv(ObjectRangeTargets, HandObjectEnv):
     task_name = "articulate"
     episode_metrics = ("success", "angle_error", "max_opening", "base_displacement")
 
-    def _success(self, step: dict) -> torch.Tensor:
+    def _success(self, step: dict, episode: dict) -> torch.Tensor:
         success = self.cfg.task.success
         return (step["opening"] > success.open_threshold) & (step["base_displacement"] < success.slip_distance)

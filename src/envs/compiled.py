@@ -114,9 +114,13 @@ class GraphFunction:
             # kinematic tables) enter the graph as they are.
             graph = make_fx(flat_fn, tracing_mode="fake", _allow_non_fake_inputs=True)(*tensors)
         self.out_spec = out_spec[-1]
-        # On CPU the kernels are cheap and the Python wrapper around them is not: the C++ wrapper
-        # halves the call.
-        self.kernel = inductor.compile(graph, tensors, options={} if gpu else {"cpp_wrapper": True})
+        # On CPU the kernels are cheap and what surrounds them is not: the C++ wrapper halves the
+        # call; concatenations written element-wise into one loop (rather than into views of a
+        # buffer, one tensor object allocated per view) save another quarter of it.
+        options = {"force_pointwise_cat": True}
+        if not gpu:
+            options["cpp_wrapper"] = True
+        self.kernel = inductor.compile(graph, tensors, options=options)
 
     def __call__(self, *args):
         leaves, spec = pytree.tree_flatten(args)

@@ -37,11 +37,18 @@ class GymContract:
         self.action_space = batch_space(single, n=self.num_envs) if self.num_envs > 1 else single
 
     def step(self, action):
-        obs, reward, _, truncated, info = super().step(action)
-        terminated = info["fail"].clone()
-        if self.cfg.task.terminate_on_success:
-            terminated |= info["success"]
-        return obs, reward, terminated, truncated, info
+        # ManiSkill's BaseEnv.step in its order (action, elapsed steps, info, observation, reward),
+        # without its termination flags, which this contract replaces: on a one-env CPU step
+        # every tensor op not done is a few microseconds saved.
+        action = self._step_action(action)
+        self._elapsed_steps += 1
+        info = self.get_info()
+        obs = self.get_obs(info, unflattened=True)
+        reward = self.get_reward(obs=obs, action=action, info=info)
+        obs = self._flatten_raw_obs(obs)
+        self._last_obs = obs
+        terminated = info["fail"] | info["success"] if self.cfg.task.terminate_on_success else info["fail"].clone()
+        return obs, reward, terminated, torch.zeros_like(terminated), info
 
     def compute_sparse_reward(self, obs, action, info: dict):
         value = info["success"].float() - info["fail"].float()

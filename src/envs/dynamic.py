@@ -164,7 +164,7 @@ class DynamicEnv(ObjectRangeTargets, HandObjectEnv):
             ep.set_targets(env_idx, target_angle=self.final_target_angle[env_idx])
             base_pos, base_rot, angle = out["base_pos_w"][env_idx], out["base_rot_w"][env_idx], out["angle"][env_idx]
             ep.init_angle[env_idx] = angle
-            self.max_opening[env_idx] = 0.0
+            self.episode.max_opening[env_idx] = 0.0
             ep.base_pos_init[env_idx] = base_pos  # the articulation is judged from where the base now stands
             ep.base_pos_goal[env_idx] = base_pos
             top_rot = mat_mul(base_rot, axis_rotation(2, -angle))
@@ -223,15 +223,15 @@ class DynamicEnv(ObjectRangeTargets, HandObjectEnv):
             ep.scripted_q[side][scripted] = self.kin[side].clip(torch.cat((wrist, fingers), -1))
 
     # ------------------------------------------------------------------ success
-    def _success(self, step: dict) -> torch.Tensor:
+    def _success(self, step: dict, episode: dict) -> torch.Tensor:
         c = self.cfg.task.success
         if self.compose:
             return (
                 (step["position_error"] < c.position_error)
                 & (step["orientation_error"] < c.orientation_error)
-                & ((self.episode.target_angle - step["angle"]).abs() < c.angle_error)
-                & (self.episode.stage == ARTICULATE)
+                & ((episode["target_angle"] - step["angle"]).abs() < c.angle_error)
+                & (episode["stage"] == ARTICULATE)
             )
-        grasp = self.bank.is_grasp[self.episode.reference_index]
+        grasp = self.bank.is_grasp[episode["reference_index"]]
         opened = (step["opening"] > c.open_threshold) & (step["base_displacement"] < c.slip_distance)
         return torch.where(grasp, step["lift_height"] > c.lift_height, opened)

@@ -6,6 +6,11 @@ batch mixes grasp and articulation references, and a goal can change mid-episode
 the reference's goals in the frame of the part the hand acts on (``part``: PART_TOP | PART_BASE)
 and whose contacts count (``contact_parts`` over (top, bottom)); per env: the target angle, the
 target 6-DoF base pose, the base's initial pose, the stage and the steps spent in it.
+
+All of these tensors are views of a few buffers (:mod:`src.envs.packing`), which is what the
+compiled step math takes: write them in place (``episode.target_angle[idx] = v``,
+``episode.goals[side]["part"][:] = p``). Assigning a new tensor to an attribute raises; replacing
+one inside a dict is caught by :meth:`EpisodeTensors.check_packed` at the next reset.
 """
 
 from __future__ import annotations
@@ -14,6 +19,7 @@ from collections.abc import Sequence
 
 import torch
 
+from src.envs.packing import PackLayout, pack_in_place
 from src.envs.references import ReferenceBank
 from src.mdp.kinematics import HandKinematics
 from src.mdp.rotations import mat_mul, mat_vec, matrix_to_quat, quat_to_matrix, rotvec_to_matrix
@@ -30,9 +36,13 @@ GOAL_SHAPES = {
 
 
 class EpisodeTensors:
-    """The episode state of N envs (all tensors on ``device``, written in place by row)."""
+    """The episode state of N envs (all tensors on ``device``, written in place by row).
 
-    def __init__(self, sides: Sequence[str], num_envs: int, device):
+    ``mass_top`` and ``mass_bottom`` (N,) are each env's object part masses (kg)."""
+
+    layout: PackLayout | None = None  # where each tensor lives in ``buffers`` (src.envs.packing)
+
+    def __init__(self, sides: Sequence[str], num_envs: int, device, mass_top=None, mass_bottom=None):
         n, self.sides, self.device = num_envs, tuple(sides), device
         with torch.device(device):
             self.goals = {s: {k: torch.zeros((n,) + shape) for k, shape in GOAL_SHAPES.items()} for s in sides}
@@ -65,7 +75,33 @@ class EpisodeTensors:
             self.scripted_q = {s: torch.zeros(n, 51) for s in sides}  # targets of scripted stages
             # hand.wrist_action_mode=integrated: the wrist push the actions have summed up (action units)
             self.wrist_push = {s: torch.zeros(n, 3) for s in sides}
-        self.mass_top = self.mass_bottom = None  # per env, set by the env with its objects
+            # The most the part has opened and the base has risen in this episode (the step math's maxima).
+            self.max_opening = torch.zeros(n)
+            self.max_lift = torch.zeros(n)
+            self.mass_top = torch.zeros(n) if mass_top is None else torch.as_tensor(mass_top, dtype=torch.float32)
+            self.mass_bottom = (
+                torch.zeros(n) if mass_bottom is None else torch.as_tensor(mass_bottom, dtype=torch.float32)
+            )
+        # ``buffers`` (one per dtype; every tensor above is a view of one) is the step math's input.
+        self.layout, self.buffers = pack_in_place(self.as_dict())
+
+    def __setattr__(self, name: str, value) -> None:
+        tensor = self.layout is not None and isinstance(getattr(self, name, None), torch.Tensor)
+        if tensor and value is not getattr(self, name):  # `x += 1` sets the same tensor back: fine
+            raise AttributeError(
+                f"episode.{name} is written in place (the step math reads a view of it): write into it "
+                f"(episode.{name}[idx] = value or episode.{name}.copy_(value)) instead of assigning a new tensor"
+            )
+        super().__setattr__(name, value)
+
+    def check_packed(self) -> None:
+        """Raise if a tensor here was replaced rather than written into: the step math would not see it."""
+        replaced = self.layout.replaced(self.as_dict(), self.buffers)
+        if replaced:
+            raise RuntimeError(
+                f"episode tensors {replaced} were replaced by new tensors, which the step math does not "
+                "read: write rows in place instead (x[idx] = value, x.copy_(value))"
+            )
 
     def assign_reference(
         self, env_idx: torch.Tensor, bank: ReferenceBank, ref: torch.Tensor, kin: dict[str, HandKinematics]
@@ -123,6 +159,7 @@ class EpisodeTensors:
         """What the step math and action math read (the same tensors, not copies)."""
         return dict(
             goals=self.goals,
+            reference_index=self.reference_index,
             root_pos=self.root_pos,
             root_rot=self.root_rot,
             target_angle=self.target_angle,
@@ -145,6 +182,8 @@ class EpisodeTensors:
             mass_bottom=self.mass_bottom,
             hold_q=self.hold_q,
             scripted_q=self.scripted_q,
+            max_opening=self.max_opening,
+            max_lift=self.max_lift,
         )
 
 

@@ -37,5 +37,5 @@ class GraspEnv(HandObjectEnv):
         if stage == STAGE_SYNTHESIS:
             self.episode.base_pos_goal[env_idx] = self.episode.target_base_pos[env_idx]
 
-    def _success(self, step: dict) -> torch.Tensor:
+    def _success(self, step: dict, episode: dict) -> torch.Tensor:
         return step["lift_height"] > self.cfg.task.success.lift_height

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections import deque
 from collections.abc import Sequence
 
 import sapien
@@ -58,12 +59,22 @@ from src.envs.scene import (
     set_hinge_stop,
 )
 from src.envs.stages import Stage
-from src.envs.state import CpuSimReader, EnvState, read_sim_batched
-from src.envs.step_math import CONTROL_POLICY, CONTROL_SYNTHESIS, ActionMath, StepMath, episode_state
+from src.envs.state import CpuSimReader, EnvState, SimReadout, read_sim_batched
+from src.envs.step_math import (
+    CONTROL_POLICY,
+    CONTROL_SYNTHESIS,
+    ActionMath,
+    PackedStepMath,
+    StepMath,
+    episode_state,
+)
 from src.mdp.control import ActionScales, cap_push, driven_action_mask
 from src.mdp.kinematics import HandKinematics
 from src.mdp.rotations import mat_vec, matrix_to_quat, quat_to_matrix
 from src.mdp.terms import RewardTerms
+
+#: The CPU drive targets are one SAPIEN call per joint (51 a hand): mapped, they run with no loop body.
+_set_drive_target = sapien.physx.PhysxArticulationJoint.set_drive_target
 
 #: Stages of a control step timed in ``HandObjectEnv.stage_seconds``.
 STAGES = ("read", "step_math", "action_math", "drive_targets", "physics")
@@ -190,18 +201,16 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         self.env_object_index = torch.tensor([self.bank.object_index(n) for n in self.env_object_names], device=dev)
         asset_list = [self.assets[n] for n in self.env_object_names]
         n = self.num_envs
-        self.episode = EpisodeTensors(self.sides, n, dev)
-        self.episode.mass_top = torch.tensor([a.mass_top for a in asset_list], device=dev)
-        self.episode.mass_bottom = torch.tensor([a.mass_bottom for a in asset_list], device=dev)
+        self.episode = EpisodeTensors(
+            self.sides, n, dev, [a.mass_top for a in asset_list], [a.mass_bottom for a in asset_list]
+        )
         self.rest_pos = torch.tensor([[0.0, 0.0, a.rest_z] for a in asset_list], device=dev)
         self.rest_rot = quat_to_matrix(
             torch.tensor([a.rest_quat_wxyz for a in asset_list], dtype=torch.float32, device=dev)
         )
         self.object_centre_c = torch.tensor([closed_centre(a) for a in asset_list], dtype=torch.float32, device=dev)
         self.angle_limits = torch.tensor([a.limits for a in asset_list], dtype=torch.float32, device=dev)
-        self.max_opening = torch.zeros(n, device=dev)
         self._retarget = torch.zeros(n, dtype=torch.bool, device=dev)  # envs whose target the env draws anew
-        self.max_lift = torch.zeros(n, device=dev)
         links = [self.hand_agents[s].robot.links_map[name] for s in self.sides for name in contact_link_names(s)]
         parts = [self.obj.links_map["top"], self.obj.links_map["bottom"]]
         if self.gpu_sim_enabled:
@@ -221,7 +230,11 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         self._cpu_contacts_stale = True
         if getattr(self, "_step_passes_device", None) != dev:
             self._build_step_passes()
+        elif self.episode.layout != self._packed_step.layout:  # fixed by sides and num_envs, so never
+            raise RuntimeError("the new episode tensors are laid out unlike those the step math was built for")
         self._step_out: dict | None = None
+        self._readout_flat: torch.Tensor | None = None
+        self._readout_views: SimReadout | None = None
 
     def _build_step_passes(self) -> None:
         """The per-step math (:class:`StepMath`, :class:`ActionMath`), built once per device: nothing
@@ -267,12 +280,14 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
             progress_width=cfg.reward.progress_width,
             action_math=self.action_math,
         )
+        # Called on the readout's flat form and the episode's buffers: a few inputs rather than ~40.
+        self._packed_step = PackedStepMath(self.step_math, self.episode, self._success)
         # sim.compile: one fused kernel where a compiler is found, else eager (src.envs.compiled).
         # It includes the action math's preparation; what waits for the actions is a few ops.
         self._step_fn = (
-            CompiledOrEager(self.step_math, self.gpu_sim_enabled, after=cfg.sim.compile_after_steps)
+            CompiledOrEager(self._packed_step, self.gpu_sim_enabled, after=cfg.sim.compile_after_steps)
             if cfg.sim.compile
-            else self.step_math
+            else self._packed_step
         )
 
     def _hand_geometry(self, side: str):
@@ -294,7 +309,9 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         # trainer built its envs, which made seeded runs differ.
         if seed is not None:
             self.episode_generator.manual_seed(int(torch.as_tensor(seed).reshape(-1)[0]))
-        return super().reset(seed=seed, options=options)
+        out = super().reset(seed=seed, options=options)
+        self.episode.check_packed()  # a tensor replaced since the last reset would be invisible to the step math
+        return out
 
     def _uniform(self, *shape: int) -> torch.Tensor:
         """U(0, 1) samples of ``shape`` from :attr:`episode_generator`, on the env's device."""
@@ -332,8 +349,8 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
             ep.set_targets(env_idx, target_angle=angle)
             self._noise_scale = 0.0 if options.get("noise") is False else 1.0
             ep.init_angle[env_idx] = 0.0
-            self.max_opening[env_idx] = 0.0
-            self.max_lift[env_idx] = 0.0
+            ep.max_opening[env_idx] = 0.0
+            ep.max_lift[env_idx] = 0.0
             base_pos, base_rot = self.rest_pos[env_idx], self.rest_rot[env_idx]
             self.obj.set_root_pose(Pose.create_from_pq(base_pos, matrix_to_quat(base_rot)))
             self.obj.set_qpos(torch.zeros(b, 1))
@@ -448,19 +465,26 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         if self.gpu_sim_enabled:
             self.hand_agents[side].controller.set_drive_targets(targets)
         else:
-            for joint, t in zip(self._cpu_joints[side], targets[0].tolist()):
-                joint.set_drive_target(t)
+            deque(map(_set_drive_target, self._cpu_joints[side], targets[0].tolist()), maxlen=0)
 
     def _split_action(self, action) -> dict[str, torch.Tensor]:
         if isinstance(action, dict):
-            return {
-                s: torch.as_tensor(action[s], device=self.device, dtype=torch.float32).reshape(self.num_envs, 51)
-                for s in self.sides
-            }
+            return {s: self._hand_action(action[s]) for s in self.sides}
         action = torch.as_tensor(action, device=self.device, dtype=torch.float32).reshape(
             self.num_envs, 51 * len(self.sides)
         )
         return {s: action[:, 51 * i : 51 * (i + 1)] for i, s in enumerate(self.sides)}
+
+    def _hand_action(self, action) -> torch.Tensor:
+        """One hand's residuals as an (N, 51) float32 tensor on the env's device."""
+        if (
+            type(action) is torch.Tensor  # the trainer's case, as it is: no conversion op
+            and action.dtype == torch.float32
+            and action.shape == (self.num_envs, 51)
+            and action.device == self.device
+        ):
+            return action
+        return torch.as_tensor(action, device=self.device, dtype=torch.float32).reshape(self.num_envs, 51)
 
     def _integrate_wrist_push(self, actions: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """``hand.wrist_action_mode=integrated``: each wrist-translation action adds ``rate`` × itself to
@@ -471,7 +495,7 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         out = {}
         for side, a in actions.items():
             push = cap_push(self.episode.wrist_push[side] + mode.rate * a[:, :3], mode.limit, mode.cap)
-            self.episode.wrist_push[side] = push
+            self.episode.wrist_push[side].copy_(push)
             out[side] = torch.cat((push, a[:, 3:]), -1)
         return out
 
@@ -513,7 +537,7 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
             self._contacts_valid[:] = True
         else:  # one env: a Python flag, no tensor op per step
             self._cpu_contacts_stale = False
-        self.episode.stage_steps += 1
+        self.episode.stage_steps.add_(1)
         self._step_out = None
         return action
 
@@ -523,18 +547,23 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         if self._step_out is None:
             t0 = time.perf_counter()
             if self._cpu_reader is not None:
-                readout = self._cpu_reader.read()
-                if self._cpu_contacts_stale:
-                    readout.impulses = torch.zeros_like(readout.impulses)
+                flat = self._cpu_reader.read(contacts=not self._cpu_contacts_stale)
             else:
-                readout = read_sim_batched(self)
-                readout.impulses = readout.impulses * self._contacts_valid[:, None, None, None]
-            self._readout = readout
+                flat = read_sim_batched(self)
+            self._readout_flat, self._readout_views = flat, None
             t1 = time.perf_counter()
-            self._step_out = self._step_fn(self._readout, self.episode.as_dict())
+            self._step_out = self._step_fn(flat, *self.episode.buffers)
             self.stage_seconds["read"] += t1 - t0
             self.stage_seconds["step_math"] += time.perf_counter() - t1
         return self._step_out
+
+    @property
+    def _readout(self) -> SimReadout:
+        """This step's readout, field by field (views of its flat form)."""
+        self._step_outputs()
+        if self._readout_views is None:
+            self._readout_views = SimReadout.unflatten(self._readout_flat, self.sides)
+        return self._readout_views
 
     @property
     def current_state(self) -> EnvState:
@@ -549,17 +578,17 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
         self._advance_stages()
         self._step_out = None
         out = self._step_outputs()
-        self.max_opening = torch.maximum(self.max_opening, out["opening"])
-        self.max_lift = torch.maximum(self.max_lift, out["lift_height"])
+        self.episode.max_opening.copy_(out["max_opening"])
+        self.episode.max_lift.copy_(out["max_lift"])
         info = out["info"]
         return dict(
-            success=self._success(out),
+            success=out["success"],
             fail=info["fail"],
             exploded=out["exploded"],
             angle=out["angle"],
             target_angle=info["target_angle"],
             angle_error=info["angle_error"],
-            max_opening=self.max_opening.clone(),
+            max_opening=out["max_opening"],
             base_pos=out["base_pos_w"],
             base_quat=out["base_quat_w"],
             base_pos_init=info["base_pos_init"],
@@ -568,23 +597,27 @@ class HandObjectEnv(CameraMixin, GymContract, BaseEnv):
             target_base_quat=info["target_base_quat"],
             base_displacement=out["base_displacement"],
             lift_height=out["lift_height"],
-            max_lift=self.max_lift.clone(),
+            max_lift=out["max_lift"],
             position_error=out["position_error"],
             orientation_error=out["orientation_error"],
             stage=info["stage"],
             both_hands=info["both_hands"],
-            hand_qpos={s: self._readout.q[s] for s in self.sides},
+            hand_qpos=out["q"],
         )
 
-    def _success(self, step: dict) -> torch.Tensor:
-        """(N,) bool from the step outputs of :class:`StepMath` (``opening``, ``lift_height``, ...)."""
+    def _success(self, step: dict, episode: dict) -> torch.Tensor:
+        """(N,) bool from the step outputs of :class:`StepMath` (``opening``, ``lift_height``, ...)
+        and the episode's tensors (:meth:`EpisodeTensors.as_dict`).
+
+        It runs inside the step math (compiled with it): a pure function of these two and of
+        constants (the config, the reference bank), reading no other env state."""
         raise NotImplementedError
 
     def _get_obs_agent(self):
         # Named parts of obs_mode="state_dict" (ManiSkill flattens them for "state"): each hand's
         # joints in canonical MANO order, then (extra) each hand's features Φ and the episode's targets.
-        self._step_outputs()
-        return {s: {"qpos": self._readout.q[s], "qvel": self._readout.qd[s]} for s in self.sides}
+        out = self._step_outputs()
+        return {s: {"qpos": out["q"][s], "qvel": out["qd"][s]} for s in self.sides}
 
     def _get_obs_extra(self, info: dict):
         out = self._step_outputs()  # the episode's targets: target_angle, target_base_pos / _quat, stage

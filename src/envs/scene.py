@@ -123,23 +123,32 @@ class CpuContactReader:
                 self.row_of[(part._bodies[0], link._bodies[0])] = (row, -1.0)
         self.shape = (1, len(links), len(parts), 3)
 
-    def read(self) -> torch.Tensor:
-        out = np.zeros((self.shape[1] * self.shape[2], 3), dtype=np.float32)
+    def read_array(self) -> np.ndarray:
+        """The impulses as a flat float32 array (L·P·3,), rows (link, part) in order."""
+        # Sums of Python floats: a numpy op on a 3-vector costs a microsecond, a float add ~30 ns.
+        # PhysX hands out each point's impulse as a fresh array, which ``tolist`` reads in one call.
+        sums: dict[int, list[float]] = {}
         row_of = self.row_of
         for contact in self.px.get_contacts():
             hit = row_of.get(tuple(contact.bodies))
             if hit is None:
                 continue
-            points = contact.points
-            impulse = points[0].impulse  # a fresh float32 array per call
-            for point in points[1:]:
-                impulse += point.impulse
             row, sign = hit
-            if sign > 0:
-                out[row] += impulse
-            else:
-                out[row] -= impulse
-        return torch.from_numpy(out.reshape(self.shape))
+            acc = sums.get(row)
+            if acc is None:
+                acc = sums[row] = [0.0, 0.0, 0.0]
+            for point in contact.points:
+                x, y, z = point.impulse.tolist()
+                acc[0] += sign * x
+                acc[1] += sign * y
+                acc[2] += sign * z
+        out = np.zeros((self.shape[1] * self.shape[2], 3), dtype=np.float32)
+        if sums:
+            out[list(sums)] = list(sums.values())
+        return out.reshape(-1)
+
+    def read(self) -> torch.Tensor:
+        return torch.from_numpy(self.read_array().reshape(self.shape))
 
 
 class GpuContactReader:

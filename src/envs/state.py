@@ -12,11 +12,13 @@ Two halves, so the math can be compiled (``sim.compile``) and runs the same on b
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import torch
 
+from src.assets.hand import NUM_DOF
 from src.envs.compiled import register_tree_node
 from src.mdp.features import HandGoal, HandState, ObjectState
 from src.mdp.kinematics import HandKinematics
@@ -29,7 +31,12 @@ CONTACT_LINKS_PER_HAND = 16
 @register_tree_node
 @dataclass
 class SimReadout:
-    """Everything read from the simulator in one control step, batched over N envs."""
+    """Everything read from the simulator in one control step, batched over N envs.
+
+    The readers hand it over as one (N, K) tensor, each env's row these fields in order (hands in
+    the env's ``sides`` order, each hand's q then qd): one input for the compiled step math, and on
+    CPU one array to build (:meth:`unflatten`, :meth:`flatten`).
+    """
 
     base_pos_w: torch.Tensor  # (N, 3)
     base_quat_w: torch.Tensor  # (N, 4) wxyz
@@ -40,6 +47,43 @@ class SimReadout:
     q: dict[str, torch.Tensor]  # side -> (N, 51) joint angles, canonical order
     qd: dict[str, torch.Tensor]  # side -> (N, 51)
     impulses: torch.Tensor  # (N, 16·H, 2 parts (top, bottom), 3) N·s over the last substep
+
+    @staticmethod
+    def width(num_hands: int) -> int:
+        """K, the row length of the flat form for ``num_hands`` hands."""
+        return _HANDS_START + num_hands * (2 * NUM_DOF + CONTACT_LINKS_PER_HAND * 2 * 3)
+
+    @classmethod
+    def unflatten(cls, flat: torch.Tensor, sides: Sequence[str]) -> SimReadout:
+        """The fields as views of ``flat`` (N, K)."""
+        n, h = flat.shape[0], len(sides)
+        q, qd, at = {}, {}, _HANDS_START
+        for side in sides:
+            q[side], qd[side] = flat[:, at : at + NUM_DOF], flat[:, at + NUM_DOF : at + 2 * NUM_DOF]
+            at += 2 * NUM_DOF
+        return cls(
+            flat[:, 0:3],
+            flat[:, 3:7],
+            flat[:, 7:10],
+            flat[:, 10:13],
+            flat[:, 13],
+            flat[:, 14],
+            q,
+            qd,
+            flat[:, at:].reshape(n, CONTACT_LINKS_PER_HAND * h, 2, 3),
+        )
+
+    def flatten(self) -> torch.Tensor:
+        """The (N, K) form: ``unflatten``'s inverse."""
+        n = self.angle.shape[0]
+        hands = [t for side in self.q for t in (self.q[side], self.qd[side])]
+        parts = [self.base_pos_w, self.base_quat_w, self.base_linvel_w, self.base_angvel_w]
+        parts += [self.angle[:, None], self.angle_vel[:, None], *hands, self.impulses.reshape(n, -1)]
+        return torch.cat(parts, 1)
+
+
+#: Where the hands' columns start in SimReadout's flat form (after the object's 15).
+_HANDS_START = 15
 
 
 @dataclass
@@ -62,38 +106,31 @@ class CpuSimReader:
         self.obj = env.obj._objs[0]
         self.fix_base = env.fix_base
         self.hands = [
-            (side, env.hand_agents[side].robot._objs[0], np.asarray(env.to_canonical[side].cpu())) for side in env.sides
+            (env.hand_agents[side].robot._objs[0], np.asarray(env.to_canonical[side].cpu())) for side in env.sides
         ]
         self.contacts = env.contacts
+        self.zeros = np.zeros(3, dtype=np.float32)
+        self.no_contacts = np.zeros(len(env.sides) * CONTACT_LINKS_PER_HAND * 2 * 3, dtype=np.float32)
 
-    def read(self) -> SimReadout:
-        # Fresh arrays each step: the tensors wrap them without a copy and outlive the step (the
-        # env keeps the last readout), and separate tensors rather than views of one buffer keep
-        # the compiled step math free of input-aliasing bookkeeping.
-        def row(values) -> torch.Tensor:
-            return torch.from_numpy(np.asarray(values, dtype=np.float32).reshape(1, -1))
+    def read(self, contacts: bool = True) -> torch.Tensor:
+        """:class:`SimReadout`'s flat form (1, K), from one array built by one concatenation; zero
+        impulses unless ``contacts`` (PhysX's are stale until the first substep after a reset).
 
+        A fresh array each step: the tensor wraps it without a copy and outlives the step (the env
+        keeps the last readout)."""
         pose = self.obj.get_root_pose()
-        zeros = np.zeros(3)
-        linvel = zeros if self.fix_base else self.obj.get_root_linear_velocity()
-        angvel = zeros if self.fix_base else self.obj.get_root_angular_velocity()
-        q = {side: row(art.get_qpos()[idx]) for side, art, idx in self.hands}
-        qd = {side: row(art.get_qvel()[idx]) for side, art, idx in self.hands}
-        return SimReadout(
-            row(pose.p),
-            row(pose.q),
-            row(linvel),
-            row(angvel),
-            row(self.obj.get_qpos()[:1])[0],
-            row(self.obj.get_qvel()[:1])[0],
-            q,
-            qd,
-            self.contacts.read(),
-        )
+        linvel = self.zeros if self.fix_base else self.obj.get_root_linear_velocity()
+        angvel = self.zeros if self.fix_base else self.obj.get_root_angular_velocity()
+        parts = [pose.p, pose.q, linvel, angvel, self.obj.get_qpos()[:1], self.obj.get_qvel()[:1]]
+        for art, idx in self.hands:
+            parts += [art.get_qpos()[idx], art.get_qvel()[idx]]
+        parts.append(self.contacts.read_array() if contacts else self.no_contacts)
+        return torch.from_numpy(np.concatenate(parts, dtype=np.float32)[None])
 
 
-def read_sim_batched(env) -> SimReadout:
-    """The simulator read for the GPU backend: ManiSkill's batched views of all sub-scenes."""
+def read_sim_batched(env) -> torch.Tensor:
+    """The simulator read for the GPU backend, ManiSkill's batched views of all sub-scenes, in
+    :class:`SimReadout`'s flat form (N, K)."""
     dev, n = env.device, env.num_envs
     pose = env.obj.pose
     zeros = torch.zeros(n, 3, device=dev)
@@ -104,9 +141,8 @@ def read_sim_batched(env) -> SimReadout:
         robot = env.hand_agents[side].robot
         q[side] = robot.get_qpos()[:, env.to_canonical[side]]
         qd[side] = robot.get_qvel()[:, env.to_canonical[side]]
-    return SimReadout(
-        pose.p, pose.q, linvel, angvel, env.obj.qpos[:, 0], env.obj.qvel[:, 0], q, qd, env.contacts.read()
-    )
+    impulses = env.contacts.read() * env._contacts_valid[:, None, None, None]  # none before the first step
+    return SimReadout(pose.p, pose.q, linvel, angvel, env.obj.qpos[:, 0], env.obj.qvel[:, 0], q, qd, impulses).flatten()
 
 
 def euler_rates_to_angvel(euler: torch.Tensor, rates: torch.Tensor) -> torch.Tensor:

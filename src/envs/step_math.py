@@ -3,9 +3,10 @@
 ManiSkill asks a task for its info, observations and reward separately; all three come from the
 same state, so the env runs :class:`StepMath` once per step (in ``evaluate()``) and serves the
 rest from its outputs. Everything here is a function of batched tensors and of constants fixed at
-construction, so the whole pass can go through ``torch.compile`` (``compile=True``): on a CPU env
-the step math is a few hundred tiny tensor ops whose per-op dispatch costs more than the arithmetic
-(see ``docs/results.md``, "Where the time goes").
+construction, so the whole pass compiles into one kernel (``sim.compile``, ``src.envs.compiled``;
+the env calls it through :class:`PackedStepMath`): on a CPU env the step math is a few hundred
+tiny tensor ops whose per-op dispatch costs more than the arithmetic (see ``docs/results.md``,
+"Where the time goes").
 
 Episodes are data: ``episode`` (passed per call) holds the per-env tensors that resets and the
 dynamic task's stage machine rewrite — per hand its goals (``goals[side]``: ``finger_q``,
@@ -14,15 +15,17 @@ dynamic task's stage machine rewrite — per hand its goals (``goals[side]``: ``
 ``init_angle``, ``base_pos_init``, ``base_rot_init``, ``base_pos_goal`` (where the base should be
 now), ``target_base_pos``, ``target_base_rot``, ``stage``, ``stage_steps`` (steps spent in the
 current stage), ``control`` (who drives the hands now), ``mass_top``, ``mass_bottom``, ``hold_q``,
-``scripted_q``.
+``scripted_q``, ``reference_index``, and the episode's ``max_opening`` and ``max_lift`` so far.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import torch
+from torch.utils import _pytree as pytree
 
+from src.envs.episodes import EpisodeTensors
 from src.envs.state import HINGE_AXIS_C, PART_TOP, EnvState, SimReadout, hand_goal, state_from_readout
 from src.mdp import features as F
 from src.mdp.control import (
@@ -38,6 +41,7 @@ from src.mdp.control import (
 from src.mdp.kinematics import HandKinematics
 from src.mdp.rotations import axis_rotation, mat_mul, mat_vec, matrix_to_euler_xyz, vec_mat
 from src.mdp.terms import RewardTerms
+from src.mdp.tracing import graph_mode
 
 #: ``episode["control"]`` values: who drives an env's hands in its current stage.
 CONTROL_POLICY, CONTROL_SYNTHESIS, CONTROL_SCRIPTED = 0, 1, 2
@@ -120,14 +124,18 @@ class StepMath:
             exploded = exploded | beyond.any(-1)
         # Geodesic angle to the target orientation from trace(R̄ᵀR) = Σ R̄ ⊙ R (no matmul, no log map).
         cos = (((episode["target_base_rot"] * state.base_rot_w).sum((-1, -2)) - 1) / 2).clamp(-1.0, 1.0)
+        opening = state.angle - episode["init_angle"]
+        lift_height = state.base_pos_w[:, 2] - episode["base_pos_init"][:, 2]
         out = dict(
             obs=obs,
             hand_reward=hand_reward,
             reward_terms=reward_terms,
-            opening=state.angle - episode["init_angle"],
+            opening=opening,
+            max_opening=torch.maximum(episode["max_opening"], opening),  # the env writes them back
+            max_lift=torch.maximum(episode["max_lift"], lift_height),
             base_displacement=base_displacement,
             exploded=exploded,
-            lift_height=state.base_pos_w[:, 2] - episode["base_pos_init"][:, 2],
+            lift_height=lift_height,
             position_error=(episode["target_base_pos"] - state.base_pos_w).norm(dim=-1),
             orientation_error=torch.acos(cos),
             nan=~torch.isfinite(state.finite_check),
@@ -200,6 +208,41 @@ class StepMath:
             base_pos_goal_w=episode["base_pos_goal"],
             base_pos_w=state.base_pos_w,
         )
+
+
+class PackedStepMath:
+    """:class:`StepMath` on packed inputs, as the env calls it: the readout's flat form (N, K)
+    (:meth:`SimReadout.flatten`) and the episode's buffers (:class:`EpisodeTensors`,
+    :mod:`src.envs.packing`). A compiled call costs about a microsecond per input tensor; unpacked
+    inside the graph, the ~40 tensors of a step are views that cost nothing.
+
+    ``episode`` gives the layout, which any episode of the same hands and env count shares.
+    ``success(step, episode)`` is the task's success test (``HandObjectEnv._success``), computed
+    in the same pass. The outputs add it (``success``) and the readout's joints (``q``, ``qd``).
+    """
+
+    def __init__(
+        self,
+        step_math: StepMath,
+        episode: EpisodeTensors,
+        success: Callable[[dict, dict], torch.Tensor] | None = None,
+    ):
+        self.step_math = step_math
+        self.sides = step_math.sides
+        self.layout = episode.layout
+        self.success = success
+
+    def __call__(self, readout: torch.Tensor, *episode_buffers: torch.Tensor) -> dict:
+        r, episode = SimReadout.unflatten(readout, self.sides), self.layout.unpack(episode_buffers)
+        out = self.step_math(r, episode)
+        out["q"], out["qd"] = r.q, r.qd
+        if self.success is not None:
+            out["success"] = self.success(out, episode)
+        if graph_mode():
+            # Every output its own tensor: in a graph a copy costs nothing, while an output that is
+            # a view of an input would be rebuilt outside the kernel on every call.
+            out = pytree.tree_map(torch.clone, out)
+        return out
 
 
 class ActionMath:
