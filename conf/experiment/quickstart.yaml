@@ -11,6 +11,7 @@ defaults:
 
 sim:
   num_envs: 2                # worker processes (src.envs.parallel)
+  compile_after_steps: 100   # its envs live 15k steps: compile early (from the cache, about a second)
 agent:
   num_steps_per_env: 50
 train:
