@@ -125,27 +125,22 @@ class CpuContactReader:
 
     def read_array(self) -> np.ndarray:
         """The impulses as a flat float32 array (L·P·3,), rows (link, part) in order."""
-        # Sums of Python floats: a numpy op on a 3-vector costs a microsecond, a float add ~30 ns.
-        # PhysX hands out each point's impulse as a fresh array, which ``tolist`` reads in one call.
-        sums: dict[int, list[float]] = {}
+        # Sums of Python floats into a list: a numpy op on a 3-vector costs a microsecond, a float
+        # add ~30 ns. PhysX hands out each point's impulse as a fresh array, read by one ``tolist``.
+        sums = [0.0] * (self.shape[1] * self.shape[2] * 3)
         row_of = self.row_of
         for contact in self.px.get_contacts():
             hit = row_of.get(tuple(contact.bodies))
             if hit is None:
                 continue
             row, sign = hit
-            acc = sums.get(row)
-            if acc is None:
-                acc = sums[row] = [0.0, 0.0, 0.0]
+            at = 3 * row
             for point in contact.points:
                 x, y, z = point.impulse.tolist()
-                acc[0] += sign * x
-                acc[1] += sign * y
-                acc[2] += sign * z
-        out = np.zeros((self.shape[1] * self.shape[2], 3), dtype=np.float32)
-        if sums:
-            out[list(sums)] = list(sums.values())
-        return out.reshape(-1)
+                sums[at] += sign * x
+                sums[at + 1] += sign * y
+                sums[at + 2] += sign * z
+        return np.array(sums, dtype=np.float32)
 
     def read(self) -> torch.Tensor:
         return torch.from_numpy(self.read_array().reshape(self.shape))
