@@ -7,10 +7,11 @@ the reference's goals in the frame of the part the hand acts on (``part``: PART_
 and whose contacts count (``contact_parts`` over (top, bottom)); per env: the target angle, the
 target 6-DoF base pose, the base's initial pose, the stage and the steps spent in it.
 
-All of these tensors are views of a few buffers (:mod:`src.envs.packing`), which is what the
-compiled step math takes: write them in place (``episode.target_angle[idx] = v``,
-``episode.goals[side]["part"][:] = p``). Assigning a new tensor to an attribute raises; replacing
-one inside a dict is caught by :meth:`EpisodeTensors.check_packed` at the next reset.
+Every tensor the step math reads (:meth:`EpisodeTensors.as_dict`) is a view of one of a few
+buffers (:mod:`src.envs.packing`), which is what the compiled step math takes: write them in
+place (``episode.target_angle[idx] = v``, ``episode.goals[side]["part"][:] = p``). Assigning a
+new tensor to an attribute raises; replacing one inside a dict is caught by
+:meth:`EpisodeTensors.check_packed` at the next reset.
 """
 
 from __future__ import annotations

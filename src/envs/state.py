@@ -4,8 +4,9 @@ Two halves, so the math can be compiled (``sim.compile``) and runs the same on b
 
 - :class:`CpuSimReader` and :func:`read_sim_batched` are the simulator boundary: joint states in
   canonical MANO order, the object's root pose and twist, its hinge angle, per-link contact
-  impulses. On CPU the reader calls SAPIEN directly (one ManiSkill struct access costs more than
-  the PhysX call behind it); on GPU it takes ManiSkill's batched tensors.
+  impulses, as :class:`SimReadout`'s flat form (one row per env). On CPU the reader calls SAPIEN
+  directly (one ManiSkill struct access costs more than the PhysX call behind it) and builds the
+  row in NumPy; on GPU it takes ManiSkill's batched tensors.
 - :func:`state_from_readout` is a pure function of batched tensors: forward kinematics of the
   hands, wrist twist, the object part's frame.
 """
