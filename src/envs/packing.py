@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import torch
 
-# torch's Python pytree: packing runs once, and its key paths name a replaced leaf.
+# torch's Python pytree, for its key paths (a replaced leaf is named): compiled, unpack runs once, in the trace.
 from torch.utils import _pytree as pytree
 
 
