@@ -164,7 +164,7 @@ class DynamicEnv(ObjectRangeTargets, HandObjectEnv):
             ep.set_targets(env_idx, target_angle=self.final_target_angle[env_idx])
             base_pos, base_rot, angle = out["base_pos_w"][env_idx], out["base_rot_w"][env_idx], out["angle"][env_idx]
             ep.init_angle[env_idx] = angle
-            self.episode.max_opening[env_idx] = 0.0
+            ep.max_opening[env_idx] = 0.0
             ep.base_pos_init[env_idx] = base_pos  # the articulation is judged from where the base now stands
             ep.base_pos_goal[env_idx] = base_pos
             top_rot = mat_mul(base_rot, axis_rotation(2, -angle))

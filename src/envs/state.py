@@ -111,7 +111,7 @@ class CpuSimReader:
         ]
         self.contacts = env.contacts
         self.zeros = np.zeros(3, dtype=np.float32)
-        self.no_contacts = np.zeros(len(env.sides) * CONTACT_LINKS_PER_HAND * 2 * 3, dtype=np.float32)
+        self.no_contacts = np.zeros(int(np.prod(env.contacts.shape)), dtype=np.float32)  # read_array()'s size
 
     def read(self, contacts: bool = True) -> torch.Tensor:
         """:class:`SimReadout`'s flat form (1, K), from one array built by one concatenation; zero
