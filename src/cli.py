@@ -18,6 +18,7 @@ failed jobs are listed and the exit code is 1.
 from __future__ import annotations
 
 import difflib
+import gc
 import os
 import sys
 import traceback
@@ -186,8 +187,20 @@ def preflight(config_name: str, app: str, overrides: list[str], multirun: bool, 
                 compose(config_name, hydra_overrides + job, config_dir)
         return None
     cfg = compose(config_name, overrides, config_dir)
+    start_worker_server(cfg)
     check_config(cfg, app)
     return cfg
+
+
+def start_worker_server(cfg) -> None:
+    """Start the CPU env workers' server (:mod:`src.worker_server`) if the run ``cfg`` will use
+    one, as early as possible: it imports the workers' modules (about 6 s) while this process
+    imports its own and checks the config. A no-op once it runs; a config that then fails its
+    checks leaves a server that exits with this process."""
+    from src import worker_server
+
+    if worker_server.wanted(cfg):
+        worker_server.start(compile=bool(cfg.sim.compile))
 
 
 # --- the job ------------------------------------------------------------------------------------
@@ -213,6 +226,7 @@ def _run_job(task: Callable, cfg, app: str):
     try:
         if multirun or not _Command.checked_up_front:
             check_config(cfg, app)
+        start_worker_server(cfg)  # a sweep's job (a single run started it in preflight)
         result = task(cfg)
     except Exception as exc:
         if keeps_files:
@@ -294,6 +308,12 @@ def hydra_app(config_name: str, app: str) -> Callable[[Callable], Callable[..., 
                 jobs = "; ".join(f"#{n} ({o}) -> {path}" for n, o, path in _Command.failed)
                 print(f"[multirun] {len(_Command.failed)} job(s) failed: {jobs}", file=sys.stderr, flush=True)
                 sys.exit(1)
+            if argv is None:
+                # The command is over. The interpreter's last garbage collections would walk every
+                # object torch and ManiSkill made (about 1 s on 2 cores); what the job wrote is
+                # closed, so nothing left needs collecting. A call from Python (a test) goes on
+                # in its process, and keeps its collections.
+                gc.freeze()
 
         main.__doc__ = task.__doc__
         main.task = task  # the undecorated function, for tests and callers with a composed config

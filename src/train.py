@@ -15,26 +15,24 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import torch
 from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
 from src.cli import hydra_app
-from src.envs.factory import configure_torch, make_batched_env
-from src.eval.evaluation import evaluate_after_training
 from src.progress import cpu_scale_hint
-from src.rl import distributed
-from src.rl.checkpoints import atomic_write_text, latest_checkpoint, list_checkpoints, load_hand_state, save_checkpoint
-from src.rl.curriculum import HANDOFF_LOAD_CFG, Phase, init_source, phases_from_config
-from src.rl.distributed import SINGLE, DistInfo
-from src.rl.export import export_policies
-from src.rl.logger import RunLogger
-from src.rl.multi_agent import MultiHandRunner, agent_train_cfg
-from src.rl.vecenv import HandGroupEnv
 from src.run_config import freeze_environment_values
-from src.viz.export import export_trials
+
+# torch, ManiSkill and rsl-rl (about 8 s of imports) are imported inside the functions that use
+# them: `python -m src.train` then starts the env workers' server (src.worker_server) before it
+# pays for them, so the two import side by side; and each worker, which runs this module again as
+# multiprocessing's __mp_main__, imports none of them.
+if TYPE_CHECKING:
+    from src.rl.curriculum import Phase
+    from src.rl.distributed import DistInfo
+    from src.rl.multi_agent import MultiHandRunner
 
 
 def git_info() -> dict:
@@ -47,7 +45,15 @@ def git_info() -> dict:
     return {"sha": run("rev-parse", "HEAD"), "dirty": bool(run("status", "--porcelain"))}
 
 
-def build_runner(cfg: DictConfig, phase: Phase, dist: DistInfo = SINGLE) -> MultiHandRunner:
+def build_runner(cfg: DictConfig, phase: Phase, dist: DistInfo | None = None) -> MultiHandRunner:
+    import torch
+
+    from src.envs.factory import make_batched_env
+    from src.rl.distributed import SINGLE
+    from src.rl.multi_agent import MultiHandRunner, agent_train_cfg
+    from src.rl.vecenv import HandGroupEnv
+
+    dist = dist or SINGLE
     groups = []
     for i, hands in enumerate(phase.env_hand_groups(list(cfg.task.hands))):
         # sim.num_envs > 1 on the CPU backend: worker processes seeded seed + 1000·i + worker;
@@ -77,6 +83,9 @@ def build_runner(cfg: DictConfig, phase: Phase, dist: DistInfo = SINGLE) -> Mult
 def phase_start(cfg: DictConfig, phases: list[Phase], index: int, run_dir: Path) -> dict[str, Path | None]:
     """Where a phase starts: ``{"complete": ckpt}`` (nothing left to do), ``{"resume": ckpt}``, or
     ``{"init": ckpt}`` (the hand-off source; None: from scratch)."""
+    from src.rl.checkpoints import list_checkpoints
+    from src.rl.curriculum import init_source
+
     done = list_checkpoints(run_dir / phases[index].name) if cfg.train.resume else []
     if done and done[-1][0] >= int(cfg.train.iterations):
         return {"complete": done[-1][1]}
@@ -89,6 +98,7 @@ def phases_before(cfg: DictConfig, phases: list[Phase], index: int, run_dir: Pat
     """The phases that trained to their end into the policies this phase starts from: those its
     hand-off source records (or a resumed checkpoint; None: not recorded there)."""
     from src.eval.sources import CheckpointSource, curriculum_completed
+    from src.rl.curriculum import init_source
 
     name = phases[index].name
     source = start.get("init")
@@ -102,7 +112,14 @@ def phases_before(cfg: DictConfig, phases: list[Phase], index: int, run_dir: Pat
     return curriculum_completed(CheckpointSource(source, None, source.parent.parent.name))
 
 
-def run_phase(cfg: DictConfig, phases: list[Phase], index: int, run_dir: Path, dist: DistInfo = SINGLE) -> Path:
+def run_phase(cfg: DictConfig, phases: list[Phase], index: int, run_dir: Path, dist: DistInfo | None = None) -> Path:
+    from src.rl import distributed
+    from src.rl.checkpoints import latest_checkpoint, load_hand_state, save_checkpoint
+    from src.rl.curriculum import HANDOFF_LOAD_CFG
+    from src.rl.export import export_policies
+    from src.rl.logger import RunLogger
+
+    dist = dist or distributed.SINGLE
     phase = phases[index]
     cfg = phase.config(cfg)  # this phase's overrides (curriculum.phases[i].overrides)
     phase_dir = run_dir / phase.name
@@ -190,6 +207,8 @@ def run_phase(cfg: DictConfig, phases: list[Phase], index: int, run_dir: Path, d
 
 @hydra_app("config", "train")
 def main(cfg: DictConfig) -> dict | None:
+    from src.rl import distributed
+
     dist = distributed.info_from_env()
     if dist.enabled and HydraConfig.get().mode == RunMode.MULTIRUN:
         raise ValueError("-m sweeps under torchrun are not supported: launch torchrun once per configuration")
@@ -205,7 +224,15 @@ def main(cfg: DictConfig) -> dict | None:
         distributed.teardown()
 
 
-def train(cfg: DictConfig, dist: DistInfo = SINGLE) -> dict:
+def train(cfg: DictConfig, dist: DistInfo | None = None) -> dict:
+    from src.envs.factory import configure_torch
+    from src.eval.evaluation import evaluate_after_training
+    from src.rl import distributed
+    from src.rl.checkpoints import atomic_write_text
+    from src.rl.curriculum import phases_from_config
+    from src.viz.export import export_trials
+
+    dist = dist or distributed.SINGLE
     run_dir = distributed.agree_run_dir(Path(HydraConfig.get().runtime.output_dir), dist)
     configure_torch(cfg)
     phases = phases_from_config(cfg)

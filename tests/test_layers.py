@@ -30,7 +30,7 @@ LAYERS: list[tuple[str, tuple[str, ...], bool]] = [
     ("reference data", ("src.references",), False),
     ("typed config", ("src.config",), False),
     ("assets and math", ("src.assets", "src.mdp"), True),
-    ("utilities", ("src.fileio", "src.progress", "src.run_config"), False),
+    ("utilities", ("src.fileio", "src.progress", "src.run_config", "src.worker_server", "src.worker_warmup"), False),
 ]
 
 

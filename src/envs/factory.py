@@ -10,6 +10,7 @@ from omegaconf import DictConfig, OmegaConf
 import src.envs  # noqa: F401  (registers the ArtiGrasp-* env ids)
 from src.config.env import env_config
 from src.envs.references import configured_reference_dir
+from src.worker_server import CPU_BACKENDS
 
 
 def gym_kwargs(cfg: DictConfig, hands: Sequence[str], fix_base: bool) -> dict:
@@ -30,10 +31,6 @@ def gym_kwargs(cfg: DictConfig, hands: Sequence[str], fix_base: bool) -> dict:
 def make_env(cfg: DictConfig, hands: Sequence[str], fix_base: bool, **overrides):
     """The in-process env; ``overrides`` are gym.make keywords (``objects=("box",)``, ``num_envs=1``, ...)."""
     return gym.make(cfg.task.env_id, **{**gym_kwargs(cfg, hands, fix_base), **overrides}).unwrapped
-
-
-#: ManiSkill's names for the CPU PhysX backend, which holds one sub-scene per env object.
-CPU_BACKENDS = ("physx_cpu", "cpu")
 
 
 def make_batched_env(cfg: DictConfig, hands: Sequence[str], fix_base: bool, seed: int | None = None, **overrides):

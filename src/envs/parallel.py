@@ -41,6 +41,7 @@ from multiprocessing.reduction import ForkingPickler
 import numpy as np
 import torch
 
+from src import worker_server
 from src.config.schema import ObjectsConfig
 
 #: How long close() waits for a worker to exit cleanly before terminating it (s).
@@ -524,14 +525,12 @@ class ParallelHandObjectEnv:
             raise ValueError(f"worker_objects has {len(self.worker_objects)} entries for {self.num_workers} workers")
         # SAPIEN/PhysX state must not be inherited through fork(): workers start from a fresh
         # interpreter (spawn) or from the clean forkserver process.
-        method = start_method or ("forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn")
+        method = start_method or ("forkserver" if worker_server.available() else "spawn")
         ctx = mp.get_context(method)
         if method == "forkserver":
-            # Importing torch costs ~2 s per worker; the forkserver imports it once and each worker
-            # forks from there. Forking after a bare torch import is what DataLoader workers do all
-            # the time; SAPIEN and ManiSkill are still imported only inside the workers. Takes
-            # effect when this process first starts its forkserver.
-            ctx.set_forkserver_preload(["torch"])
+            # One server imports what every worker needs; each worker forks from it (a no-op when
+            # the entry point already started it).
+            worker_server.start(compile=cfg is None or bool(cfg.sim.compile))
         self._procs: list = []
         self._conns: list = []
         self._segments: list[_Segment] = []  # the shared segment, once the first step has laid it out
