@@ -5,6 +5,9 @@ Inductor probes which vector instructions the CPU and the C++ compiler support b
 test programs (about 0.5 s), once per process; a worker forked after this inherits the answer.
 """
 
-from torch._inductor import cpu_vec_isa
+try:
+    from torch._inductor import cpu_vec_isa
 
-cpu_vec_isa.pick_vec_isa()
+    cpu_vec_isa.pick_vec_isa()
+except Exception:  # the server forks every worker: a failed probe must not stop it
+    pass  # a worker that compiles probes again, and reports what fails (src/envs/compiled.py)

@@ -54,3 +54,21 @@ def test_the_entry_points_preflight_starts_the_server_preloaded_before_the_heavy
     assert out.returncode == 0, out.stderr
     preloaded = out.stdout.strip().splitlines()[-1].split(",")
     assert preloaded == list(worker_server.PRELOAD + worker_server.PRELOAD_COMPILE)
+
+
+def test_a_failing_compiler_probe_does_not_stop_the_server_import():
+    # The server forks every worker: a probe that raises (a broken compiler) must leave it usable,
+    # with the step math to fall back to eager in the workers (src/envs/compiled.py).
+    script = textwrap.dedent(
+        """
+        from torch._inductor import cpu_vec_isa
+        def broken():
+            raise RuntimeError("no compiler")
+        cpu_vec_isa.pick_vec_isa = broken
+        import src.worker_warmup
+        print("imported")
+        """
+    )
+    out = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().endswith("imported")
