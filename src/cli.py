@@ -224,9 +224,9 @@ def _run_job(task: Callable, cfg, app: str):
     job_dir = Path(hc.runtime.output_dir)
     keeps_files = multirun or hc.output_subdir is not None  # prepare runs in "." and writes nothing there
     try:
-        if multirun or not _Command.checked_up_front:
+        if multirun or not _Command.checked_up_front:  # what preflight did for a single run
+            start_worker_server(cfg)
             check_config(cfg, app)
-        start_worker_server(cfg)  # a sweep's job (a single run started it in preflight)
         result = task(cfg)
     except Exception as exc:
         if keeps_files:

@@ -22,6 +22,7 @@ from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
 from src.cli import hydra_app
+from src.fileio import atomic_write_text
 from src.progress import cpu_scale_hint
 from src.run_config import freeze_environment_values
 
@@ -228,7 +229,6 @@ def train(cfg: DictConfig, dist: DistInfo | None = None) -> dict:
     from src.envs.factory import configure_torch
     from src.eval.evaluation import evaluate_after_training
     from src.rl import distributed
-    from src.rl.checkpoints import atomic_write_text
     from src.rl.curriculum import phases_from_config
     from src.viz.export import export_trials
 
