@@ -1,5 +1,5 @@
 """Where the time of one batched step through CPU worker processes goes:
-``python scripts/worker_scaling.py [--workers 1 2] [--transport pipe shared] [--steps 200] [--repeats 3] [overrides]``.
+``python scripts/worker_scaling.py [--workers 1 2] [--transport pipe shared in_parent] [--steps 200] [--repeats 3] [overrides]``.
 
 The overrides are the benchmark's (``python -m src.bench``'s config: ``task=``, ``sim.compile=``,
 ``bench.hands=[right,left]``, ``bench.object=``, ...). Every env is built first (all of them see
@@ -10,8 +10,10 @@ predictions:
 
 - ``{"measure": "in_process", ...}``: one plain in-process env (``num_envs=1``), the reference:
   its steps/s and the µs of one env step.
-- ``{"measure": "workers", "workers": K, "transport": "pipe" | "shared", ...}``: K worker processes
-  (:class:`src.envs.parallel.ParallelHandObjectEnv`), the pickled-pipe or the shared-memory path.
+- ``{"measure": "workers", "workers": K, "transport": "pipe" | "shared" | "in_parent", ...}``: K
+  envs (:class:`src.envs.parallel.ParallelHandObjectEnv`) in K worker processes on the
+  pickled-pipe or the shared-memory path, or (``in_parent``, what ``sim.env_in_parent`` does; K >= 2)
+  K - 1 workers on shared memory and the last env stepped by the parent itself, inside its ``send``.
   ``steps_per_s`` counts the steps of all workers per wall second; ``us_*`` are per batched step:
   the parent's ``send`` (actions out), ``wait`` (until every worker has answered), ``decode``
   (unpickling or the one copy out of shared memory), ``batch`` (into (K, ...) tensors); each
@@ -20,12 +22,13 @@ predictions:
   ``worker_send`` (the reply's send call: a worker that shares a core with the parent it wakes
   may lose the core there); ``slowest_busy``: the busiest worker's decode + step + encode + send;
   ``wait_excess`` = wait - slowest_busy: signalling latency, wake-ups and the steps where another
-  worker was the slow one.
+  worker was the slow one. ``in_parent`` rows average over the worker processes and give the
+  parent's own env step (and the copy of its result into the segment) as ``us_parent_env_step``.
   ``cpu_us_*`` are the same parts' CPU time (the thread's own), what each part costs on a core
   of its own; the wall times also hold the waits for a core shared with the other processes.
 - ``{"measure": "round_trip", ...}``: one byte to an idle process and back through a pipe (what a
   step signal and its answer cost beyond the work, with cores to spare).
-- ``{"measure": "predict", "workers": N, ...}``: what those costs predict for N workers with a core
+- ``{"measure": "predict", "workers": N, ...}`` (pipe and shared): what those costs predict for N workers with a core
   each plus one for the parent, stepped in lockstep: a step takes the CPU time of the worker's env
   step and of its decode/encode/send (the run with the fewest workers) + the round trip + the CPU
   time of the parent's send/decode/batch, extrapolated linearly in K from the fewest and the most
@@ -45,7 +48,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-TRANSPORTS = ("pipe", "shared")
+TRANSPORTS = ("pipe", "shared", "in_parent")
 PARENT_PARTS = ("send", "wait", "decode", "batch")  # src.envs.parallel.PARENT_PARTS
 WORKER_BUSY = ("decode", "env_step", "encode", "send")  # src.envs.parallel.WORKER_PARTS less idle
 PREDICT_WORKERS = (1, 2, 4, 8, 16)
@@ -61,6 +64,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     args = parser.parse_args(argv)
     if any(k < 1 for k in args.workers):
         parser.error(f"--workers must be >= 1, got {args.workers}")
+    if "in_parent" in args.transport and not any(k >= 2 for k in args.workers):
+        parser.error("--transport in_parent needs a worker count >= 2 (one env in the parent, the rest in workers)")
     if args.steps < 1 or args.repeats < 1:
         parser.error(f"--steps and --repeats must be >= 1, got {args.steps} and {args.repeats}")
     return args
@@ -146,7 +151,8 @@ class Workers:
             k,
             seed=seed,
             start_method=cfg.sim.start_method,
-            shared_memory=transport == "shared",
+            shared_memory=transport != "pipe",
+            in_parent=transport == "in_parent",
         )
         self.env.reset(seed=seed)
         self.actions = random_actions(self.env.sides, k, steps, seed)
@@ -162,17 +168,21 @@ class Workers:
         parent = {p: (v - parent0[p]) / steps * 1e6 for p, v in env.pipe_seconds.items()}
         workers = [{p: (v - w0[p]) / steps * 1e6 for p, v in w.items()} for w, w0 in zip(env.worker_seconds, workers0)]
         through_shared = env.shared_steps - shared0
-        if self.transport == "shared" and through_shared != steps:
+        if self.transport != "pipe" and through_shared != steps:
             raise RuntimeError(f"only {through_shared} of {steps} steps went through shared memory")
+        if self.transport == "in_parent":  # the last "worker" is the parent's env: its step is in us_send
+            parent_env, workers = workers[-1], workers[:-1]
         busy = [sum(w[p] for p in WORKER_BUSY) for w in workers]
         row = {"measure": "workers", "workers": k, "transport": self.transport, "steps_per_s": k * steps / wall}
         row["us_step"] = wall / steps * 1e6
         for p in PARENT_PARTS:
             row[f"us_{p}"], row[f"cpu_us_{p}"] = parent[p], parent[f"cpu_{p}"]
         row["us_parent_other"] = row["us_step"] - sum(parent[p] for p in PARENT_PARTS)
-        for p in WORKER_BUSY:  # the mean over workers
-            row[f"us_worker_{p}"] = sum(w[p] for w in workers) / k
-            row[f"cpu_us_worker_{p}"] = sum(w[f"cpu_{p}"] for w in workers) / k
+        for p in WORKER_BUSY:  # the mean over worker processes
+            row[f"us_worker_{p}"] = sum(w[p] for w in workers) / len(workers)
+            row[f"cpu_us_worker_{p}"] = sum(w[f"cpu_{p}"] for w in workers) / len(workers)
+        if self.transport == "in_parent":
+            row["us_parent_env_step"] = parent_env["env_step"] + parent_env["encode"]
         row["us_slowest_busy"] = max(busy)
         row["us_wait_excess"] = parent["wait"] - max(busy)
         return row
@@ -187,7 +197,7 @@ def predictions(rows: list[dict], round_trip_us: float) -> list[dict]:
     with the fewest workers: the least core sharing) + one signal round trip + the parent's
     send/decode/batch at N (linear in K through the fewest and the most workers measured)."""
     out = []
-    for transport in sorted({r["transport"] for r in rows}):
+    for transport in sorted({r["transport"] for r in rows} - {"in_parent"}):  # a lockstep of workers only
         runs = sorted((r for r in rows if r["transport"] == transport), key=lambda r: r["workers"])
         parent = [(r["workers"], sum(r[f"cpu_us_{p}"] for p in ("send", "decode", "batch"))) for r in runs]
         (k0, p0), (k1, p1) = parent[0], parent[-1]
@@ -234,6 +244,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
         runs.append(InProcess(cfg, kwargs, args.steps, seed))
         for k in args.workers:
             for transport in args.transport:
+                if transport == "in_parent" and k < 2:
+                    continue  # one env in the parent and none in workers: the in-process env
                 runs.append(Workers(cfg, kwargs, k, transport, args.steps, seed))
         chunks: list[list[dict]] = [[] for _ in runs]
         for _ in range(args.repeats):

@@ -8,6 +8,7 @@ import os
 import signal
 
 import gymnasium as gym
+import numpy as np
 import pytest
 import torch
 
@@ -130,6 +131,43 @@ def test_worker_failing_at_start_is_reported():
         match=r"worker 1 \(objects \['teapot'\]\) failed during 'start': UnknownObjectError: .*'teapot'; known: box",
     ):
         ParallelHandObjectEnv(ENV_ID, kwargs, 2, worker_objects=[["box"], ["teapot"]])
+
+
+def test_the_env_in_the_parent_steps_and_fails_as_a_worker_would():
+    """``in_parent``: env K-1 runs in this process behind the workers' messages; its errors name it
+    as worker K-1, and closing the batch closes it with the workers."""
+    kwargs = dict(sim_backend="physx_cpu", hands=("right",), objects=("box",))
+    with pytest.raises(
+        RuntimeError,
+        match=r"worker 1 \(objects \['teapot'\]\) failed during 'start': UnknownObjectError: .*'teapot'",
+    ):
+        ParallelHandObjectEnv(ENV_ID, kwargs, 2, worker_objects=[["box"], ["teapot"]], in_parent=True)
+    assert not mp.active_children()
+
+    env = ParallelHandObjectEnv(ENV_ID, kwargs, 3, in_parent=True)
+    pids = env.pids
+    assert len(pids) == 2 and os.getpid() not in pids and all(alive(p) for p in pids)
+    env.reset(seed=0)
+    _, reward, *_ = env.step({"right": torch.zeros(3, 51)})
+    _, reward, *_ = env.step({"right": torch.zeros(3, 51)})  # through shared memory
+    assert reward.shape == (3,) and env.shared_steps == 1
+    in_parent = env._conns[2]
+    assert int(in_parent.server.env.elapsed_steps[0]) == 2
+    with pytest.raises(RuntimeError, match=r"worker 2 \(objects \['box'\]\) failed during 'reset': IndexError"):
+        env.reset(seed=0, options={"reference_index": np.array([0, 0, 99])})
+    assert env._closed and in_parent.server is None  # its env closed with the batch
+    assert not any(alive(p) for p in pids) and not mp.active_children()
+
+
+def test_the_factory_puts_one_env_in_the_parent_unless_told_not_to():
+    for in_parent, processes in ((True, 1), (False, 2)):
+        env = make_batched_env(
+            compose_cfg([*OVERRIDES, f"sim.env_in_parent={str(in_parent).lower()}"]), ["right"], fix_base=True
+        )
+        try:
+            assert env.num_envs == 2 and env.in_parent is in_parent and len(env.pids) == processes
+        finally:
+            env.close()
 
 
 def test_dead_worker_is_reported_and_the_others_stopped():

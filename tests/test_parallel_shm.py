@@ -34,14 +34,19 @@ def our_segments() -> list[str]:
     return sorted(p.name for p in SHM.glob(f"{SHM_PREFIX}{os.getpid()}_*"))
 
 
-@pytest.mark.parametrize("hands", [("right",), ("right", "left")], ids=["one_hand", "two_hands"])
-def test_shared_memory_steps_equal_in_process_envs_seeded_as_workers(hands):
+@pytest.mark.parametrize(
+    "hands, in_parent",
+    [(("right",), False), (("right", "left"), False), (("right",), True), (("right", "left"), True)],
+    ids=["one_hand", "two_hands", "one_hand_env_in_parent", "two_hands_env_in_parent"],
+)
+def test_shared_memory_steps_equal_in_process_envs_seeded_as_workers(hands, in_parent):
     """Every obs/reward/terminated/truncated/info leaf of worker i equals an in-process env reset
-    with seed + i, bit for bit; results kept from earlier steps are not overwritten by later ones."""
+    with seed + i, bit for bit, also where env 1 runs in the parent (``in_parent``); results kept
+    from earlier steps are not overwritten by later ones."""
     kwargs = dict(sim_backend="physx_cpu", hands=hands, objects=("box",))
     gen = torch.Generator().manual_seed(1)
     acts = [{s: 0.5 * torch.randn(2, 51, generator=gen) for s in hands} for _ in range(4)]
-    env = ParallelHandObjectEnv(ENV_ID, kwargs, 2, seed=0)
+    env = ParallelHandObjectEnv(ENV_ID, kwargs, 2, seed=0, in_parent=in_parent)
     try:
         first_obs, _ = env.reset(seed=3)
         steps = [env.step(a) for a in acts]  # kept as returned: no clone

@@ -394,10 +394,11 @@ class SimConfig:
     """The simulator and where the learners run."""
 
     backend: str = "physx_cpu"  # physx_cpu | physx_cuda (physx_cuda:<index>)
-    num_envs: int = opt(1, at_least=1)  # sub-scenes; on CPU, > 1 is that many worker processes (src.envs.parallel)
+    num_envs: int = opt(1, at_least=1)  # sub-scenes; on CPU, > 1 is that many single-env envs (src.envs.parallel)
     start_method: str = opt(
         "forkserver", choices=("forkserver", "spawn")
     )  # CPU workers (never fork: SAPIEN state must not be inherited)
+    env_in_parent: bool = True  # CPU, num_envs > 1: the last env steps in the learner's process, the rest in workers
     device: str = "cpu"  # where the learners run: cpu | cuda (cuda:<index>)
     solver_position_iterations: int = opt(20, at_least=1)
     substeps: int = opt(4, at_least=1)  # PhysX steps per 100 Hz control step (sim_freq = 100 x substeps)

@@ -38,7 +38,8 @@ def make_batched_env(cfg: DictConfig, hands: Sequence[str], fix_base: bool, seed
 
     On the CPU backend with ``sim.num_envs = K > 1`` these are K worker processes, one single-env
     HandObjectEnv each, worker i seeded with ``seed + i`` (``seed`` defaults to ``cfg.seed``) and
-    given its share of ``objects.names`` (see ``src.envs.parallel``). Otherwise (GPU, or K = 1) it
+    given its share of ``objects.names`` (see ``src.envs.parallel``); with ``sim.env_in_parent``
+    the last of them runs in this process instead. Otherwise (GPU, or K = 1) it
     is the plain in-process env of :func:`make_env`.
     """
     kwargs = {**gym_kwargs(cfg, hands, fix_base), **overrides}
@@ -53,6 +54,7 @@ def make_batched_env(cfg: DictConfig, hands: Sequence[str], fix_base: bool, seed
         num_workers=num_envs,
         seed=int(cfg.seed if seed is None else seed),
         start_method=cfg.sim.start_method,
+        in_parent=bool(cfg.sim.env_in_parent),
     )
 
 

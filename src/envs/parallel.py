@@ -372,91 +372,189 @@ class _WorkerSegment:
             pass
 
 
-def _worker(index: int, conn, env_id: str, kwargs: dict, seed: int) -> None:
-    # Ctrl-C reaches the whole process group; the parent decides when workers stop (close()),
-    # so a worker must not die halfway through a reply.
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    env = None
-    try:
-        torch.set_num_threads(1)  # one core per worker: intra-op threads would only contend
-        np.random.seed(seed)
-        torch.manual_seed(seed)
-        import gymnasium as gym
+def _make_env(env_id: str, kwargs: dict):
+    import gymnasium as gym
 
-        import src.envs  # noqa: F401  (registers the env ids in this process)
+    import src.envs  # noqa: F401  (registers the env ids in this process)
 
-        env = gym.make(env_id, **kwargs).unwrapped
-        conn.send(
-            (
-                "ok",
-                {
-                    "sides": tuple(env.sides),
-                    "sim_steps_per_control": int(env._sim_steps_per_control),
-                    "object_names": list(env.object_names),
-                    "episode_metrics": tuple(env.episode_metrics),
-                },
-            )
-        )
-    except Exception as exc:
-        conn.send(("error", (f"{type(exc).__name__}: {exc}", traceback.format_exc())))
-        conn.close()
-        return
-    segment: _WorkerSegment | None = None
-    timer = PartTimer(WORKER_PARTS)
-    while True:
-        timer.start()
-        try:
-            message = conn.recv_bytes()
-        except (EOFError, OSError, KeyboardInterrupt):
-            break  # the parent is gone
-        timer.mark("idle")
+    return gym.make(env_id, **kwargs).unwrapped
+
+
+def _env_meta(env) -> dict:
+    """What the parent learns of a worker's env once, at its start."""
+    return {
+        "sides": tuple(env.sides),
+        "sim_steps_per_control": int(env._sim_steps_per_control),
+        "object_names": list(env.object_names),
+        "episode_metrics": tuple(env.episode_metrics),
+    }
+
+
+def _error_reply(exc: BaseException) -> bytes:
+    return ForkingPickler.dumps(("error", (f"{type(exc).__name__}: {exc}", traceback.format_exc())))
+
+
+class _EnvServer:
+    """One env answering the parent's messages (a pickled ``(cmd, arg)`` or the shared-memory STEP
+    byte) with reply bytes: the body of a worker process's loop, and the whole of the parent's own
+    env (:class:`_ParentEnvConnection`). A command that raises answers with the error."""
+
+    def __init__(self, index: int, env):
+        self.index, self.env = index, env
+        self.segment: _WorkerSegment | None = None
+        self.timer = PartTimer(WORKER_PARTS)
+        self.last_cmd: str | None = None
+
+    def handle(self, message: bytes) -> bytes | None:
+        """The reply to ``message``; None for "close" (stop serving)."""
+        timer = self.timer
+        self.last_cmd = None
         try:
             if message == STEP:
-                cmd, actions = "step", segment.read_actions()
+                cmd, actions = "step", self.segment.read_actions()
             else:
                 cmd, arg = pickle.loads(message)
                 if cmd == "step":
                     actions = {s: torch.from_numpy(a) for s, a in arg.items()}
+            self.last_cmd = cmd
             if cmd == "step":
                 timer.mark("decode")
-                out = env.step(actions)
+                out = self.env.step(actions)
                 timer.mark("env_step")
-                if message == STEP and segment.layout.write(segment.slots, out):
+                if message == STEP and self.segment.layout.write(self.segment.slots, out):
                     reply = DONE
                 else:  # the piped step, or a result that does not fit the layout
                     reply = ForkingPickler.dumps(("ok", _to_numpy(out)))
                 timer.mark("encode")
-                conn.send_bytes(reply)
-                timer.mark("send")
-            elif cmd == "reset":
+                return reply
+            if cmd == "reset":
                 seed_i, options = arg
-                conn.send(("ok", _to_numpy(env.reset(seed=seed_i, options=options))))
+                payload = _to_numpy(self.env.reset(seed=seed_i, options=options))
             elif cmd == "attach":
-                if segment is not None:
-                    segment.close()
-                segment = None
-                if arg is not None:
-                    segment = _WorkerSegment(*arg, index)
-                conn.send(("ok", None))
+                if self.segment is not None:
+                    self.segment.close()
+                self.segment = None if arg is None else _WorkerSegment(*arg, self.index)
+                payload = None
             elif cmd == "get_attr":
-                conn.send(("ok", _to_numpy(getattr(env, arg))))
+                payload = _to_numpy(getattr(self.env, arg))
             elif cmd == "seconds":
-                conn.send(("ok", timer.totals()))
+                payload = timer.totals()
             elif cmd == "close":
-                break
+                return None
             else:
                 raise ValueError(f"unknown command {cmd!r}")
+            return ForkingPickler.dumps(("ok", payload))
         except Exception as exc:
+            return _error_reply(exc)
+
+    def close(self) -> None:
+        try:
+            if self.segment is not None:
+                self.segment.close()
+                self.segment = None
+        finally:
+            self.env.close()
+
+
+def _worker(index: int, conn, env_id: str, kwargs: dict, seed: int) -> None:
+    # Ctrl-C reaches the whole process group; the parent decides when workers stop (close()),
+    # so a worker must not die halfway through a reply.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        torch.set_num_threads(1)  # one core per worker: intra-op threads would only contend
+        np.random.seed(seed)
+        torch.manual_seed(seed)
+        server = _EnvServer(index, _make_env(env_id, kwargs))
+        conn.send(("ok", _env_meta(server.env)))
+    except Exception as exc:
+        conn.send_bytes(_error_reply(exc))
+        conn.close()
+        return
+    timer = server.timer
+    try:
+        while True:
+            timer.start()
             try:
-                conn.send(("error", (f"{type(exc).__name__}: {exc}", traceback.format_exc())))
+                message = conn.recv_bytes()
+            except (EOFError, OSError, KeyboardInterrupt):
+                break  # the parent is gone
+            timer.mark("idle")
+            reply = server.handle(message)
+            if reply is None:
+                break
+            try:
+                conn.send_bytes(reply)
             except (BrokenPipeError, OSError):
                 break
-    try:
-        if segment is not None:
-            segment.close()
-        env.close()
+            if server.last_cmd == "step":
+                timer.mark("send")
+        server.close()
     finally:
         conn.close()
+
+
+class _ParentEnvConnection:
+    """The parent's own env (``in_parent``) behind the interface of a worker's pipe: sending a
+    message runs it at once (:class:`_EnvServer`) and keeps the reply for ``recv_bytes``. So the
+    parent's loops over its workers step this env as one of them; being the last, it steps while
+    the worker processes step theirs. Unlike a worker, it leaves this process's global RNGs and
+    thread count as they are: the envs draw from their own generators."""
+
+    def __init__(self, index: int, env_id: str, kwargs: dict):
+        self.server: _EnvServer | None = None
+        try:
+            self.server = _EnvServer(index, _make_env(env_id, kwargs))
+            self._reply: bytes | None = ForkingPickler.dumps(("ok", _env_meta(self.server.env)))
+        except Exception as exc:
+            self._reply = _error_reply(exc)
+
+    def send(self, obj) -> None:
+        self.send_bytes(ForkingPickler.dumps(obj))
+
+    def send_bytes(self, message) -> None:
+        if self.server is None:
+            raise BrokenPipeError("the parent's env is closed")
+        self.server.timer.start()
+        reply = self.server.handle(bytes(message))
+        if reply is None:
+            self.close()
+        else:
+            self._reply = reply
+
+    def poll(self, timeout: float | None = None) -> bool:
+        return True  # a reply is there or never will be: recv_bytes says which
+
+    def recv_bytes(self) -> bytes:
+        if self._reply is None:
+            raise EOFError("the parent's env has no reply")
+        reply, self._reply = self._reply, None
+        return reply
+
+    def close(self) -> None:
+        server, self.server = self.server, None
+        if server is not None:
+            server.close()
+
+
+class _ParentEnvProcess:
+    """What the parent's env answers where a worker's ``Process`` would be asked."""
+
+    exitcode = None
+
+    def __init__(self, conn: _ParentEnvConnection):
+        self.conn = conn
+        self.pid = os.getpid()
+
+    def is_alive(self) -> bool:
+        return self.conn.server is not None
+
+    def join(self, timeout: float | None = None) -> None:
+        pass
+
+    def terminate(self) -> None:
+        self.conn.close()
+
+    kill = terminate
 
 
 def _shutdown(procs: list, conns: list, segments: list) -> None:
@@ -495,6 +593,13 @@ class ParallelHandObjectEnv:
     ``shared_memory=False`` keeps every step on the pickled pipe path (for comparison, or where
     /dev/shm is unusable; a segment that cannot be created falls back to it with a warning).
 
+    ``in_parent=True`` (``sim.env_in_parent``) runs the last of the ``num_workers`` envs in this
+    process, behind the same messages (:class:`_ParentEnvConnection`), and the others in
+    ``num_workers - 1`` processes: it steps while they do, so one process fewer shares the cores
+    and that env's step needs no pipe or copy out. Its results are the same as a worker's
+    (``tests/test_parallel.py``). With it, a batched step on 2 cores took ~25 % less time
+    (docs/results.md, "Worker processes").
+
     Results are fresh tensors each step (copied out of the shared segment), so callers may keep
     them across steps. :attr:`pipe_seconds` (parent) and :attr:`worker_seconds` time the parts of a
     step (:data:`PARENT_PARTS`, :data:`WORKER_PARTS`); ``shared_steps`` counts the steps whose
@@ -510,6 +615,7 @@ class ParallelHandObjectEnv:
         worker_objects: Sequence[Sequence[str]] | None = None,
         start_method: str | None = None,
         shared_memory: bool = True,
+        in_parent: bool = False,
     ):
         if num_workers < 1:
             raise ValueError(f"num_workers must be >= 1, got {num_workers}")
@@ -540,10 +646,17 @@ class ParallelHandObjectEnv:
         self.shared_steps = 0
         # Holds the lists, not self, so a forgotten env is still shut down when collected.
         self._finalizer = weakref.finalize(self, _shutdown, self._procs, self._conns, self._segments)
+        self.in_parent = bool(in_parent)
         try:
             for i in range(self.num_workers):
-                parent, child = ctx.Pipe()
                 kwargs = {**env_kwargs, "num_envs": 1, "objects": tuple(self.worker_objects[i])}
+                if self.in_parent and i == self.num_workers - 1:
+                    # Built after the workers started, so they build theirs meanwhile.
+                    parent = _ParentEnvConnection(i, env_id, kwargs)
+                    self._procs.append(_ParentEnvProcess(parent))
+                    self._conns.append(parent)
+                    continue
+                parent, child = ctx.Pipe()
                 proc = ctx.Process(
                     target=_worker,
                     args=(i, child, env_id, kwargs, self.seed + i),
@@ -574,7 +687,8 @@ class ParallelHandObjectEnv:
 
     @property
     def pids(self) -> list[int]:
-        return [p.pid for p in self._procs]
+        """The worker processes' ids (not the parent's, where it steps an env itself)."""
+        return [p.pid for p in self._procs if not isinstance(p, _ParentEnvProcess)]
 
     @property
     def shared_memory_name(self) -> str | None:
@@ -594,10 +708,13 @@ class ParallelHandObjectEnv:
     def _send(self, i: int, cmd: str, arg=None) -> None:
         self._check_open()
         try:
-            self._conns[i].send((cmd, arg))
+            self._conns[i].send((cmd, arg))  # the parent's env: runs the command here
         except (BrokenPipeError, OSError):
             self._procs[i].join(1.0)
             raise self._fail(i, cmd, f"died (exit code {self._procs[i].exitcode})") from None
+        except KeyboardInterrupt:
+            self.close()  # as in _recv_bytes: the other workers' replies are in flight
+            raise
 
     def _signal(self, i: int) -> None:
         try:
@@ -605,6 +722,9 @@ class ParallelHandObjectEnv:
         except (BrokenPipeError, OSError):
             self._procs[i].join(1.0)
             raise self._fail(i, "step", f"died (exit code {self._procs[i].exitcode})") from None
+        except KeyboardInterrupt:
+            self.close()
+            raise
 
     def _recv_bytes(self, i: int, cmd: str) -> bytes:
         """Worker i's next message, as bytes: DONE or a pickled (status, payload)."""
