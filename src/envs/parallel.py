@@ -532,8 +532,12 @@ class _ParentEnvConnection:
 
     def close(self) -> None:
         server, self.server = self.server, None
-        if server is not None:
+        if server is None:
+            return
+        try:
             server.close()
+        except Exception as exc:  # shutting down: the workers must still be stopped after this
+            warnings.warn(f"parallel env: closing the parent's env failed ({type(exc).__name__}: {exc})", stacklevel=2)
 
 
 class _ParentEnvProcess:
