@@ -21,6 +21,10 @@ attribute reads and anything that does not fit the layout (actions of another sh
 another key) keep the pickled path. Per one-hand step this cuts the plumbing's CPU time from
 ~1.4 ms to ~0.55 ms (docs/results.md, "Worker processes"). close() and a failed or dead worker
 unlink the segment; if the parent itself is killed, multiprocessing's resource tracker does.
+
+With ``in_parent`` (``sim.env_in_parent``, the default from the run config) the last env is not
+a process: the parent runs it behind the same messages (:class:`_EnvServer`, the body of a
+worker's loop) and steps it after signalling the workers, while they step theirs.
 """
 
 from __future__ import annotations
