@@ -551,7 +551,6 @@ class _ParentEnvProcess:
 
     def __init__(self, conn: _ParentEnvConnection):
         self.conn = conn
-        self.pid = os.getpid()
 
     def is_alive(self) -> bool:
         return self.conn.server is not None
@@ -605,8 +604,8 @@ class ParallelHandObjectEnv:
     process, behind the same messages (:class:`_ParentEnvConnection`), and the others in
     ``num_workers - 1`` processes: it steps while they do, so one process fewer shares the cores
     and that env's step needs no pipe or copy out. Its results are the same as a worker's
-    (``tests/test_parallel.py``). With it, a batched step on 2 cores took ~25 % less time
-    (docs/results.md, "Worker processes").
+    (``tests/test_parallel_shm.py``). With it, two envs on 2 cores stepped 1.2-1.3x as fast, 1.15x
+    with PPO (docs/results.md, "One env in the learner's process").
 
     Results are fresh tensors each step (copied out of the shared segment), so callers may keep
     them across steps. :attr:`pipe_seconds` (parent) and :attr:`worker_seconds` time the parts of a
